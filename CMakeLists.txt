@@ -1,0 +1,48 @@
+cmake_minimum_required(VERSION 3.25)
+project(hexapodd VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(HEXAPOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(HEXAPOD_BUILD_BENCH "Build the benchmarks" ON)
+option(HEXAPOD_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+
+add_compile_options(-Wall -Wextra)
+if(HEXAPOD_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_package(GTest REQUIRED)
+if(HEXAPOD_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+endif()
+
+enable_testing()
+include(cmake/HexapodTesting.cmake)
+
+# Libraries depend downward only: kinematics <- config <- motion <- devices <- server;
+# sim and protocol sit beside them. A folder is built once it has a CMakeLists.txt.
+foreach(module kinematics config motion sim protocol devices server clients tools)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()
+
+add_subdirectory(tests)
+if(HEXAPOD_BUILD_BENCH AND NOT HEXAPOD_SANITIZE)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,48 @@
+# The README's two commands: `make run` and `make test`. Both install what is
+# missing first (scripts/install-deps.sh is silent when nothing is), then build.
+BUILD_DIR ?= build
+ASAN_DIR ?= build-asan
+JOBS ?= $(shell nproc)
+CONFIG ?= config/m3.json
+ARGS ?=
+
+.PHONY: all deps configure build asan test test-fast test-asan run bench clean
+
+all: build
+
+deps:
+	@scripts/install-deps.sh
+
+$(BUILD_DIR)/CMakeCache.txt: | deps
+	@cmake -S . -B $(BUILD_DIR) -DCMAKE_BUILD_TYPE=Release > /dev/null
+
+$(ASAN_DIR)/CMakeCache.txt: | deps
+	@cmake -S . -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHEXAPOD_SANITIZE=ON -DHEXAPOD_BUILD_BENCH=OFF > /dev/null
+
+build: deps $(BUILD_DIR)/CMakeCache.txt
+	@cmake --build $(BUILD_DIR) -j $(JOBS)
+
+asan: deps $(ASAN_DIR)/CMakeCache.txt
+	@cmake --build $(ASAN_DIR) -j $(JOBS)
+
+# Every test twice: the release build, then the address+undefined sanitizer build.
+test: build asan
+	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS) --timeout 600
+	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --test-dir $(ASAN_DIR) --output-on-failure -j $(JOBS) --timeout 900
+
+test-fast: build
+	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS)
+
+run: build
+	@if [ -x $(BUILD_DIR)/server/hexapodd ]; then \
+	  exec $(BUILD_DIR)/server/hexapodd --config $(CONFIG) $(ARGS); \
+	else \
+	  $(BUILD_DIR)/tools/hexapod-kin --config $(CONFIG) ik 0 0 4 0 0 0; \
+	fi
+
+bench: build
+	@for b in $(BUILD_DIR)/bench/*_bench; do echo "== $$b"; $$b; done
+
+clean:
+	rm -rf $(BUILD_DIR) $(ASAN_DIR)

@@ -1,0 +1,3 @@
+add_library(hexapod_config src/json_fields.cpp src/hexapod_config.cpp)
+target_include_directories(hexapod_config PUBLIC include)
+target_link_libraries(hexapod_config PUBLIC hexapod_kinematics nlohmann_json::nlohmann_json)

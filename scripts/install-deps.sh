@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Installs the Debian packages hexapodd needs, only those missing; silent when none are.
+set -euo pipefail
+packages=(
+  cmake g++ make pkg-config
+  libeigen3-dev libboost-dev libspdlog-dev nlohmann-json3-dev libcli11-dev libfmt-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libedit-dev
+  clang libclang-rt-dev python3
+)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+echo "installing missing packages: ${missing[*]}"
+sudo=""
+[ "$(id -u)" -ne 0 ] && sudo="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$sudo apt-get update -qq
+$sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
