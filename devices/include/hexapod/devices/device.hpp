@@ -1,0 +1,76 @@
+#pragma once
+// The Tango-style device model the server talks to: a named device with a state,
+// a status text, attributes (read, write, configuration), commands and properties.
+// Values cross this boundary as JSON in the protocol's units (mm, degrees).
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "hexapod/devices/error.hpp"
+
+namespace hexapod::dev {
+
+using Json = nlohmann::json;
+
+enum class DevState { ON, OFF, MOVING, STANDBY, FAULT, ALARM, INIT, DISABLE, UNKNOWN };
+const char* to_string(DevState state);
+
+enum class Quality { VALID, INVALID, ALARM, WARNING, CHANGING };
+const char* to_string(Quality quality);
+
+// The configuration of an attribute, as Tango's AttributeInfo.
+struct AttributeInfo {
+  std::string name;                  // "z"
+  std::string type;                  // "double", "double[6]", "bool", "string", "state"
+  bool writable = false;
+  std::string unit;                  // "mm", "deg", "" ...
+  std::string format;                // printf-style, "%.6f"
+  std::string description;
+  std::optional<double> min_value;   // writable range
+  std::optional<double> max_value;
+  std::optional<double> min_warning, max_warning;
+  std::optional<double> min_alarm, max_alarm;
+  Json to_json() const;
+};
+
+struct CommandInfo {
+  std::string name;        // "MoveTo"
+  std::string in_type;     // "{axis: value...}", "void"
+  std::string out_type;
+  std::string description;
+  bool moves = false;      // starts motion or changes configuration (operator-only)
+  Json to_json() const;
+};
+
+struct AttributeReading {
+  Json value;              // number, array, bool or string
+  Json w_value;            // set value (null when not writable)
+  Quality quality = Quality::VALID;
+  double time = 0;         // s since the Unix epoch, when the value was measured
+  Json to_json() const;    // {"value":..,"w_value":..,"quality":"VALID","time":..}
+};
+
+class Device {
+ public:
+  virtual ~Device() = default;
+
+  virtual const std::string& name() const = 0;  // "sim/hexapod/m3"
+  virtual DevState state() const = 0;
+  virtual std::string status() const = 0;
+
+  virtual std::vector<AttributeInfo> attribute_infos() const = 0;
+  virtual std::vector<CommandInfo> command_infos() const = 0;
+
+  virtual Result<AttributeReading> read(const std::string& attribute) = 0;
+  virtual Status write(const std::string& attribute, const Json& value) = 0;
+  // `argument` is null for commands without input.
+  virtual Result<Json> command(const std::string& command, const Json& argument) = 0;
+
+  // Called (from any thread) whenever new readings exist: after each state
+  // estimate, each state change. Cheap; the listener must not block. One listener
+  // per device; setting a new one replaces the old, an empty function removes it.
+  virtual void set_update_listener(std::function<void()> listener) = 0;
+};
+
+}  // namespace hexapod::dev

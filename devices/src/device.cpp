@@ -1,0 +1,74 @@
+#include "hexapod/devices/device.hpp"
+
+#include "hexapod/devices/registry.hpp"
+
+namespace hexapod::dev {
+
+const char* to_string(DevState s) {
+  switch (s) {
+    case DevState::ON: return "ON";
+    case DevState::OFF: return "OFF";
+    case DevState::MOVING: return "MOVING";
+    case DevState::STANDBY: return "STANDBY";
+    case DevState::FAULT: return "FAULT";
+    case DevState::ALARM: return "ALARM";
+    case DevState::INIT: return "INIT";
+    case DevState::DISABLE: return "DISABLE";
+    case DevState::UNKNOWN: return "UNKNOWN";
+  }
+  return "UNKNOWN";
+}
+
+const char* to_string(Quality q) {
+  switch (q) {
+    case Quality::VALID: return "VALID";
+    case Quality::INVALID: return "INVALID";
+    case Quality::ALARM: return "ALARM";
+    case Quality::WARNING: return "WARNING";
+    case Quality::CHANGING: return "CHANGING";
+  }
+  return "INVALID";
+}
+
+namespace {
+void put_optional(Json& j, const char* key, const std::optional<double>& v) {
+  j[key] = v ? Json(*v) : Json(nullptr);
+}
+}  // namespace
+
+Json AttributeInfo::to_json() const {
+  Json j = {{"name", name},     {"type", type},     {"writable", writable},
+            {"unit", unit},     {"format", format}, {"description", description}};
+  put_optional(j, "min_value", min_value);
+  put_optional(j, "max_value", max_value);
+  put_optional(j, "min_warning", min_warning);
+  put_optional(j, "max_warning", max_warning);
+  put_optional(j, "min_alarm", min_alarm);
+  put_optional(j, "max_alarm", max_alarm);
+  return j;
+}
+
+Json CommandInfo::to_json() const {
+  return {{"name", name}, {"in_type", in_type}, {"out_type", out_type}, {"description", description}, {"moves", moves}};
+}
+
+Json AttributeReading::to_json() const {
+  return {{"value", value}, {"w_value", w_value}, {"quality", to_string(quality)}, {"time", time}};
+}
+
+void Registry::add(std::shared_ptr<Device> device) { devices_.push_back(std::move(device)); }
+
+Result<std::shared_ptr<Device>> Registry::find(const std::string& name) const {
+  if (name.empty()) {
+    if (devices_.size() == 1) return devices_.front();
+    return Error{reason::kUnknownDevice, "this daemon hosts " + std::to_string(devices_.size()) +
+                                             " devices: name one with \"device\""};
+  }
+  for (const auto& d : devices_)
+    if (d->name() == name) return d;
+  std::string names;
+  for (const auto& d : devices_) names += (names.empty() ? "" : ", ") + d->name();
+  return Error{reason::kUnknownDevice, "no device named '" + name + "' (hosted: " + names + ")"};
+}
+
+}  // namespace hexapod::dev
