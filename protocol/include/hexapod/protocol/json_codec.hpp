@@ -1,0 +1,29 @@
+#pragma once
+// The JSON-lines form of the protocol: one JSON object per line each way.
+// Request:  {"id":1,"op":"read","device":"sim/hexapod/m3","attrs":["z"]}
+// Reply:    {"id":1,"ok":true,"values":{"z":{"value":0.0,"w_value":0.0,"quality":"VALID","time":1765000000.123}}}
+// Failure:  {"id":1,"ok":false,"error":{"reason":"OUT_OF_RANGE","desc":"..."}}
+// Event:    {"event":"change","sub":5,"device":"sim/hexapod/m3","attr":"z","value":..,"w_value":..,"quality":..,"time":..}
+// docs/protocol.md is the reference.
+#include <string>
+#include <string_view>
+
+#include "hexapod/protocol/request.hpp"
+
+namespace hexapod::protocol {
+
+// Decodes one JSON request line. Malformed JSON, a missing or unknown op and
+// fields of the wrong type give a BAD_REQUEST error whose desc names the field.
+// Unknown fields are ignored so that clients may send newer requests.
+Decoded decode_json(std::string_view line);
+
+// One line, without the terminating '\n'.
+std::string encode_json_reply(const Reply& reply);
+std::string encode_json_event(const Event& event);
+
+// Serializes without throwing: NaN and infinities become null, invalid UTF-8 is
+// replaced (a client's bytes may be echoed in an error description).
+std::string dump_json(const OrderedJson& value);
+std::string dump_json(const Json& value);
+
+}  // namespace hexapod::protocol

@@ -1,0 +1,33 @@
+#pragma once
+// The text console: what a person types in telnet or nc. Lines such as
+//   read z theta | write z 0.2 | move x=1 z=-2 | mvr z=0.01 | check z=100 | stop
+//   watch z 0.5 | cmd SetPivot {"x":0,"y":0,"z":10} | device sim/hexapod/m3 | quit
+// decode into the same Request as JSON lines; replies are readable text and
+// every error line starts with "ERROR <REASON>: ". docs/protocol.md is the reference.
+#include <string>
+#include <string_view>
+
+#include "hexapod/protocol/request.hpp"
+
+namespace hexapod::protocol {
+
+// Decodes one console line (not starting with '{'). Keywords are case-insensitive;
+// an empty line decodes to an error with an empty reason (nothing to answer).
+Decoded parse_text(std::string_view line);
+
+// A console value: a JSON value (0.2, true, "abc", [1,2]), several numbers as an
+// array ("0 0 1 0 0 0"), or else the bare word as a string. "nan" and "inf" are
+// refused with INVALID_VALUE: the protocol carries finite numbers only.
+dev::Result<Json> parse_text_value(std::string_view text);
+
+// The reply as text lines joined by '\n', without the final '\n'.
+std::string format_text_reply(const Request& request, const Reply& reply);
+// One line, without the final '\n': "[watch 3] z = 0.200000 mm VALID 1765000000.123".
+std::string format_text_event(const Event& event);
+// A number by a printf-style format of the subset %.Nf, %.Ne, %.Ng (others: shortest form).
+std::string format_number(double value, std::string_view printf_format);
+
+// What `help` prints.
+const std::string& text_help();
+
+}  // namespace hexapod::protocol

@@ -1,0 +1,71 @@
+#pragma once
+// Subscriptions of every session: change events, evaluated when a device's update
+// listener fires (coalesced: at most one evaluation queued per device), and
+// periodic events on timers. Device reads run on the device thread pool; events are
+// encoded in the subscriber's form and handed to its EventSink.
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "hexapod/devices/registry.hpp"
+#include "hexapod/protocol/request.hpp"
+
+namespace hexapod::server {
+
+// Where a subscription's events go (a session).
+class EventSink {
+ public:
+  virtual ~EventSink() = default;
+  // Thread-safe, never blocks. Events with the same key (one subscription's one
+  // attribute) may be coalesced: a newer one replaces an older one still queued.
+  virtual void push_event(std::uint64_t coalesce_key, std::string line) = 0;
+};
+
+class EventHub {
+ public:
+  EventHub(boost::asio::io_context& io, boost::asio::thread_pool& device_pool, const dev::Registry& registry);
+  ~EventHub();
+  EventHub(const EventHub&) = delete;
+  EventHub& operator=(const EventHub&) = delete;
+
+  void start();  // installs every device's update listener
+  void stop();   // removes them and cancels every subscription
+
+  // Checks the device and attributes by reading each once. Blocking: call it on a
+  // device thread. The subscription sends nothing until activate(), so that its
+  // reply can go out before its first event.
+  dev::Result<std::uint64_t> subscribe(std::uint64_t session, std::weak_ptr<EventSink> sink,
+                                       const protocol::Request& request, std::size_t max_per_session);
+  // Sends the current values as the first events and starts the timer (periodic).
+  void activate(std::uint64_t sub);
+  bool unsubscribe(std::uint64_t session, std::uint64_t sub);
+  // Every subscription of the session (only its text-console watches when watch_only).
+  std::size_t unsubscribe_all(std::uint64_t session, bool watch_only = false);
+  std::size_t count(std::uint64_t session) const;
+  std::size_t count() const;
+
+  struct Subscription;
+  struct Channel;
+
+ private:
+  void evaluate_changes(Channel& channel);
+  void send_periodic(const std::shared_ptr<Subscription>& sub);
+  void arm_timer(const std::shared_ptr<Subscription>& sub);
+  void cancel(const std::shared_ptr<Subscription>& sub);
+
+  boost::asio::io_context& io_;
+  boost::asio::thread_pool& pool_;
+  const dev::Registry& registry_;
+  mutable std::mutex mutex_;
+  std::uint64_t next_id_ = 1;
+  std::unordered_map<std::uint64_t, std::shared_ptr<Subscription>> subs_;
+  std::vector<std::shared_ptr<Channel>> channels_;  // one per device, in registry order
+  bool started_ = false;
+};
+
+}  // namespace hexapod::server

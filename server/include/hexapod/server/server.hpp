@@ -1,0 +1,69 @@
+#pragma once
+// The hexapodd network front: one TCP port, many clients, JSON lines and the text
+// console on the same connection, events pushed on it (docs/protocol.md).
+//
+//   hexapod::dev::Registry registry;  registry.add(device);
+//   hexapod::server::ServerOptions options;  options.port = 0;
+//   hexapod::server::Server server(registry, options);
+//   if (auto started = server.start(); !started) { /* started.error().desc */ }
+//   log("listening on port {}", server.port());
+//   server.wait();     // returns after stop()
+//
+// stop() may be called from any thread, including an asio::signal_set handler on
+// io_context() or a thread woken by a signal (never from inside a raw signal handler).
+#include <boost/asio/io_context.hpp>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "hexapod/devices/registry.hpp"
+#include "hexapod/server/stats.hpp"
+
+namespace hexapod::server {
+
+struct ServerOptions {
+  std::string bind_address = "127.0.0.1";
+  std::uint16_t port = 5025;                // 0: any free port; port() tells which
+  std::size_t max_line_length = 8192;       // bytes; a longer line is answered LINE_TOO_LONG and discarded
+  std::size_t max_queued_events = 256;      // per session; beyond, events are coalesced or dropped
+  std::size_t max_queued_reply_bytes = 1 << 20;  // per session; beyond, the session stops reading requests
+  double idle_timeout = 0;                  // s without any byte from the client before closing; 0: never
+  std::size_t max_sessions = 256;           // further connections get an error line and are closed
+  std::size_t max_subscriptions_per_session = 64;
+  int io_threads = 1;                       // threads running the io_context
+  int device_threads = 2;                   // threads making device calls (reads, writes, commands)
+};
+
+class Server {
+ public:
+  // The registry and its devices must outlive the server. The server installs
+  // each device's update listener between start() and stop().
+  Server(const dev::Registry& registry, ServerOptions options);
+  ~Server();  // stop() and wait()
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // Binds, listens and starts the io and device threads; returns at once.
+  // Fails (reason INTERNAL, desc naming the address) when the address cannot be bound.
+  dev::Status start();
+  // The port actually bound (the chosen one when options.port was 0); 0 before start().
+  std::uint16_t port() const;
+  // Blocks until stop() has closed every session and the threads have ended.
+  void wait();
+  // Orderly stop: no more connections, every subscription cancelled, every
+  // session closed. Thread-safe, idempotent, returns at once.
+  void stop();
+  bool stopped() const;
+
+  ServerStats stats() const;
+  // For an asio::signal_set or timers of the caller; runs on the server's io threads.
+  boost::asio::io_context& io_context();
+  const ServerOptions& options() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hexapod::server
