@@ -1,21 +1,19 @@
 #include "hexapod/kinematics/inverse.hpp"
 
+#include "leg_evaluation.hpp"
+
 namespace hexapod::kin {
 
 std::array<Vec3, kLegs> leg_vectors(const Geometry& g, const Pose& pose, const Vec3& pivot) {
-  const Mat3 r = rotation_matrix(pose.theta, pose.phi, pose.psi);
-  // Rotating about the pivot c: q -> t + c + R (q - c), with t the pivot's translation.
-  const Vec3 t = Vec3(pose.x, pose.y, pose.z + g.home_height) + pivot - r * pivot;
-  std::array<Vec3, kLegs> legs;
-  for (int i = 0; i < kLegs; ++i) legs[i] = t + r * g.plate_joints[i] - g.base_joints[i];
-  return legs;
+  detail::LegEvaluation legs;
+  detail::evaluate_legs(g, pose, pivot, legs);
+  return legs.vectors;
 }
 
 LegVector leg_lengths(const Geometry& g, const Pose& pose, const Vec3& pivot) {
-  const auto vectors = leg_vectors(g, pose, pivot);
-  LegVector lengths;
-  for (int i = 0; i < kLegs; ++i) lengths[i] = vectors[i].norm();
-  return lengths;
+  detail::LegEvaluation legs;
+  detail::evaluate_legs(g, pose, pivot, legs);
+  return legs.lengths;
 }
 
 LegVector leg_deltas(const Geometry& g, const Pose& pose, const Vec3& pivot) {

@@ -4,23 +4,16 @@
 #include <cmath>
 #include <limits>
 
+#include "leg_evaluation.hpp"
+
 namespace hexapod::kin {
 
 LengthsAndJacobian lengths_and_jacobian(const Geometry& g, const Pose& pose, const Vec3& pivot) {
-  const RotationDerivatives d = rotation_derivatives(pose.theta, pose.phi, pose.psi);
-  const Vec3 t = Vec3(pose.x, pose.y, pose.z + g.home_height) + pivot - d.r * pivot;
+  detail::LegEvaluation legs;
+  detail::evaluate_legs(g, pose, pivot, legs);
   LengthsAndJacobian out;
-  for (int i = 0; i < kLegs; ++i) {
-    const Vec3 arm = g.plate_joints[i] - pivot;  // joint relative to the rotation centre
-    const Vec3 leg = t + d.r * g.plate_joints[i] - g.base_joints[i];
-    const double length = leg.norm();
-    const Vec3 n = leg / length;
-    out.lengths[i] = length;
-    out.jacobian.block<1, 3>(i, 0) = n.transpose();
-    out.jacobian(i, 3) = n.dot(d.d_theta * arm);
-    out.jacobian(i, 4) = n.dot(d.d_phi * arm);
-    out.jacobian(i, 5) = n.dot(d.d_psi * arm);
-  }
+  out.lengths = legs.lengths;
+  detail::jacobian_from(legs, out.jacobian);
   return out;
 }
 
@@ -29,8 +22,13 @@ Jacobian jacobian(const Geometry& g, const Pose& pose, const Vec3& pivot) {
 }
 
 double normalized_condition_number(const Geometry& g, const Jacobian& j) {
+  if (!j.allFinite()) return std::numeric_limits<double>::infinity();
   Jacobian scaled = j;
   scaled.rightCols<3>() /= g.characteristic_length;
+  // The singular values of J are the square roots of the eigenvalues of J^T J; the
+  // symmetric eigen solver on the 6x6 Gram matrix is several times cheaper than an SVD
+  // and exact enough for a bound in the hundreds (it resolves condition numbers up to
+  // about 1e7 before rounding dominates, and reports anything beyond as huge).
   const Eigen::Matrix<double, 6, 6> gram = scaled.transpose() * scaled;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(gram, Eigen::EigenvaluesOnly);
   const double lo = eigen.eigenvalues()[0];

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "leg_evaluation.hpp"
+
 namespace hexapod::kin {
 
 Pose pose_from_mm_deg(const std::array<double, 6>& v) {
@@ -12,46 +14,27 @@ std::array<double, 6> pose_to_mm_deg(const Pose& p) {
   return {p.x, p.y, p.z, rad_to_deg(p.theta), rad_to_deg(p.phi), rad_to_deg(p.psi)};
 }
 
-namespace {
-struct Elementary {
-  Mat3 rx, ry, rz, drx, dry, drz;
-};
-
-Elementary elementary(double theta, double phi, double psi) {
-  const double ct = std::cos(theta), st = std::sin(theta);
-  const double cf = std::cos(phi), sf = std::sin(phi);
-  const double cp = std::cos(psi), sp = std::sin(psi);
-  Elementary e;
-  e.rx << 1, 0, 0, 0, cf, -sf, 0, sf, cf;
-  e.ry << ct, 0, st, 0, 1, 0, -st, 0, ct;
-  e.rz << cp, -sp, 0, sp, cp, 0, 0, 0, 1;
-  e.drx << 0, 0, 0, 0, -sf, -cf, 0, cf, -sf;
-  e.dry << -st, 0, ct, 0, 0, 0, -ct, 0, -st;
-  e.drz << -sp, -cp, 0, cp, -sp, 0, 0, 0, 0;
-  return e;
-}
-}  // namespace
-
 Mat3 rotation_matrix(double theta, double phi, double psi) {
-  // Expanded form of Rz(psi) Ry(theta) Rx(phi); cheaper than three products.
-  const double ct = std::cos(theta), st = std::sin(theta);
-  const double cf = std::cos(phi), sf = std::sin(phi);
-  const double cp = std::cos(psi), sp = std::sin(psi);
-  Mat3 r;
-  r << cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
-       sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,
-       -st, ct * sf, ct * cf;
-  return r;
+  return detail::rotation_from_trig(std::cos(theta), std::sin(theta), std::cos(phi), std::sin(phi), std::cos(psi),
+                                    std::sin(psi));
 }
 
 RotationDerivatives rotation_derivatives(double theta, double phi, double psi) {
-  const Elementary e = elementary(theta, phi, psi);
-  const Mat3 zy = e.rz * e.ry;
+  const double ct = std::cos(theta), st = std::sin(theta);
+  const double cf = std::cos(phi), sf = std::sin(phi);
+  const double cp = std::cos(psi), sp = std::sin(psi);
   RotationDerivatives d;
-  d.r = zy * e.rx;
-  d.d_theta = e.rz * e.dry * e.rx;
-  d.d_phi = zy * e.drx;
-  d.d_psi = e.drz * e.ry * e.rx;
+  d.r = detail::rotation_from_trig(ct, st, cf, sf, cp, sp);
+  // Term by term derivatives of the expanded matrix.
+  d.d_theta << -cp * st, cp * ct * sf, cp * ct * cf,
+               -sp * st, sp * ct * sf, sp * ct * cf,
+               -ct, -st * sf, -st * cf;
+  d.d_phi << 0, cp * st * cf + sp * sf, -cp * st * sf + sp * cf,
+             0, sp * st * cf - cp * sf, -sp * st * sf - cp * cf,
+             0, ct * cf, -ct * sf;
+  d.d_psi << -sp * ct, -sp * st * sf - cp * cf, -sp * st * cf + cp * sf,
+             cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
+             0, 0, 0;
   return d;
 }
 

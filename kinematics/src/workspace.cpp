@@ -1,11 +1,13 @@
 #include "hexapod/kinematics/workspace.hpp"
 
-#include <cmath>
-#include <fmt/format.h>
 #include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
 
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/jacobian.hpp"
+#include "leg_evaluation.hpp"
 
 namespace hexapod::kin {
 
@@ -63,10 +65,9 @@ PoseCheck check_pose(const Geometry& g, const WorkspaceLimits& limits, const Pos
     }
   }
 
-  const LengthsAndJacobian lj = lengths_and_jacobian(g, pose, pivot);
-  out.leg_deltas = lj.lengths - g.length_at_zero;
-  const Mat3 r = rotation_matrix(pose.theta, pose.phi, pose.psi);
-  const auto vectors = leg_vectors(g, pose, pivot);
+  detail::LegEvaluation legs;
+  detail::evaluate_legs(g, pose, pivot, legs);
+  out.leg_deltas = legs.lengths - g.length_at_zero;
   for (int i = 0; i < kLegs; ++i) {
     const double d = out.leg_deltas[i];
     if (d > g.stroke_max[i]) {
@@ -78,12 +79,14 @@ PoseCheck check_pose(const Geometry& g, const WorkspaceLimits& limits, const Pos
                              fmt::format("leg {} length change {} mm is below the stroke minimum {} mm", i + 1,
                                          number(d), number(g.stroke_min[i]))});
     }
-    const Vec3 dir = vectors[i] / vectors[i].norm();  // base joint towards plate joint
+    const Vec3 dir = legs.vectors[i] / legs.lengths[i];  // base joint towards plate joint
     check_cone(out, i, "base", dir, g.base_joint_axis, g.base_cone_half_angle);
-    check_cone(out, i, "plate", r.transpose() * -dir, g.plate_joint_axis, g.plate_cone_half_angle);
+    check_cone(out, i, "plate", legs.r.transpose() * -dir, g.plate_joint_axis, g.plate_cone_half_angle);
   }
 
-  out.condition_number = normalized_condition_number(g, lj.jacobian);
+  Jacobian j;
+  detail::jacobian_from(legs, j);
+  out.condition_number = normalized_condition_number(g, j);
   if (!(out.condition_number <= limits.max_condition_number)) {
     out.reasons.push_back({Violation::singularity, -1, out.condition_number, limits.max_condition_number, "",
                            fmt::format("too close to a singularity: condition number {} is above the limit {}",
