@@ -42,6 +42,11 @@ foreach(module kinematics config motion sim protocol devices server clients tool
   endif()
 endforeach()
 
+# The daemon's main sits beside the server library it wires to the devices.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/hexapodd/CMakeLists.txt AND TARGET hexapod_server)
+  add_subdirectory(server/hexapodd)
+endif()
+
 add_subdirectory(tests)
 if(HEXAPOD_BUILD_BENCH AND NOT HEXAPOD_SANITIZE)
   add_subdirectory(bench)

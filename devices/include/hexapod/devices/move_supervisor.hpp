@@ -1,0 +1,127 @@
+#pragma once
+// The closed loop of the thesis' controller, with its faults removed: it starts a
+// planned move on the drive, checks each state estimate against the plan (leg
+// threshold t2, pose threshold t1; dynamic set during motion, static set at the
+// end), stops all legs together and re-plans when a check fails, corrects until
+// the platform is inside the static thresholds, watches the limit switches, and
+// runs the homing sequence. It decides; the device applies its decisions to the
+// state machine. All calls are made with the device's mutex held.
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "hexapod/config/hexapod_config.hpp"
+#include "hexapod/devices/device.hpp"
+#include "hexapod/devices/drive.hpp"
+#include "hexapod/devices/estimator.hpp"
+
+namespace hexapod::motion {
+struct MovePlan;
+}
+
+namespace hexapod::dev {
+
+struct HexapodDeviceOptions;
+
+struct SupervisorOutcome {
+  std::optional<DevState> new_state;         // a transition, when set
+  std::string status;                        // the status text that goes with it
+  bool adopt_estimate_as_set_point = false;  // after Stop/Abort: the set point is where it stopped
+  bool persist = false;                      // properties changed (homed, set point)
+};
+
+struct MoveStart {
+  std::string description;  // "moving to (x, y, z, theta, phi, psi) in 4.72 s"
+  Json plan;                // duration_s, segments, limiting_leg, ...
+  Json to_json() const { return plan; }
+};
+
+enum class Phase {
+  idle,
+  executing,   // the planned move runs
+  recovering,  // a dynamic check failed: all legs stopping, then re-plan
+  settling,    // the plan ended: correcting into the static thresholds
+  stopping,    // Stop or Abort requested: waiting for the legs to stand still
+  homing,      // the homing sequence (see HomingStep)
+};
+const char* to_string(Phase phase);
+
+enum class HomingStep {
+  none,
+  move_down,     // 1. synchronized move downwards
+  to_reverse,    // 2. each leg to its reverse limit switch
+  find_index,    // 3. each leg to its encoder index
+  index_to_home, // 4a. each leg by its index-to-home offset
+  move_home,     // 4b. synchronized move to the home pose
+};
+const char* to_string(HomingStep step);
+
+struct SupervisorCounters {
+  long moves = 0;              // moves started
+  long completed = 0;          // moves that ended inside the static thresholds
+  long corrections = 0;        // static corrections (leg moves after a plan)
+  long dynamic_recoveries = 0; // stop-and-replan after a dynamic threshold was exceeded
+  long stops = 0;
+  long aborts = 0;
+  long limit_hits = 0;
+  long faults = 0;
+  long homings = 0;
+};
+
+class MoveSupervisor {
+ public:
+  MoveSupervisor(const config::HexapodConfig& config, Drive& drive, const HexapodDeviceOptions& options);
+  ~MoveSupervisor();
+
+  // Plans a straight-line move from the estimate to `target` and starts it.
+  Result<MoveStart> start_move(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot, double speed,
+                               double acceleration);
+  // The duration a move would take, or nothing when it cannot be planned.
+  std::optional<double> estimate_duration(const kin::Pose& from, const kin::Pose& to, const kin::Vec3& pivot,
+                                          double speed, double acceleration) const;
+  Result<std::string> start_homing(const Estimate& now, const kin::Vec3& pivot, double speed, double acceleration);
+
+  void request_stop(bool abort);  // the drive was told already
+  void abandon();                 // forget the active move (fault, re-init)
+
+  // One supervision step for a new estimate; `state` is the device's present state.
+  SupervisorOutcome step(const Estimate& estimate, DevState state);
+
+  Phase phase() const { return phase_; }
+  // Encoder minus reference per leg (mm): the plan's reference while moving, the
+  // inverse kinematics of the set point at rest.
+  LegVector leg_errors(const Estimate& estimate, const kin::Pose& set_pose, const kin::Vec3& pivot) const;
+  // A fault cause that is still present (a broken switch wire), or nothing.
+  std::optional<std::string> standing_fault(const Estimate& estimate) const;
+
+  Json diagnostics() const;
+  Json move_json() const;
+  Json thresholds_json() const;
+  void restore_thresholds(const Json& thresholds);
+  const SupervisorCounters& counters() const { return counters_; }
+
+ private:
+  struct Active;
+  SupervisorOutcome step_motion(const Estimate& e);
+  SupervisorOutcome step_homing(const Estimate& e);
+  SupervisorOutcome fail(const std::string& why);
+  SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);
+  std::optional<std::string> limit_problem(const Estimate& e) const;
+  Result<MoveStart> launch(const Estimate& now, const kin::Pose& target);
+  void note_directions(const LegVector& travel);  // the backlash state after a leg-level move
+
+  const config::HexapodConfig& config_;
+  Drive& drive_;
+  const HexapodDeviceOptions& options_;
+  Phase phase_ = Phase::idle;
+  HomingStep homing_step_ = HomingStep::none;
+  std::unique_ptr<Active> active_;
+  std::array<int, 6> last_direction_{};  // +1 / -1 / 0 per leg: the backlash state
+  config::Thresholds static_;
+  config::Thresholds dynamic_;
+  SupervisorCounters counters_;
+  Json last_move_ = Json::object();
+};
+
+}  // namespace hexapod::dev

@@ -1,0 +1,686 @@
+#include "hexapod/devices/hexapod_device.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <fmt/format.h>
+#include <optional>
+
+#include "hexapod/devices/move_supervisor.hpp"
+#include "hexapod/kinematics/inverse.hpp"
+#include "hexapod/kinematics/workspace.hpp"
+
+namespace hexapod::dev {
+
+namespace {
+
+using kin::Pose;
+using kin::PoseVector;
+using Clock = std::chrono::steady_clock;
+
+double wall_now() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// Protocol units: mm and degrees; internal: mm and radians.
+double to_protocol(int axis, double v) { return kin::is_angular(axis) ? kin::rad_to_deg(v) : v; }
+double from_protocol(int axis, double v) { return kin::is_angular(axis) ? kin::deg_to_rad(v) : v; }
+
+Json pose_json(const Pose& p) {
+  const PoseVector v = p.vector();
+  Json out = Json::array();
+  for (int a = 0; a < 6; ++a) out.push_back(to_protocol(a, v[a]));
+  return out;
+}
+
+Json legs_json(const LegVector& v, double scale = 1.0) {
+  Json out = Json::array();
+  for (int i = 0; i < 6; ++i) out.push_back(v[i] * scale);
+  return out;
+}
+
+int axis_index(const std::string& name) {
+  for (int a = 0; a < 6; ++a)
+    if (kin::kAxisNames[a] == name) return a;
+  return -1;
+}
+
+Error not_finite(const std::string& what, const Json& value) {
+  return Error{reason::kInvalidValue, what + " must be a finite number, got " + value.dump()};
+}
+
+// A number from a protocol value: JSON numbers, and the strings the text console
+// may pass through ("nan", "inf" are refused by name).
+std::optional<double> finite_number(const Json& value) {
+  if (!value.is_number()) return std::nullopt;
+  const double v = value.get<double>();
+  if (!std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+}  // namespace
+
+struct HexapodDevice::Impl {
+  Impl(config::HexapodConfig c, std::unique_ptr<Drive> d, const HexapodDeviceOptions& o)
+      : config(std::move(c)),
+        drive(std::move(d)),
+        options(o),
+        store(o.properties_file),
+        estimator(config.geometry, config.pivot),
+        supervisor(config, *drive, o) {
+    pivot = config.pivot;
+    speed = config.legs.max_speed;
+    acceleration = config.legs.max_acceleration;
+  }
+
+  config::HexapodConfig config;
+  std::unique_ptr<Drive> drive;
+  HexapodDeviceOptions options;
+  PropertyStore store;
+
+  mutable std::mutex mutex;  // guards everything below but the worker's own
+  DevState state = DevState::INIT;
+  std::string status_text = "initialising";
+  Estimate estimate;
+  EstimatorStats stats;
+  Pose set_pose;
+  kin::Vec3 pivot;
+  double speed = 0;         // mm/s, leg speed limit in force
+  double acceleration = 0;  // mm/s^2
+  bool have_estimate = false;
+  bool set_pose_known = false;
+
+  Estimator estimator;  // worker thread only (pivot changes go through pending_pivot)
+  std::optional<kin::Vec3> pending_pivot;
+  MoveSupervisor supervisor;  // under mutex
+
+  std::thread worker;
+  std::atomic<bool> running{false};
+  std::mutex wake_mutex;
+  std::condition_variable wake;
+
+  std::mutex listener_mutex;
+  std::function<void()> listener;
+
+  // --- helpers, called with `mutex` held -------------------------------------
+
+  void set_state(DevState s, std::string text) {
+    if (s != state || text != status_text) spdlog::info("{}: {} - {}", options.name, to_string(s), text);
+    state = s;
+    status_text = std::move(text);
+  }
+
+  bool homed() const { return drive->positions_known(); }
+
+  Json properties() const {
+    return Json{{"set_position_mm_deg", pose_json(set_pose)},
+                {"pivot_mm", {pivot.x(), pivot.y(), pivot.z()}},
+                {"velocity_mm_s", speed},
+                {"acceleration_mm_s2", acceleration},
+                {"thresholds", supervisor.thresholds_json()}};
+  }
+
+  void persist() {
+    if (options.properties_file.empty()) return;
+    const Status s = store.save(properties());
+    if (!s) spdlog::error("{}: {}", options.name, s.error().desc);
+  }
+
+  void restore_properties() {
+    if (options.properties_file.empty()) return;
+    auto loaded = store.load();
+    if (!loaded) {
+      spdlog::error("{}: {}", options.name, loaded.error().desc);
+      return;
+    }
+    const Json& p = loaded.value();
+    try {
+      if (p.contains("pivot_mm")) {
+        const auto v = p.at("pivot_mm").get<std::array<double, 3>>();
+        pivot = kin::Vec3(v[0], v[1], v[2]);
+        pending_pivot = pivot;
+      }
+      if (p.contains("velocity_mm_s")) speed = std::clamp(p.at("velocity_mm_s").get<double>(), 1e-6, config.legs.max_speed);
+      if (p.contains("acceleration_mm_s2"))
+        acceleration = std::clamp(p.at("acceleration_mm_s2").get<double>(), 1e-6, config.legs.max_acceleration);
+      if (p.contains("set_position_mm_deg")) {
+        const auto v = p.at("set_position_mm_deg").get<std::array<double, 6>>();
+        set_pose = kin::pose_from_mm_deg(v);
+        set_pose_known = true;
+      }
+      if (p.contains("thresholds")) supervisor.restore_thresholds(p.at("thresholds"));
+      spdlog::info("{}: properties restored from {}", options.name, options.properties_file.string());
+    } catch (const std::exception& e) {
+      spdlog::error("{}: properties file {} has a bad field ({}); using defaults", options.name,
+                    options.properties_file.string(), e.what());
+    }
+  }
+
+  // Why motion may not start now, or nothing.
+  std::optional<Error> motion_refusal(bool allow_unhomed = false) const {
+    switch (state) {
+      case DevState::MOVING:
+        return Error{reason::kNotAllowed, "a move is in progress (" + status_text + "): Stop, Abort or wait for it"};
+      case DevState::FAULT:
+        return Error{reason::kNotAllowed, "device is in FAULT: " + status_text + ". Fix the cause, then send Init"};
+      case DevState::OFF:
+        return Error{reason::kNotAllowed, "motors are off: send On first"};
+      case DevState::INIT:
+        return Error{reason::kNotAllowed, "device is initialising: wait until it is ON"};
+      default:
+        break;
+    }
+    if (!allow_unhomed && !homed())
+      return Error{reason::kNotHomed, "the platform is not homed (leg positions unknown): send Home first"};
+    if (!have_estimate || !estimate.valid())
+      return Error{reason::kNotAllowed, std::string("the pose estimate is INVALID (forward kinematics ") +
+                                            std::string(kin::to_string(estimate.status)) + "): no move can be planned"};
+    return std::nullopt;
+  }
+
+  // Parses {"x": 1, "z": -2} or [x, y, z, theta, phi, psi] (mm, deg) into a pose,
+  // starting from `base` (absolute) or adding to it (relative).
+  Result<Pose> target_from(const Json& arg, const Pose& base, bool relative) const {
+    PoseVector v = relative ? base.vector() : base.vector();
+    if (arg.is_array()) {
+      if (arg.size() != 6)
+        return Error{reason::kInvalidValue, "a position is 6 numbers (x, y, z mm, theta, phi, psi deg), got " +
+                                                std::to_string(arg.size())};
+      for (int a = 0; a < 6; ++a) {
+        auto n = finite_number(arg[a]);
+        if (!n) return not_finite(std::string(kin::kAxisNames[a]), arg[a]);
+        v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
+      }
+      return Pose::from_vector(v);
+    }
+    if (!arg.is_object() || arg.empty())
+      return Error{reason::kInvalidValue,
+                   "expected axes and values, e.g. {\"x\": 1, \"z\": -2} (mm, deg), got " + arg.dump()};
+    for (auto it = arg.begin(); it != arg.end(); ++it) {
+      const int a = axis_index(it.key());
+      if (a < 0)
+        return Error{reason::kUnknownAttribute, "'" + it.key() + "' is not an axis (x, y, z, theta, phi, psi)"};
+      auto n = finite_number(it.value());
+      if (!n) return not_finite(it.key(), it.value());
+      v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
+    }
+    return Pose::from_vector(v);
+  }
+
+  Json check_json(const kin::PoseCheck& check) const {
+    Json reasons = Json::array();
+    Json details = Json::array();
+    for (const auto& r : check.reasons) {
+      reasons.push_back(r.text);
+      details.push_back({{"violation", kin::to_string(r.violation)},
+                         {"index", r.index},
+                         {"value", r.value},
+                         {"limit", r.limit},
+                         {"unit", r.unit}});
+    }
+    return Json{{"reachable", check.reachable}, {"reasons", reasons}, {"details", details}};
+  }
+
+  Error out_of_range(const kin::PoseCheck& check) const {
+    std::string desc;
+    for (const auto& r : check.reasons) desc += (desc.empty() ? "" : "; ") + r.text;
+    return Error{reason::kOutOfRange, desc};
+  }
+
+  Result<Json> move_to(const Pose& target) {
+    if (auto refusal = motion_refusal()) return *refusal;
+    const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot);
+    if (!check.reachable) return out_of_range(check);
+    auto started = supervisor.start_move(estimate, target, pivot, speed, acceleration);
+    if (!started) return started.error();
+    set_pose = target;
+    set_pose_known = true;
+    set_state(DevState::MOVING, started.value().description);
+    persist();
+    return started.value().to_json();
+  }
+
+  Result<Json> check_move(const Json& arg) const {
+    auto target = target_from(arg, set_pose, false);
+    if (!target) return target.error();
+    const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target.value(), pivot);
+    Json out = check_json(check);
+    if (check.reachable) {
+      if (auto refusal = motion_refusal()) {
+        out["can_start_now"] = false;
+        out["refusal"] = refusal->desc;
+      } else {
+        out["can_start_now"] = true;
+        if (auto estimate_s = supervisor.estimate_duration(estimate.pose, target.value(), pivot, speed, acceleration))
+          out["duration_s"] = *estimate_s;
+      }
+    }
+    out["leg_deltas_mm"] = legs_json(check.leg_deltas);
+    return out;
+  }
+
+  // --- the worker --------------------------------------------------------------
+
+  void run_worker() {
+    const auto period = std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(1.0 / std::max(1.0, options.estimate_rate_hz)));
+    auto next = Clock::now();
+    while (running.load()) {
+      next += period;
+      {
+        std::unique_lock lock(wake_mutex);
+        wake.wait_until(lock, next, [&] { return !running.load(); });
+      }
+      if (!running.load()) break;
+      if (Clock::now() > next + 10 * period) next = Clock::now();  // do not burst after a stall
+      cycle();
+    }
+  }
+
+  void cycle() {
+    LegReadings readings;
+    const DriveResult r = drive->read(readings);
+    const double now = wall_now();
+    {
+      std::lock_guard lock(mutex);
+      if (pending_pivot) {
+        estimator.set_pivot(*pending_pivot);
+        pending_pivot.reset();
+      }
+    }
+    std::optional<Estimate> e;
+    if (r.ok()) e = estimator.update(readings, now);
+    {
+      std::lock_guard lock(mutex);
+      stats = estimator.stats();
+      if (!r.ok()) {
+        if (state != DevState::FAULT) {
+          supervisor.abandon();
+          set_state(DevState::FAULT, std::string("drive: ") + to_string(r.status) + ": " + r.message +
+                                         ". Send Init once the controller answers again");
+        }
+      } else {
+        estimate = *e;
+        have_estimate = true;
+        if (!set_pose_known && estimate.valid()) {
+          set_pose = estimate.pose;
+          set_pose_known = true;
+        }
+        const SupervisorOutcome outcome = supervisor.step(estimate, state);
+        apply(outcome);
+      }
+    }
+    notify();
+  }
+
+  void apply(const SupervisorOutcome& outcome) {
+    if (!outcome.new_state) return;
+    if (outcome.adopt_estimate_as_set_point && estimate.valid()) set_pose = estimate.pose;
+    set_state(*outcome.new_state, outcome.status);
+    if (outcome.persist) persist();
+  }
+
+  void notify() {
+    std::function<void()> l;
+    {
+      std::lock_guard lock(listener_mutex);
+      l = listener;
+    }
+    if (l) l();
+  }
+
+  DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
+};
+
+HexapodDevice::HexapodDevice(config::HexapodConfig config, std::unique_ptr<Drive> drive, HexapodDeviceOptions options)
+    : impl_(std::make_unique<Impl>(std::move(config), std::move(drive), options)), options_(std::move(options)) {}
+
+HexapodDevice::~HexapodDevice() { shutdown(); }
+
+Status HexapodDevice::start() {
+  Impl& d = *impl_;
+  {
+    std::lock_guard lock(d.mutex);
+    d.restore_properties();
+    DriveResult r = d.drive->configure(d.config);
+    if (r.ok()) r = d.drive->activate();
+    if (!r.ok()) {
+      d.set_state(DevState::FAULT, std::string("drive ") + d.drive->describe() + ": " + r.message +
+                                       ". Fix the connection or configuration, then send Init");
+    } else {
+      d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
+    }
+  }
+  d.running = true;
+  d.worker = std::thread([&d] { d.run_worker(); });
+  std::lock_guard lock(d.mutex);
+  if (d.state == DevState::FAULT) return Error{reason::kDriveError, d.status_text};
+  return ok_status();
+}
+
+void HexapodDevice::shutdown() {
+  Impl& d = *impl_;
+  if (!d.running.exchange(false)) return;
+  {
+    std::lock_guard lock(d.mutex);
+    if (d.state == DevState::MOVING) {
+      d.drive->stop();
+      d.supervisor.abandon();
+      d.set_state(DevState::ON, "stopped: the daemon is shutting down");
+    }
+    d.persist();
+  }
+  d.wake.notify_all();
+  if (d.worker.joinable()) d.worker.join();
+}
+
+DevState HexapodDevice::state() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->state;
+}
+
+std::string HexapodDevice::status() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->status_text;
+}
+
+Estimate HexapodDevice::estimate() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->estimate;
+}
+
+void HexapodDevice::set_update_listener(std::function<void()> listener) {
+  std::lock_guard lock(impl_->listener_mutex);
+  impl_->listener = std::move(listener);
+}
+
+std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
+  const Impl& d = *impl_;
+  std::vector<AttributeInfo> out;
+  for (int a = 0; a < 6; ++a) {
+    AttributeInfo info;
+    info.name = std::string(kin::kAxisNames[a]);
+    info.type = "double";
+    info.writable = true;
+    info.unit = kin::is_angular(a) ? "deg" : "mm";
+    info.format = kin::is_angular(a) ? "%.7f" : "%.6f";
+    static const char* kDescriptions[6] = {"lateral position", "longitudinal position (beam direction)",
+                                           "vertical position", "roll about y", "pitch about x", "yaw about z"};
+    info.description = std::string(kDescriptions[a]) + " (estimate from the leg encoders); write to move";
+    info.min_value = to_protocol(a, d.config.workspace.axes[a].min);
+    info.max_value = to_protocol(a, d.config.workspace.axes[a].max);
+    // Warn in the last 5 % of the range, as an operator would want before a limit.
+    const double span = *info.max_value - *info.min_value;
+    info.min_warning = *info.min_value + 0.05 * span;
+    info.max_warning = *info.max_value - 0.05 * span;
+    info.min_alarm = info.min_value;
+    info.max_alarm = info.max_value;
+    out.push_back(info);
+  }
+  auto add = [&](std::string name, std::string type, bool writable, std::string unit, std::string description) {
+    AttributeInfo info;
+    info.name = std::move(name);
+    info.type = std::move(type);
+    info.writable = writable;
+    info.unit = std::move(unit);
+    info.format = "%.6f";
+    info.description = std::move(description);
+    out.push_back(info);
+    return &out.back();
+  };
+  add("position", "double[6]", true, "mm,deg", "x, y, z (mm), theta, phi, psi (deg); write to move all six");
+  add("leg_lengths", "double[6]", false, "mm", "absolute leg lengths from the encoders");
+  add("leg_deltas", "double[6]", false, "mm", "leg length minus the length at zero, from the encoders");
+  add("leg_errors", "double[6]", false, "um", "encoder minus reference leg position");
+  add("pivot", "double[3]", true, "mm", "rotation centre in the platform frame");
+  auto* v = add("velocity", "double", true, "mm/s", "leg speed limit for moves");
+  v->min_value = 0;
+  v->max_value = d.config.legs.max_speed;
+  auto* a = add("acceleration", "double", true, "mm/s^2", "leg acceleration limit for moves");
+  a->min_value = 0;
+  a->max_value = d.config.legs.max_acceleration;
+  add("homed", "bool", false, "", "leg positions are known (homed in this power cycle)");
+  add("State", "state", false, "", "device state");
+  add("Status", "string", false, "", "device status text");
+  add("limit_switches", "string[6]", false, "", "per leg: '', 'reverse' or 'forward' when a switch is active");
+  add("estimate_rate", "double", false, "Hz", "achieved rate of the forward-kinematics worker");
+  add("fk_solve_time", "double", false, "us", "last forward-kinematics solve time (mean and max in diagnostics)");
+  add("diagnostics", "json", false, "", "estimator, supervisor and drive statistics");
+  add("move", "json", false, "", "the active or last move: plan, phase, corrections");
+  return out;
+}
+
+std::vector<CommandInfo> HexapodDevice::command_infos() const {
+  return {
+      {"Init", "void", "string", "re-initialise: reconnect and configure the drive, clear a fault whose cause is gone", true},
+      {"On", "void", "string", "motors on", true},
+      {"Off", "void", "string", "motors off (the platform holds by its gearboxes)", true},
+      {"MoveTo", "{axis: value} or double[6] (mm, deg)", "plan", "absolute straight-line move of any subset of axes", true},
+      {"MoveRelative", "{axis: delta} or double[6] (mm, deg)", "plan", "relative move from the set position", true},
+      {"CheckMove", "{axis: value} or double[6] (mm, deg)", "{reachable, reasons}", "whether a pose is reachable; moves nothing", false},
+      {"Stop", "void", "string", "orderly stop of all legs together", false},
+      {"Abort", "void", "string", "immediate stop of all legs", false},
+      {"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
+      {"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
+      {"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true},
+      {"State", "void", "string", "the device state", false},
+      {"Status", "void", "string", "the device status text", false},
+  };
+}
+
+Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
+  Impl& d = *impl_;
+  std::lock_guard lock(d.mutex);
+  AttributeReading out;
+  out.time = d.have_estimate ? d.estimate.wall_time : wall_now();
+  const bool moving = d.state == DevState::MOVING;
+  const bool valid = d.have_estimate && d.estimate.valid();
+  const int a = axis_index(attribute);
+  if (a >= 0) {
+    const double v = to_protocol(a, d.estimate.pose.vector()[a]);
+    out.value = valid ? Json(v) : Json(nullptr);
+    out.w_value = to_protocol(a, d.set_pose.vector()[a]);
+    const auto& r = d.config.workspace.axes[a];
+    const double span = r.max - r.min;
+    const double internal = d.estimate.pose.vector()[a];
+    if (!valid) out.quality = Quality::INVALID;
+    else if (moving) out.quality = Quality::CHANGING;
+    else if (internal > r.max || internal < r.min) out.quality = Quality::ALARM;
+    else if (internal > r.max - 0.05 * span || internal < r.min + 0.05 * span) out.quality = Quality::WARNING;
+    return out;
+  }
+  auto quality_of_estimate = [&] { return !valid ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
+  if (attribute == "position") {
+    out.value = valid ? pose_json(d.estimate.pose) : Json(nullptr);
+    out.w_value = pose_json(d.set_pose);
+    out.quality = quality_of_estimate();
+  } else if (attribute == "leg_lengths") {
+    out.value = legs_json(d.estimate.legs.encoder + d.config.geometry.length_at_zero);
+    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+  } else if (attribute == "leg_deltas") {
+    out.value = legs_json(d.estimate.legs.encoder);
+    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+  } else if (attribute == "leg_errors") {
+    out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot), 1e3);
+    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+  } else if (attribute == "pivot") {
+    out.value = Json{d.pivot.x(), d.pivot.y(), d.pivot.z()};
+    out.w_value = out.value;
+  } else if (attribute == "velocity") {
+    out.value = d.speed;
+    out.w_value = d.speed;
+  } else if (attribute == "acceleration") {
+    out.value = d.acceleration;
+    out.w_value = d.acceleration;
+  } else if (attribute == "homed") {
+    out.value = d.homed();
+  } else if (attribute == "State") {
+    out.value = to_string(d.state);
+  } else if (attribute == "Status") {
+    out.value = d.status_text;
+  } else if (attribute == "limit_switches") {
+    Json s = Json::array();
+    for (int i = 0; i < 6; ++i)
+      s.push_back(d.estimate.legs.reverse_limit[i] ? "reverse" : d.estimate.legs.forward_limit[i] ? "forward" : "");
+    out.value = s;
+  } else if (attribute == "estimate_rate") {
+    out.value = d.stats.rate_hz;
+  } else if (attribute == "fk_solve_time") {
+    out.value = d.stats.last_solve_seconds * 1e6;
+  } else if (attribute == "diagnostics") {
+    out.value = Json{{"estimator",
+                      {{"solves", d.stats.solves},
+                       {"failures", d.stats.failures},
+                       {"rate_hz", d.stats.rate_hz},
+                       {"last_solve_us", d.stats.last_solve_seconds * 1e6},
+                       {"mean_solve_us", d.stats.mean_solve_seconds * 1e6},
+                       {"max_solve_us", d.stats.max_solve_seconds * 1e6},
+                       {"last_status", kin::to_string(d.estimate.status)},
+                       {"last_iterations", d.estimate.iterations},
+                       {"last_residual_mm", d.estimate.residual}}},
+                     {"supervisor", d.supervisor.diagnostics()},
+                     {"drive", d.drive->describe()}};
+  } else if (attribute == "move") {
+    out.value = d.supervisor.move_json();
+  } else {
+    return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name +
+                                                " (try: list, or x y z theta phi psi position leg_lengths ...)"};
+  }
+  return out;
+}
+
+Status HexapodDevice::write(const std::string& attribute, const Json& value) {
+  Impl& d = *impl_;
+  const int a = axis_index(attribute);
+  if (a >= 0) {
+    auto r = command("MoveTo", Json{{attribute, value}});
+    if (!r) return r.error();
+    return ok_status();
+  }
+  if (attribute == "position") {
+    if (!value.is_array()) return Error{reason::kInvalidValue, "position takes 6 numbers (x, y, z mm, theta, phi, psi deg)"};
+    auto r = command("MoveTo", value);
+    if (!r) return r.error();
+    return ok_status();
+  }
+  if (attribute == "pivot") {
+    auto r = command("SetPivot", value);
+    if (!r) return r.error();
+    return ok_status();
+  }
+  if (attribute == "velocity" || attribute == "acceleration") {
+    const auto n = finite_number(value);
+    if (!n) return not_finite(attribute, value);
+    std::lock_guard lock(d.mutex);
+    const bool is_speed = attribute == "velocity";
+    const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
+    const char* unit = is_speed ? "mm/s" : "mm/s^2";
+    if (*n <= 0) return Error{reason::kOutOfRange, fmt::format("{} = {} {} must be above 0", attribute, *n, unit)};
+    if (*n > max)
+      return Error{reason::kOutOfRange,
+                   fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
+    if (d.state == DevState::MOVING)
+      return Error{reason::kNotAllowed, attribute + " cannot change during a move: Stop or wait for it"};
+    (is_speed ? d.speed : d.acceleration) = *n;
+    d.persist();
+    return ok_status();
+  }
+  for (const auto& info : attribute_infos())
+    if (info.name == attribute) return Error{reason::kReadOnly, "attribute '" + attribute + "' is read-only"};
+  return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name};
+}
+
+Result<Json> HexapodDevice::command(const std::string& command, const Json& argument) {
+  Impl& d = *impl_;
+  std::unique_lock lock(d.mutex);
+  if (command == "State") return Json(to_string(d.state));
+  if (command == "Status") return Json(d.status_text);
+  if (command == "MoveTo" || command == "MoveRelative") {
+    if (auto refusal = d.motion_refusal()) return *refusal;
+    auto target = d.target_from(argument, d.set_pose, command == "MoveRelative");
+    if (!target) return target.error();
+    return d.move_to(target.value());
+  }
+  if (command == "CheckMove") return d.check_move(argument);
+  if (command == "Stop" || command == "Abort") {
+    const bool abort = command == "Abort";
+    const DriveResult r = abort ? d.drive->abort() : d.drive->stop();
+    const bool was_moving = d.state == DevState::MOVING;
+    d.supervisor.request_stop(abort);
+    if (!r.ok()) {
+      d.set_state(DevState::FAULT, std::string(abort ? "Abort" : "Stop") + " failed: " + r.message);
+      return Error{reason::kDriveError, d.status_text};
+    }
+    if (was_moving) d.set_state(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
+    return Json(abort ? "aborted" : "stopping");
+  }
+  if (command == "SetPivot") {
+    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
+    if (!argument.is_array() || argument.size() != 3)
+      return Error{reason::kInvalidValue, "SetPivot takes [x, y, z] in mm (platform frame), got " + argument.dump()};
+    kin::Vec3 p;
+    for (int i = 0; i < 3; ++i) {
+      auto n = finite_number(argument[i]);
+      if (!n) return not_finite("pivot[" + std::to_string(i) + "]", argument[i]);
+      if (std::abs(*n) > 2000) return Error{reason::kOutOfRange, fmt::format("pivot[{}] = {} mm is beyond 2000 mm", i, *n)};
+      p[i] = *n;
+    }
+    d.pivot = p;
+    d.pending_pivot = p;
+    // The pose coordinates depend on the pivot: the set point follows the estimate.
+    d.set_pose_known = false;
+    d.persist();
+    return Json("pivot set");
+  }
+  if (command == "On") {
+    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "already on and moving"};
+    if (d.state == DevState::FAULT) return Error{reason::kNotAllowed, "device is in FAULT: " + d.status_text + ". Send Init"};
+    const DriveResult r = d.drive->activate();
+    if (!r.ok()) return Error{reason::kDriveError, "motors on failed: " + r.message};
+    d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
+    return Json("on");
+  }
+  if (command == "Off") {
+    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+    const DriveResult r = d.drive->deactivate();
+    if (!r.ok()) return Error{reason::kDriveError, "motors off failed: " + r.message};
+    d.set_state(DevState::OFF, "motors off: send On to move again");
+    return Json("off");
+  }
+  if (command == "Init" || command == "Reset") {
+    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+    d.supervisor.abandon();
+    DriveResult r = drive_ok();
+    if (command == "Init") {
+      d.set_state(DevState::INIT, "initialising the drive");
+      r = d.drive->configure(d.config);
+      if (r.ok()) r = d.drive->activate();
+    }
+    if (!r.ok()) {
+      d.set_state(DevState::FAULT, "Init failed: " + r.message);
+      return Error{reason::kDriveError, d.status_text};
+    }
+    if (auto still = d.supervisor.standing_fault(d.estimate)) {
+      d.set_state(DevState::FAULT, *still);
+      return Error{reason::kNotAllowed, "the cause is still there: " + *still};
+    }
+    d.set_pose_known = false;
+    d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
+    return Json(d.status_text);
+  }
+  if (command == "Home") {
+    if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {
+      if (refusal->reason != reason::kNotAllowed || d.state != DevState::ALARM) return *refusal;
+    }
+    auto started = d.supervisor.start_homing(d.estimate, d.pivot, d.speed, d.acceleration);
+    if (!started) return started.error();
+    d.set_state(DevState::MOVING, started.value());
+    return Json(started.value());
+  }
+  return Error{reason::kUnknownCommand, "no command '" + command + "' on " + d.options.name +
+                                            " (commands: Init On Off MoveTo MoveRelative CheckMove Stop Abort Home "
+                                            "SetPivot Reset State Status)"};
+}
+
+}  // namespace hexapod::dev

@@ -1,0 +1,544 @@
+#include "hexapod/devices/move_supervisor.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <limits>
+
+#include "hexapod/devices/hexapod_device.hpp"
+#include "hexapod/kinematics/inverse.hpp"
+#include "plan_adapter.hpp"
+
+namespace hexapod::dev {
+
+namespace {
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Homing speeds as fractions of the leg speed limit: fast towards the switch,
+// slow onto the index so that the edge is caught within one servo sample.
+constexpr double kHomingApproachFraction = 1.0;
+constexpr double kHomingIndexSpeed = 0.1;  // mm/s
+// Above the index, the legs gather at this z before the synchronized move home.
+constexpr double kHomingGatherFractionOfZMin = 0.95;
+// A leg resting this far inside its stroke with an active switch has a broken wire.
+constexpr double kSwitchWireMargin = 0.5;  // mm
+
+std::string pose_text(const kin::Pose& p) {
+  const auto v = kin::pose_to_mm_deg(p);
+  return fmt::format("({:.6g}, {:.6g}, {:.6g} mm, {:.6g}, {:.6g}, {:.6g} deg)", v[0], v[1], v[2], v[3], v[4], v[5]);
+}
+
+double leg_worst(const LegVector& v) { return v.cwiseAbs().maxCoeff(); }
+
+// The largest |error| / threshold over the six axes, and which axis it is.
+std::pair<double, int> pose_ratio(const kin::PoseVector& error, const kin::PoseVector& threshold) {
+  double worst = 0;
+  int axis = 0;
+  for (int a = 0; a < 6; ++a) {
+    const double r = std::abs(error[a]) / threshold[a];
+    if (r > worst) {
+      worst = r;
+      axis = a;
+    }
+  }
+  return {worst, axis};
+}
+
+std::string axis_error_text(int axis, double error) {
+  return kin::is_angular(axis) ? fmt::format("{} error {:.3g} urad", kin::kAxisNames[axis], error * 1e6)
+                               : fmt::format("{} error {:.3g} um", kin::kAxisNames[axis], error * 1e3);
+}
+}  // namespace
+
+const char* to_string(Phase p) {
+  switch (p) {
+    case Phase::idle: return "idle";
+    case Phase::executing: return "executing";
+    case Phase::recovering: return "recovering";
+    case Phase::settling: return "settling";
+    case Phase::stopping: return "stopping";
+    case Phase::homing: return "homing";
+  }
+  return "idle";
+}
+
+const char* to_string(HomingStep s) {
+  switch (s) {
+    case HomingStep::none: return "none";
+    case HomingStep::move_down: return "move_down";
+    case HomingStep::to_reverse: return "to_reverse_limit";
+    case HomingStep::find_index: return "find_index";
+    case HomingStep::index_to_home: return "index_to_home";
+    case HomingStep::move_home: return "move_home";
+  }
+  return "none";
+}
+
+struct MoveSupervisor::Active {
+  plan::PlanPtr plan;
+  kin::Pose target;
+  kin::Vec3 pivot = kin::Vec3::Zero();
+  double speed = 0;
+  double acceleration = 0;
+  double command_time = kNaN;  // drive time when the move was commanded
+  double start_time = kNaN;    // drive time when the present plan started
+  double settle_start = kNaN;
+  int corrections = 0;
+  int recoveries = 0;
+  bool stop_is_abort = false;
+  std::array<bool, 6> switch_active_at_start{};
+  // Largest deviations from the reference during the move, in units of the axis
+  // resolution (as the thesis' table 4.1), and of the legs in mm.
+  std::array<double, 6> max_dynamic_error{};
+  double max_leg_error = 0;
+  std::array<double, 6> final_error{};
+  // Homing
+  bool homing = false;
+  double homing_step_start = kNaN;
+};
+
+MoveSupervisor::MoveSupervisor(const config::HexapodConfig& config, Drive& drive, const HexapodDeviceOptions& options)
+    : config_(config), drive_(drive), options_(options), static_(config.static_thresholds),
+      dynamic_(config.dynamic_thresholds) {}
+
+MoveSupervisor::~MoveSupervisor() = default;
+
+Json MoveSupervisor::thresholds_json() const {
+  auto one = [](const config::Thresholds& t) {
+    Json pose = Json::array();
+    for (int a = 0; a < 6; ++a) pose.push_back(t.pose[a] * (a >= 3 ? 1e6 : 1e3));
+    return Json{{"pose_um_urad", pose}, {"leg_um", t.leg * 1e3}};
+  };
+  return Json{{"static", one(static_)}, {"dynamic", one(dynamic_)}};
+}
+
+void MoveSupervisor::restore_thresholds(const Json& j) {
+  auto one = [](const Json& s, config::Thresholds& t) {
+    const auto pose = s.at("pose_um_urad").get<std::array<double, 6>>();
+    const double leg = s.at("leg_um").get<double>();
+    config::Thresholds parsed;
+    for (int a = 0; a < 6; ++a) {
+      if (!(pose[a] > 0)) throw std::runtime_error("thresholds must be > 0");
+      parsed.pose[a] = pose[a] * (a >= 3 ? 1e-6 : 1e-3);
+    }
+    if (!(leg > 0)) throw std::runtime_error("thresholds must be > 0");
+    parsed.leg = leg * 1e-3;
+    t = parsed;
+  };
+  one(j.at("static"), static_);
+  one(j.at("dynamic"), dynamic_);
+}
+
+std::optional<double> MoveSupervisor::estimate_duration(const kin::Pose& from, const kin::Pose& to,
+                                                        const kin::Vec3& pivot, double speed,
+                                                        double acceleration) const {
+  auto p = plan::make(config_, {from, to, pivot, speed, acceleration, last_direction_, std::nullopt});
+  if (!p) return std::nullopt;
+  return plan::duration(*p.value());
+}
+
+Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
+  Active& a = *active_;
+  auto p = plan::make(config_, {now.pose, target, a.pivot, a.speed, a.acceleration, last_direction_, now.legs.motor_steps});
+  if (!p) return p.error();
+  // Moving away from an active limit switch is allowed; further into it is not.
+  const auto dirs = plan::directions(*p.value());
+  for (int i = 0; i < 6; ++i) {
+    if (now.legs.reverse_limit[i] && dirs[i] < 0)
+      return Error{reason::kOutOfRange, fmt::format("leg {} is on its reverse limit switch: this move would drive it "
+                                                    "further down; only moves that lengthen leg {} are allowed",
+                                                    i + 1, i + 1)};
+    if (now.legs.forward_limit[i] && dirs[i] > 0)
+      return Error{reason::kOutOfRange, fmt::format("leg {} is on its forward limit switch: this move would drive it "
+                                                    "further up; only moves that shorten leg {} are allowed",
+                                                    i + 1, i + 1)};
+  }
+  const DriveResult r = drive_.execute(*p.value());
+  if (!r.ok()) return Error{reason::kDriveError, std::string("the drive refused the move: ") + r.message};
+  LegReadings after;
+  a.start_time = drive_.read(after).ok() ? after.time : now.legs.time;
+  if (std::isnan(a.command_time)) a.command_time = a.start_time;
+  a.plan = p.value();
+  for (int i = 0; i < 6; ++i) {
+    if (a.plan->end_directions[i] != 0) last_direction_[i] = a.plan->end_directions[i];
+    a.switch_active_at_start[i] = now.legs.reverse_limit[i] || now.legs.forward_limit[i];
+  }
+  phase_ = Phase::executing;
+  MoveStart start;
+  start.plan = plan::to_json(*a.plan);
+  start.description = fmt::format("moving to {} in {:.3f} s", pose_text(target), plan::duration(*a.plan));
+  return start;
+}
+
+Result<MoveStart> MoveSupervisor::start_move(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
+                                             double speed, double acceleration) {
+  if (phase_ != Phase::idle) return Error{reason::kNotAllowed, fmt::format("busy ({})", to_string(phase_))};
+  active_ = std::make_unique<Active>();
+  active_->target = target;
+  active_->pivot = pivot;
+  active_->speed = speed;
+  active_->acceleration = acceleration;
+  auto started = launch(now, target);
+  if (!started) {
+    active_.reset();
+    phase_ = Phase::idle;
+    return started.error();
+  }
+  ++counters_.moves;
+  spdlog::info("{}: {}", options_.name, started.value().description);
+  return started;
+}
+
+void MoveSupervisor::request_stop(bool abort) {
+  if (phase_ == Phase::idle) return;
+  ++(abort ? counters_.aborts : counters_.stops);
+  if (active_) active_->stop_is_abort = abort;
+  phase_ = Phase::stopping;
+  homing_step_ = HomingStep::none;
+}
+
+void MoveSupervisor::abandon() {
+  phase_ = Phase::idle;
+  homing_step_ = HomingStep::none;
+  active_.reset();
+}
+
+SupervisorOutcome MoveSupervisor::fail(const std::string& why) {
+  drive_.abort();
+  ++counters_.faults;
+  spdlog::error("{}: FAULT: {}", options_.name, why);
+  last_move_["result"] = "fault: " + why;
+  phase_ = Phase::idle;
+  homing_step_ = HomingStep::none;
+  active_.reset();
+  return SupervisorOutcome{DevState::FAULT, why, true, false};
+}
+
+SupervisorOutcome MoveSupervisor::finish(DevState state, const std::string& status, bool adopt) {
+  phase_ = Phase::idle;
+  homing_step_ = HomingStep::none;
+  last_move_ = move_json();
+  last_move_["result"] = status;
+  active_.reset();
+  return SupervisorOutcome{state, status, adopt, true};
+}
+
+std::optional<std::string> MoveSupervisor::standing_fault(const Estimate& e) const {
+  for (int i = 0; i < 6; ++i) {
+    if (e.legs.reverse_limit[i] && e.legs.forward_limit[i])
+      return fmt::format("leg {}: both limit switches read active at once: a broken wire or connector (switches are "
+                         "normally closed). Check the cabling of leg {}",
+                         i + 1, i + 1);
+    if (!drive_.positions_known() || e.legs.any_moving()) continue;
+    const double pos = e.legs.encoder[i];
+    if (e.legs.reverse_limit[i] && pos > config_.legs.reverse_limit_switch[i] + kSwitchWireMargin)
+      return fmt::format("leg {}: reverse limit switch reads active at {:.4f} mm, {:.3f} mm away from the switch: "
+                         "broken wire (normally closed). Check the cabling of leg {}",
+                         i + 1, pos, pos - config_.legs.reverse_limit_switch[i], i + 1);
+    if (e.legs.forward_limit[i] && pos < config_.legs.forward_limit_switch[i] - kSwitchWireMargin)
+      return fmt::format("leg {}: forward limit switch reads active at {:.4f} mm, {:.3f} mm away from the switch: "
+                         "broken wire (normally closed). Check the cabling of leg {}",
+                         i + 1, pos, config_.legs.forward_limit_switch[i] - pos, i + 1);
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> MoveSupervisor::limit_problem(const Estimate& e) const {
+  const auto dirs = active_ && active_->plan ? plan::directions(*active_->plan) : std::array<int, 6>{};
+  for (int i = 0; i < 6; ++i) {
+    const bool at_start = active_ && active_->switch_active_at_start[i];
+    if (e.legs.reverse_limit[i] && (!at_start || dirs[i] < 0))
+      return fmt::format("leg {} reverse limit switch hit: all legs stopped; moves that lengthen leg {} are allowed",
+                         i + 1, i + 1);
+    if (e.legs.forward_limit[i] && (!at_start || dirs[i] > 0))
+      return fmt::format("leg {} forward limit switch hit: all legs stopped; moves that shorten leg {} are allowed",
+                         i + 1, i + 1);
+  }
+  return std::nullopt;
+}
+
+SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
+  if (phase_ == Phase::homing) return step_homing(e);
+  if (phase_ != Phase::idle) return step_motion(e);
+  // At rest: a switch that cannot be active is a fault; an active one is an alarm.
+  if (state == DevState::FAULT || state == DevState::OFF || state == DevState::INIT) return {};
+  if (auto f = standing_fault(e)) {
+    ++counters_.faults;
+    return SupervisorOutcome{DevState::FAULT, *f, false, false};
+  }
+  bool any_switch = false;
+  for (int i = 0; i < 6; ++i) any_switch = any_switch || e.legs.reverse_limit[i] || e.legs.forward_limit[i];
+  if (any_switch && state != DevState::ALARM) {
+    for (int i = 0; i < 6; ++i) {
+      if (e.legs.reverse_limit[i] || e.legs.forward_limit[i])
+        return SupervisorOutcome{DevState::ALARM,
+                                 fmt::format("leg {} is on its {} limit switch: move away from it", i + 1,
+                                             e.legs.reverse_limit[i] ? "reverse" : "forward"),
+                                 false, false};
+    }
+  }
+  if (!any_switch && state == DevState::ALARM) {
+    return SupervisorOutcome{drive_.positions_known() ? DevState::ON : DevState::STANDBY,
+                             "limit switches clear: ready", false, false};
+  }
+  return {};
+}
+
+SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
+  Active& a = *active_;
+  if (phase_ == Phase::stopping) {
+    if (e.legs.any_moving()) return {};
+    const bool abort = a.stop_is_abort;
+    return finish(drive_.positions_known() ? DevState::ON : DevState::STANDBY,
+                  abort ? "aborted: all legs stopped at once" : "stopped: all legs decelerated together", true);
+  }
+  if (phase_ != Phase::recovering) {
+    if (auto problem = limit_problem(e)) {
+      drive_.abort();
+      ++counters_.limit_hits;
+      spdlog::warn("{}: {}", options_.name, *problem);
+      return finish(DevState::ALARM, *problem, true);
+    }
+  }
+  if (!e.valid()) {
+    return fail(std::string("forward kinematics failed during the move (") + std::string(kin::to_string(e.status)) +
+                "): the pose is unknown, motion stopped. Check the encoders, then Init");
+  }
+  const double t = e.legs.time - a.start_time;
+  switch (phase_) {
+    case Phase::executing: {
+      const LegVector leg_error = e.legs.encoder - plan::reference_legs(*a.plan, t);
+      const kin::PoseVector pose_error = e.pose.vector() - plan::reference_pose(*a.plan, t).vector();
+      for (int ax = 0; ax < 6; ++ax)
+        a.max_dynamic_error[ax] = std::max(a.max_dynamic_error[ax], std::abs(pose_error[ax]) / config_.axes[ax].resolution);
+      a.max_leg_error = std::max(a.max_leg_error, leg_worst(leg_error));
+      const auto [pose_worst, axis] = pose_ratio(pose_error, dynamic_.pose);
+      int worst_leg = 0;
+      leg_error.cwiseAbs().maxCoeff(&worst_leg);
+      const bool leg_bad = std::abs(leg_error[worst_leg]) > dynamic_.leg;
+      if (leg_bad || pose_worst > 1.0) {
+        const std::string what =
+            leg_bad ? fmt::format("leg {} error {:.2f} um is beyond the dynamic threshold {:.2f} um", worst_leg + 1,
+                                  leg_error[worst_leg] * 1e3, dynamic_.leg * 1e3)
+                    : fmt::format("{} is beyond the dynamic threshold", axis_error_text(axis, pose_error[axis]));
+        ++a.recoveries;
+        ++counters_.dynamic_recoveries;
+        if (a.recoveries > options_.max_correction_tries)
+          return fail(fmt::format("{} again after {} stop-and-replan tries: a leg does not follow its motor (stalled "
+                                  "leg, missed steps or encoder fault). Check leg {}, then Init",
+                                  what, a.recoveries - 1, worst_leg + 1));
+        spdlog::warn("{}: {}: stopping all legs to re-plan (try {})", options_.name, what, a.recoveries);
+        drive_.stop();
+        phase_ = Phase::recovering;
+        return {};
+      }
+      if (t >= plan::duration(*a.plan) && !e.legs.any_moving()) {
+        phase_ = Phase::settling;
+        a.settle_start = e.legs.time;
+      }
+      return {};
+    }
+    case Phase::recovering: {
+      if (e.legs.any_moving()) return {};
+      auto relaunched = launch(e, a.target);
+      if (!relaunched) return fail("re-planning after a stop failed: " + relaunched.error().desc);
+      return {};
+    }
+    case Phase::settling: {
+      if (e.legs.any_moving()) return {};
+      const LegVector target_legs = kin::leg_deltas(config_.geometry, a.target, a.pivot);
+      const LegVector leg_error = e.legs.encoder - target_legs;
+      const kin::PoseVector pose_error = e.pose.vector() - a.target.vector();
+      const auto [pose_worst, axis] = pose_ratio(pose_error, static_.pose);
+      // One encoder count of quantisation is allowed on top of t2 (t2 is one count on the M3).
+      const double leg_allowance = static_.leg + 0.5 / config_.legs.encoder_counts_per_mm;
+      if (leg_worst(leg_error) <= leg_allowance && pose_worst <= 1.0) {
+        for (int ax = 0; ax < 6; ++ax) a.final_error[ax] = std::abs(pose_error[ax]) / config_.axes[ax].resolution;
+        ++counters_.completed;
+        const double elapsed = e.legs.time - a.command_time;
+        return finish(drive_.positions_known() ? DevState::ON : DevState::STANDBY,
+                      fmt::format("move complete in {:.3f} s ({} corrections)", elapsed, a.corrections), false);
+      }
+      if (a.corrections >= options_.max_correction_tries)
+        return fail(fmt::format("not inside the static thresholds after {} corrections: leg error {:.3f} um, {}. "
+                                "A leg does not follow its motor; check the legs, then Init",
+                                a.corrections, leg_worst(leg_error) * 1e3, axis_error_text(axis, pose_error[axis])));
+      if (e.legs.time - a.settle_start > options_.settle_timeout_s)
+        return fail(fmt::format("not inside the static thresholds {:.1f} s after the plan ended", options_.settle_timeout_s));
+      const DriveResult r = drive_.move_legs(target_legs, a.speed, a.acceleration);
+      if (!r.ok()) return fail("a correction move was refused: " + r.message);
+      note_directions(target_legs - e.legs.encoder);
+      ++a.corrections;
+      ++counters_.corrections;
+      spdlog::debug("{}: correction {}: leg error {:.3f} um", options_.name, a.corrections, leg_worst(leg_error) * 1e3);
+      return {};
+    }
+    default:
+      return {};
+  }
+}
+
+Result<std::string> MoveSupervisor::start_homing(const Estimate& now, const kin::Vec3& pivot, double speed,
+                                                 double acceleration) {
+  if (phase_ != Phase::idle) return Error{reason::kNotAllowed, fmt::format("busy ({})", to_string(phase_))};
+  if (auto f = standing_fault(now)) return Error{reason::kNotAllowed, "cannot home: " + *f};
+  for (int i = 0; i < 6; ++i) {
+    if (now.legs.forward_limit[i] && now.legs.reverse_limit[i])
+      return Error{reason::kNotAllowed, fmt::format("cannot home: leg {} reads both switches active", i + 1)};
+  }
+  active_ = std::make_unique<Active>();
+  active_->homing = true;
+  active_->pivot = pivot;
+  active_->speed = speed;
+  active_->acceleration = acceleration;
+  active_->target = kin::Pose{};
+  active_->command_time = now.legs.time;
+  phase_ = Phase::homing;
+  homing_step_ = HomingStep::move_down;
+  ++counters_.homings;
+  drive_.set_positions_known(false);
+  // Steps 1 and 2 as one motion: every leg shortens at the same speed, so the
+  // platform goes down without tilting until the first leg reaches its switch;
+  // the controller stops each leg at its own reverse limit.
+  LegVector speeds = LegVector::Constant(-speed * kHomingApproachFraction);
+  note_directions(speeds);
+  const DriveResult r = drive_.jog(speeds);
+  if (!r.ok()) {
+    abandon();
+    return Error{reason::kDriveError, "homing could not start: " + r.message};
+  }
+  active_->homing_step_start = now.legs.time;
+  return std::string("homing: synchronized move down to the reverse limit switches");
+}
+
+SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
+  Active& a = *active_;
+  auto all_at_reverse = [&] {
+    for (int i = 0; i < 6; ++i)
+      if (!e.legs.reverse_limit[i] || e.legs.moving[i]) return false;
+    return true;
+  };
+  for (int i = 0; i < 6; ++i) {
+    if (e.legs.forward_limit[i]) return fail(fmt::format("homing: leg {} forward limit switch active while moving "
+                                                         "down: broken wire or reversed motor. Check leg {}", i + 1, i + 1));
+  }
+  switch (homing_step_) {
+    case HomingStep::move_down: {
+      bool any_at_limit = false;
+      for (int i = 0; i < 6; ++i) any_at_limit = any_at_limit || e.legs.reverse_limit[i];
+      if (any_at_limit) homing_step_ = HomingStep::to_reverse;
+      [[fallthrough]];
+    }
+    case HomingStep::to_reverse: {
+      if (e.legs.any_moving()) {
+        // A leg that stopped without reaching its switch did not travel: stalled.
+        for (int i = 0; i < 6; ++i)
+          if (!e.legs.moving[i] && !e.legs.reverse_limit[i] && homing_step_ == HomingStep::to_reverse &&
+              e.legs.stop_code[i] != StopCode::running && e.legs.stop_code[i] != StopCode::reverse_limit)
+            return fail(fmt::format("homing: leg {} stopped before its reverse limit switch", i + 1));
+        return {};
+      }
+      if (!all_at_reverse()) {
+        for (int i = 0; i < 6; ++i)
+          if (!e.legs.reverse_limit[i])
+            return fail(fmt::format("homing: leg {} stopped without reaching its reverse limit switch (stop code "
+                                    "{}): stalled leg or broken switch. Check leg {}, then Init",
+                                    i + 1, static_cast<int>(e.legs.stop_code[i]), i + 1));
+      }
+      homing_step_ = HomingStep::find_index;
+      std::array<bool, 6> all{};
+      all.fill(true);
+      const DriveResult r = drive_.find_index(all, kHomingIndexSpeed);
+      if (!r.ok()) return fail("homing: find index refused: " + r.message);
+      note_directions(LegVector::Constant(kHomingIndexSpeed));
+      return {};
+    }
+    case HomingStep::find_index: {
+      if (e.legs.any_moving()) return {};
+      for (int i = 0; i < 6; ++i)
+        if (e.legs.stop_code[i] != StopCode::find_edge_done && e.legs.stop_code[i] != StopCode::homing_done)
+          return fail(fmt::format("homing: leg {} did not find its index mark (stop code {}): check its encoder",
+                                  i + 1, static_cast<int>(e.legs.stop_code[i])));
+      // The index marks are calibrated positions: from here the legs are known.
+      DriveResult r = drive_.define_position(config_.legs.index_position);
+      if (r.ok()) r = drive_.set_positions_known(true);
+      if (!r.ok()) return fail("homing: defining the index positions failed: " + r.message);
+      homing_step_ = HomingStep::index_to_home;
+      kin::Pose gather;
+      gather.z = config_.workspace.axes[2].min * kHomingGatherFractionOfZMin;
+      const LegVector gather_legs = kin::leg_deltas(config_.geometry, gather, a.pivot);
+      r = drive_.move_legs(gather_legs, a.speed, a.acceleration);
+      if (!r.ok()) return fail("homing: index-to-home move refused: " + r.message);
+      note_directions(gather_legs - config_.legs.index_position);
+      return {};
+    }
+    case HomingStep::index_to_home: {
+      if (e.legs.any_moving()) return {};
+      if (!e.valid()) return fail("homing: forward kinematics failed after the index-to-home move");
+      homing_step_ = HomingStep::move_home;
+      phase_ = Phase::homing;
+      a.target = kin::Pose{};
+      auto launched = launch(e, a.target);
+      if (!launched) return fail("homing: the move home could not be planned: " + launched.error().desc);
+      phase_ = Phase::homing;  // launch() sets executing; the homing sequence keeps control
+      return {};
+    }
+    case HomingStep::move_home: {
+      const double t = e.legs.time - a.start_time;
+      if (t < plan::duration(*a.plan) || e.legs.any_moving()) return {};
+      // Hand over to the ordinary settling so that home ends inside the static thresholds.
+      phase_ = Phase::settling;
+      homing_step_ = HomingStep::none;
+      a.settle_start = e.legs.time;
+      return {};
+    }
+    case HomingStep::none:
+      break;
+  }
+  return {};
+}
+
+void MoveSupervisor::note_directions(const LegVector& travel) {
+  // Travel below a microstep does not turn the screw round.
+  const double tiny = 1.0 / config_.legs.motor_steps_per_mm;
+  for (int i = 0; i < 6; ++i)
+    if (std::abs(travel[i]) > tiny) last_direction_[i] = travel[i] > 0 ? 1 : -1;
+}
+
+LegVector MoveSupervisor::leg_errors(const Estimate& e, const kin::Pose& set_pose, const kin::Vec3& pivot) const {
+  if (active_ && active_->plan && phase_ == Phase::executing)
+    return e.legs.encoder - plan::reference_legs(*active_->plan, e.legs.time - active_->start_time);
+  return e.legs.encoder - kin::leg_deltas(config_.geometry, set_pose, pivot);
+}
+
+Json MoveSupervisor::move_json() const {
+  if (!active_) return last_move_;
+  const Active& a = *active_;
+  Json j{{"phase", to_string(phase_)},
+         {"homing_step", to_string(homing_step_)},
+         {"target", kin::pose_to_mm_deg(a.target)},
+         {"corrections", a.corrections},
+         {"recoveries", a.recoveries},
+         {"max_dynamic_error_resolutions", a.max_dynamic_error},
+         {"final_error_resolutions", a.final_error},
+         {"max_leg_error_um", a.max_leg_error * 1e3}};
+  if (a.plan) j["plan"] = plan::to_json(*a.plan);
+  return j;
+}
+
+Json MoveSupervisor::diagnostics() const {
+  return Json{{"phase", to_string(phase_)},
+              {"homing_step", to_string(homing_step_)},
+              {"moves", counters_.moves},
+              {"completed", counters_.completed},
+              {"corrections", counters_.corrections},
+              {"dynamic_recoveries", counters_.dynamic_recoveries},
+              {"stops", counters_.stops},
+              {"aborts", counters_.aborts},
+              {"limit_hits", counters_.limit_hits},
+              {"faults", counters_.faults},
+              {"homings", counters_.homings},
+              {"thresholds", thresholds_json()}};
+}
+
+}  // namespace hexapod::dev

@@ -1,0 +1,83 @@
+#include "hexapod/devices/property_store.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+namespace hexapod::dev {
+
+namespace fs = std::filesystem;
+
+PropertyStore::PropertyStore(fs::path file) : file_(std::move(file)) {}
+
+namespace {
+std::optional<Json> read_json(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::stringstream text;
+  text << in.rdbuf();
+  Json j = Json::parse(text.str(), nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return std::nullopt;
+  return j;
+}
+
+fs::path with_suffix(const fs::path& p, const char* suffix) { return fs::path(p.string() + suffix); }
+
+Error io_error(const std::string& what, const fs::path& path, int err) {
+  return Error{reason::kInternal, what + " " + path.string() + ": " + std::strerror(err) +
+                                      " (the previous properties file is unchanged)"};
+}
+}  // namespace
+
+Result<Json> PropertyStore::load() const {
+  std::error_code ec;
+  const bool exists = fs::exists(file_, ec);
+  const bool backup_exists = fs::exists(with_suffix(file_, ".bak"), ec);
+  if (!exists && !backup_exists) return Json::object();
+  if (auto j = read_json(file_)) return *j;
+  if (auto j = read_json(with_suffix(file_, ".bak"))) return *j;
+  return Error{reason::kInternal, "properties file " + file_.string() +
+                                      " and its .bak are unreadable or not JSON objects: fix or remove them"};
+}
+
+Status PropertyStore::save(const Json& properties) const {
+  std::error_code ec;
+  if (file_.has_parent_path()) fs::create_directories(file_.parent_path(), ec);
+  const fs::path tmp = with_suffix(file_, ".tmp");
+  const std::string text = properties.dump(2) + "\n";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return io_error("cannot create", tmp, errno);
+  std::size_t written = 0;
+  while (written < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return io_error("cannot write", tmp, err);
+    }
+    written += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    return io_error("cannot flush", tmp, err);
+  }
+  if (fs::exists(file_, ec)) {
+    // Keep the version being replaced; a failure here only loses the backup.
+    fs::copy_file(file_, with_suffix(file_, ".bak"), fs::copy_options::overwrite_existing, ec);
+  }
+  if (::rename(tmp.c_str(), file_.c_str()) != 0) {
+    const int err = errno;
+    ::unlink(tmp.c_str());
+    return io_error("cannot replace", file_, err);
+  }
+  return ok_status();
+}
+
+}  // namespace hexapod::dev

@@ -1,0 +1,145 @@
+#include "daemon_config.hpp"
+
+#include <fstream>
+#include <sstream>
+
+#include "hexapod/config/json_fields.hpp"
+
+namespace hexapod::daemon {
+
+namespace {
+
+using config::FieldError;
+using config::Fields;
+using nlohmann::json;
+
+std::optional<json> read_json(const std::filesystem::path& file, std::string& error) {
+  std::ifstream in(file);
+  if (!in) {
+    error = "cannot open " + file.string();
+    return std::nullopt;
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  json j = json::parse(text.str(), nullptr, false);
+  if (j.is_discarded()) {
+    error = file.string() + ": not valid JSON (truncated or malformed)";
+    return std::nullopt;
+  }
+  return j;
+}
+
+void parse_server(const Fields& f, server::ServerOptions& s) {
+  f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions", "io_threads",
+          "device_threads"});
+  s.bind_address = f.string_or("bind", s.bind_address);
+  s.port = static_cast<std::uint16_t>(f.integer_or("port", s.port, 0, 65535));
+  s.max_line_length = static_cast<std::size_t>(f.integer_or("max_line_length", static_cast<long>(s.max_line_length), 64, 1 << 24));
+  s.max_queued_events = static_cast<std::size_t>(f.integer_or("max_queued_events", static_cast<long>(s.max_queued_events), 1, 1 << 20));
+  s.idle_timeout = f.number_or("idle_timeout_s", s.idle_timeout);
+  if (s.idle_timeout < 0) f.fail("idle_timeout_s", "must be >= 0 (0: never)");
+  s.max_sessions = static_cast<std::size_t>(f.integer_or("max_sessions", static_cast<long>(s.max_sessions), 1, 100000));
+  s.io_threads = static_cast<int>(f.integer_or("io_threads", s.io_threads, 1, 64));
+  s.device_threads = static_cast<int>(f.integer_or("device_threads", s.device_threads, 1, 64));
+}
+
+void parse_drive(const Fields& f, dev::DriveSpec& d) {
+  f.only({"type", "time_scale", "start_homed", "seed", "start_pose_mm_deg", "host", "port", "command_timeout_s",
+          "record_period_s"});
+  d.type = f.string_or("type", d.type);
+  if (d.type != "sim" && d.type != "galil") f.fail("type", "must be \"sim\" or \"galil\", got \"" + d.type + "\"");
+  d.sim.time_scale = f.number_or("time_scale", d.sim.time_scale);
+  if (!(d.sim.time_scale > 0 && d.sim.time_scale <= 1000)) f.fail("time_scale", "must be in (0, 1000]");
+  d.sim.start_homed = f.boolean_or("start_homed", d.sim.start_homed);
+  d.sim.seed = static_cast<std::uint64_t>(f.integer_or("seed", static_cast<long>(d.sim.seed), 0, 1L << 62));
+  if (f.has("start_pose_mm_deg")) d.sim.start_pose_mm_deg = f.numbers<6>("start_pose_mm_deg");
+  d.galil.host = f.string_or("host", d.galil.host);
+  d.galil.port = static_cast<std::uint16_t>(f.integer_or("port", d.galil.port, 1, 65535));
+  d.galil.command_timeout_s = f.number_or("command_timeout_s", d.galil.command_timeout_s);
+  if (!(d.galil.command_timeout_s > 0)) f.fail("command_timeout_s", "must be > 0");
+  d.galil.record_period_s = f.number_or("record_period_s", d.galil.record_period_s);
+  if (!(d.galil.record_period_s >= 0.002)) f.fail("record_period_s", "must be >= 0.002 (the DR minimum)");
+}
+
+std::string default_properties_name(const std::string& device) {
+  std::string name = device;
+  for (char& c : name)
+    if (c == '/') c = '_';
+  return name + ".properties.json";
+}
+
+void parse_device(const Fields& f, DeviceConfig& d, const std::filesystem::path& state_dir) {
+  d.options.name = f.string_or("name", d.options.name);
+  const auto slash = std::count(d.options.name.begin(), d.options.name.end(), '/');
+  if (slash != 2 || d.options.name.front() == '/' || d.options.name.back() == '/' ||
+      d.options.name.find("//") != std::string::npos)
+    f.fail("name", "must be domain/family/member, got \"" + d.options.name + "\"");
+  d.options.estimate_rate_hz = f.number_or("estimate_rate_hz", d.options.estimate_rate_hz);
+  if (!(d.options.estimate_rate_hz >= 1 && d.options.estimate_rate_hz <= 10000))
+    f.fail("estimate_rate_hz", "must be between 1 and 10000 Hz");
+  d.options.max_correction_tries = static_cast<int>(f.integer_or("max_correction_tries", d.options.max_correction_tries, 1, 100));
+  d.options.settle_timeout_s = f.number_or("settle_timeout_s", d.options.settle_timeout_s);
+  if (!(d.options.settle_timeout_s > 0)) f.fail("settle_timeout_s", "must be > 0");
+  d.options.properties_file = f.has("properties_file") ? std::filesystem::path(f.string("properties_file"))
+                                                       : state_dir / default_properties_name(d.options.name);
+}
+
+DaemonConfig parse(const json& root_json, const std::filesystem::path& file, const std::filesystem::path& state_dir) {
+  const Fields root(root_json, "");
+  DaemonConfig out;
+  if (root.has("server")) parse_server(root.object("server"), out.server);
+
+  if (root.has("devices")) {
+    root.only({"description", "server", "devices"});
+    const auto& list = root.raw("devices");
+    if (!list.is_array() || list.empty()) root.fail("devices", "must be a non-empty array of devices");
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const Fields entry(list[i], "devices[" + std::to_string(i) + "]");
+      entry.only({"name", "hexapod", "drive", "estimate_rate_hz", "properties_file", "max_correction_tries",
+                  "settle_timeout_s"});
+      DeviceConfig d;
+      std::filesystem::path hexapod_file = entry.string("hexapod");
+      if (hexapod_file.is_relative()) hexapod_file = file.parent_path() / hexapod_file;
+      auto loaded = config::load_hexapod_config(hexapod_file);
+      if (!loaded.ok()) entry.fail("hexapod", loaded.error);
+      d.hexapod = *loaded.config;
+      parse_device(entry, d, state_dir);
+      if (auto drive = entry.optional_object("drive")) parse_drive(*drive, d.drive);
+      for (const auto& other : out.devices)
+        if (other.options.name == d.options.name) entry.fail("name", "two devices are named " + d.options.name);
+      out.devices.push_back(std::move(d));
+    }
+    return out;
+  }
+
+  // A hexapod file, possibly with the daemon's sections.
+  auto loaded = config::parse_hexapod_config(root_json);
+  if (!loaded.ok()) throw FieldError(loaded.error);
+  DeviceConfig d;
+  d.hexapod = *loaded.config;
+  if (auto device = root.optional_object("device")) {
+    device->only({"name", "estimate_rate_hz", "properties_file", "max_correction_tries", "settle_timeout_s"});
+    parse_device(*device, d, state_dir);
+  } else {
+    d.options.properties_file = state_dir / default_properties_name(d.options.name);
+  }
+  if (auto drive = root.optional_object("drive")) parse_drive(*drive, d.drive);
+  out.devices.push_back(std::move(d));
+  return out;
+}
+
+}  // namespace
+
+DaemonConfigResult load_daemon_config(const std::filesystem::path& file, const std::filesystem::path& state_dir) {
+  DaemonConfigResult result;
+  auto j = read_json(file, result.error);
+  if (!j) return result;
+  try {
+    result.config = parse(*j, file, state_dir);
+  } catch (const FieldError& e) {
+    result.error = file.string() + ": " + e.what();
+  }
+  return result;
+}
+
+}  // namespace hexapod::daemon

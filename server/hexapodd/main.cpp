@@ -1,0 +1,116 @@
+// hexapodd: the hexapod device server daemon.
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <cstdio>
+#include <iostream>
+
+#include "daemon_config.hpp"
+#include "hexapod/devices/drive_spec.hpp"
+#include "hexapod/devices/hexapod_device.hpp"
+#include "hexapod/devices/registry.hpp"
+#include "hexapod/server/server.hpp"
+
+namespace {
+
+int fail(const std::string& message) {
+  spdlog::critical("{}", message);
+  std::cerr << "hexapodd: " << message << "\n";
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hexapodd: device server for beamline hexapods (Stewart platforms).\n"
+               "Serves the six virtual axes x, y, z, theta, phi, psi of each configured hexapod over TCP:\n"
+               "JSON lines for programs, a text console for people (telnet HOST PORT, then 'help')."};
+  std::string config_file = HEXAPOD_DEFAULT_CONFIG;
+  std::string bind;
+  int port = -1;
+  std::string drive_option;
+  std::string log_level = "info";
+  std::string log_file;
+  std::string state_dir = "var";
+  double time_scale = 0;
+  app.add_option("--config", config_file, "daemon or hexapod configuration file (JSON)")->capture_default_str();
+  app.add_option("--bind", bind, "address to listen on (default from the configuration, else 127.0.0.1)");
+  app.add_option("--port", port, "TCP port (0: any free port, printed on standard output)")->check(CLI::Range(0, 65535));
+  app.add_option("--drive", drive_option, "override every device's drive: 'sim' or 'galil:HOST:PORT'");
+  app.add_option("--time-scale", time_scale, "simulator: simulated seconds per wall-clock second")
+      ->check(CLI::Range(0.001, 1000.0));
+  app.add_option("--state-dir", state_dir, "directory for properties files that the configuration does not place")
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical, off")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
+      ->capture_default_str();
+  app.add_option("--log-file", log_file, "log to this file as well as to standard error");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
+  std::vector<spdlog::sink_ptr> sinks{console};
+  if (!log_file.empty()) {
+    try {
+      sinks.push_back(std::make_shared<spdlog::sinks::basic_file_sink_mt>(log_file));
+    } catch (const spdlog::spdlog_ex& e) {
+      std::cerr << "hexapodd: cannot open log file " << log_file << ": " << e.what() << "\n";
+      return 2;
+    }
+  }
+  auto logger = std::make_shared<spdlog::logger>("hexapodd", sinks.begin(), sinks.end());
+  logger->set_level(spdlog::level::from_str(log_level));
+  logger->flush_on(spdlog::level::info);
+  spdlog::set_default_logger(logger);
+
+  auto loaded = hexapod::daemon::load_daemon_config(config_file, state_dir);
+  if (!loaded.config) return fail("configuration refused: " + loaded.error);
+  hexapod::daemon::DaemonConfig& daemon = *loaded.config;
+  if (!bind.empty()) daemon.server.bind_address = bind;
+  if (port >= 0) daemon.server.port = static_cast<std::uint16_t>(port);
+
+  hexapod::dev::Registry registry;
+  std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;
+  for (auto& d : daemon.devices) {
+    if (!drive_option.empty()) {
+      auto spec = hexapod::dev::parse_drive_option(drive_option, d.drive);
+      if (!spec) return fail("--drive " + drive_option + ": " + spec.error().desc);
+      d.drive = spec.value();
+    }
+    if (time_scale > 0) d.drive.sim.time_scale = time_scale;
+    auto drive = hexapod::dev::make_drive(d.drive, d.hexapod);
+    if (!drive) return fail(d.options.name + ": " + drive.error().desc);
+    auto device = std::make_shared<hexapod::dev::HexapodDevice>(d.hexapod, std::move(drive.value()), d.options);
+    const auto started = device->start();
+    if (!started) spdlog::error("{}: started in FAULT: {}", d.options.name, started.error().desc);
+    spdlog::info("{}: {} on {}", d.options.name, hexapod::dev::to_string(device->state()), d.drive.type);
+    registry.add(device);
+    devices.push_back(device);
+  }
+
+  hexapod::server::Server server(registry, daemon.server);
+  if (auto started = server.start(); !started) return fail(started.error().desc);
+  std::printf("hexapodd listening on %s:%u\n", daemon.server.bind_address.c_str(), server.port());
+  std::fflush(stdout);
+  spdlog::info("listening on {}:{} ({} device{})", daemon.server.bind_address, server.port(), devices.size(),
+               devices.size() == 1 ? "" : "s");
+
+  // SIGINT/SIGTERM: stop motion first, then the network.
+  boost::asio::signal_set signals(server.io_context(), SIGINT, SIGTERM);
+  signals.async_wait([&](const boost::system::error_code& ec, int signal) {
+    if (ec) return;
+    spdlog::info("signal {}: stopping motion, then the server", signal);
+    for (auto& device : devices) device->shutdown();
+    server.stop();
+  });
+  server.wait();
+  for (auto& device : devices) device->shutdown();
+  spdlog::info("hexapodd stopped");
+  return 0;
+}
