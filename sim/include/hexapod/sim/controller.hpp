@@ -1,0 +1,337 @@
+#pragma once
+// A model of the Galil DMC-4080 motion controller driving the stepper plant: axes
+// A-F drive legs 1-6, G and H exist without a leg, M and N are virtual axes (no
+// motor, no encoder) usable as an ECAM master.
+//
+// This is the C++ face of the emulator: the DMC command interpreter (interpreter.hpp)
+// and the daemon's in-process simulator drive both call it. Every method answers a
+// Status carrying the error code a DMC-4080 would report (`TC1`); nothing throws.
+//
+// Units are the controller's: positions of A-H in motor microsteps (the reference,
+// `TD`), encoder positions in counts (`TP`), speeds in steps/s, accelerations in
+// steps/s^2, time in servo samples (1024 per second). Virtual axes count in the same
+// units as the reference positions of their slaves.
+//
+// Not thread safe: one owner calls it (wrap it in a mutex to share it).
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "hexapod/protocol/galil_errors.hpp"
+#include "hexapod/protocol/galil_record.hpp"
+#include "hexapod/sim/plant.hpp"
+
+namespace hexapod::sim {
+
+// ---- Axes --------------------------------------------------------------------
+
+inline constexpr int kControllerAxes = 10;  // A-H, M, N
+inline constexpr int kRealAxes = 8;         // A-H
+inline constexpr int kAxisA = 0, kAxisB = 1, kAxisC = 2, kAxisD = 3, kAxisE = 4, kAxisF = 5,
+                     kAxisG = 6, kAxisH = 7, kAxisM = 8, kAxisN = 9;
+
+// Axis index <-> letter: 0..7 = 'A'..'H', 8 = 'M', 9 = 'N'.
+char axis_letter(int axis);
+std::optional<int> axis_from_letter(char letter);
+inline constexpr bool is_virtual_axis(int axis) { return axis == kAxisM || axis == kAxisN; }
+// Axes A-F drive legs 1-6: leg index (0-5) of an axis, if it drives one.
+inline constexpr std::optional<int> leg_of_axis(int axis) {
+  return axis >= 0 && axis < kLegs ? std::optional<int>(axis) : std::nullopt;
+}
+
+// A set of axes, one bit per axis index.
+using AxisMask = std::uint16_t;
+inline constexpr AxisMask axis_bit(int axis) { return static_cast<AxisMask>(1u << axis); }
+inline constexpr AxisMask kLegAxes = 0x003F;      // A-F
+inline constexpr AxisMask kRealAxesMask = 0x00FF; // A-H
+inline constexpr AxisMask kAllAxes = 0x03FF;      // A-H, M, N
+inline constexpr bool has_axis(AxisMask mask, int axis) { return (mask & axis_bit(axis)) != 0; }
+
+// ---- Results -----------------------------------------------------------------
+
+using protocol::GalilError;
+
+struct [[nodiscard]] Status {
+  GalilError error = GalilError::none;
+  constexpr bool ok() const { return error == GalilError::none; }
+  int code() const { return protocol::galil_error_code(error); }
+  std::string_view text() const { return protocol::galil_error_text(error); }
+  constexpr bool operator==(const Status&) const = default;
+};
+inline constexpr Status kOk{};
+
+// Stop codes as `SC` reports them.
+enum class StopCode : int {
+  running = 0,           // independent motion (or ECAM slave) in progress
+  at_position = 1,       // decelerating or stopped at the commanded position
+  forward_limit = 2,     // stopped by the forward limit switch
+  reverse_limit = 3,     // stopped by the reverse limit switch
+  stopped_by_st = 4,     // ST
+  aborted = 7,           // AB (assumed: galil_assumptions.hpp)
+  off_on_error = 8,      // OE: error above ER turned the motor off
+  find_edge_done = 9,    // FE
+  homing_done = 10,      // HM, and FI (assumed)
+  pvt_running = 30,      // (assumed)
+  pvt_done = 31,         // PVT ended at its end marker (assumed)
+  pvt_buffer_empty = 32, // PVT ran out of segments before the end marker (assumed)
+};
+
+// What an axis is doing.
+enum class MotionMode {
+  idle,
+  position,    // PA/PR profile
+  jog,         // JG
+  find_index,  // FI: jog until the index, stop, return to it
+  home,        // HM: home switch edge, back slowly to it
+  find_edge,   // FE: home switch edge
+  cam_slave,   // following the ECAM master
+  pvt,         // executing PV segments
+};
+
+// One axis as the controller shows it (TD, TP, TE, TV, TS, SC, _BG...).
+struct AxisStatus {
+  std::int64_t reference_steps = 0;  // TD / RP: commanded step count
+  std::int64_t encoder_counts = 0;   // TP: encoder (virtual axes: the reference)
+  std::int64_t position_error = 0;   // TE: reference in counts minus encoder, counts
+  double velocity = 0.0;             // TV: reference velocity, steps/s
+  std::int64_t target_steps = 0;     // _PA: the last absolute target
+  StopCode stop_code = StopCode::at_position;
+  MotionMode mode = MotionMode::idle;
+  bool moving = false;               // _BG: profile running (or engaged as ECAM slave)
+  bool motor_off = false;            // _MO
+  bool forward_limit_active = false; // as read through CN (a broken wire reads active)
+  bool reverse_limit_active = false;
+  bool home_input = true;            // _HM: 1 = home input inactive (assumed polarity)
+  bool cam_engaged = false;
+  std::int64_t pvt_segments_executed = 0;  // _BT
+  int pvt_segments_buffered = 0;
+  std::uint16_t status_word = 0;     // data record status bits
+  std::uint8_t switch_byte = 0;      // data record switch byte
+  std::uint8_t ts_byte = 0;          // TS reply
+};
+
+// Per-axis settings (the DMC's setup commands), for reading back.
+struct AxisSettings {
+  double motor_type = 2.0;         // MT: 1/-1 servo (no steps emitted), 2/-2 stepper, 2.5/-2.5 reversed stepper
+  double speed = 25000;            // SP, steps/s
+  double acceleration = 256000;    // AC, steps/s^2
+  double deceleration = 256000;    // DC, steps/s^2
+  double switch_deceleration = 256000;  // SD, steps/s^2 (limit switch stops)
+  double jog_speed = 25000;        // JG, signed steps/s
+  double home_speed = 256;         // HV, steps/s (HM phase 2, FI return)
+  double smoothing = 2.0;          // KS (accepted, no effect: galil_assumptions.hpp)
+  double microsteps = 20;          // YA, microsteps per full step
+  double full_steps_per_rev = 200; // YB
+  double counts_per_rev = 200;     // YC, encoder counts per motor revolution
+  int limit_disable = 0;           // LD: 0 both enabled, 1 forward off, 2 reverse off, 3 both off
+  bool off_on_error = false;       // OE
+  std::int64_t error_limit = 16384;  // ER, counts
+  double counts_per_step() const { return counts_per_rev / (microsteps * full_steps_per_rev); }
+};
+
+// ---- ECAM and PVT --------------------------------------------------------------
+
+// A whole cam, for load_cam(): what EA, EM, EP, ET and EB1 would set.
+struct CamTable {
+  int master = kAxisM;                      // EA
+  std::int64_t master_cycle = 0;            // EM of the master: its modulus; 0 = no wrap (assumed)
+  std::array<std::int64_t, kRealAxes> slave_change_per_cycle{};  // EM of the slaves, steps
+  std::int64_t interval = 1;                // EP m: master counts between table points (1-32767)
+  std::int64_t start = 0;                   // EP n: master position of table point 0
+  AxisMask slaves = kLegAxes;               // which columns of `points` are written
+  std::vector<std::array<std::int64_t, kRealAxes>> points;  // ET[i]: slave positions, steps (<= 257)
+};
+
+// One PV segment: the axis moves `distance` in `samples` servo samples, ending at
+// `end_velocity`, on the cubic that matches both end velocities.
+struct PvtSegment {
+  std::int64_t distance = 0;      // steps, relative
+  std::int64_t end_velocity = 0;  // steps/s
+  int samples = 0;                // duration, 1-2048 servo samples
+};
+
+// ---- Options --------------------------------------------------------------
+
+struct ControllerOptions {
+  // false: the controller powers up with the M3 setup burned into it (MT2 on A-F,
+  // CN1 for the normally-closed switches, YA/YB/YC from the configuration).
+  // true: Galil's factory defaults (MT1 servo, CN-1): nothing moves until configured.
+  bool factory_defaults = false;
+};
+
+// ---- The controller -----------------------------------------------------------
+
+class Controller {
+ public:
+  explicit Controller(Plant plant, ControllerOptions options = {});
+
+  // Servo sample period (1/1024 s: `TM1000`, 976 us actual) and samples per second.
+  static constexpr double kSamplesPerSecond = 1024.0;
+  static constexpr double kSamplePeriod = 1.0 / kSamplesPerSecond;
+
+  // ---- Time ----
+  void tick();                          // one servo sample: profiles, steps, plant, sensors
+  void advance_samples(std::int64_t samples);
+  void advance(double seconds);         // whole samples; the remainder carries to the next call
+  std::int64_t sample_count() const { return samples_; }
+  double time() const { return static_cast<double>(samples_) * kSamplePeriod; }  // s
+
+  // ---- Setup (MT, CN, LD, SP, AC, DC, SD, JG, HV, KS, YA/YB/YC, OE, ER) ----
+  Status set_motor_type(int axis, double type);        // MT: +-1, +-1.5, +-2, +-2.5
+  Status set_limit_polarity(int polarity);             // CN: -1 active when the input conducts, 1 when it is open
+  int limit_polarity() const { return limit_polarity_; }
+  Status set_limit_disable(int axis, int mode);        // LD 0-3
+  Status set_speed(int axis, double steps_per_s);      // SP (0 .. 3e6)
+  Status set_acceleration(int axis, double steps_per_s2);   // AC (1024 .. 1.07e9)
+  Status set_deceleration(int axis, double steps_per_s2);   // DC
+  Status set_switch_deceleration(int axis, double steps_per_s2);  // SD
+  Status set_jog_speed(int axis, double steps_per_s);  // JG (signed); changes a running jog
+  Status set_home_speed(int axis, double steps_per_s); // HV
+  Status set_smoothing(int axis, double ks);           // KS 0.25-64
+  Status set_microstep_resolution(int axis, double ya);   // YA
+  Status set_full_steps_per_rev(int axis, double yb);     // YB
+  Status set_counts_per_rev(int axis, double yc);         // YC
+  Status set_off_on_error(int axis, bool enabled);     // OE
+  Status set_error_limit(int axis, std::int64_t counts);  // ER
+  const AxisSettings& settings(int axis) const { return axes_[idx(axis)].settings; }
+
+  // ---- Motor power and positions ----
+  Status servo_here(AxisMask axes);                    // SH: motors on
+  Status motor_off(AxisMask axes);                     // MO: motors off (stops any motion at once)
+  Status define_position(int axis, std::int64_t steps);    // DP: reference / step count
+  Status define_encoder(int axis, std::int64_t counts);    // DE: encoder reading
+
+  // ---- Independent motion ----
+  Status position_absolute(int axis, std::int64_t steps);  // PA: target for the next BG
+  Status position_relative(int axis, std::int64_t steps);  // PR: distance for the next BG
+  Status jog(int axis, double steps_per_s) { return set_jog_speed(axis, steps_per_s); }
+  Status begin(AxisMask axes);        // BG: start the pending PA/PR/JG/FI/HM/FE on these axes
+  Status stop(AxisMask axes);         // ST: decelerate at DC (slaves disengage and decelerate)
+  Status abort_motion();              // AB: every axis stops at once (stop code 7)
+  Status home(int axis);              // HM: arm homing for the next BG
+  Status find_index(int axis);        // FI: arm index search (at JG) for the next BG
+  Status find_edge(int axis);         // FE: arm home-switch edge search for the next BG
+  bool any_moving(AxisMask axes = kAllAxes) const;
+
+  // ---- ECAM (EA, EM, EP, ET, EC, EW, EB, EG, EQ) ----
+  Status cam_set_master(int axis);                          // EA
+  Status cam_set_cycle(int axis, std::int64_t value);       // EM: master modulus or slave change per cycle
+  Status cam_set_interval(std::int64_t interval, std::int64_t start);  // EP m,n
+  Status cam_set_point(int index, int axis, std::int64_t steps);       // ET[index] for one slave
+  Status cam_set_counter(int index);                        // EC: index used by cam_append_point
+  int cam_counter() const { return cam_.counter; }
+  Status cam_append_point(const std::array<std::optional<std::int64_t>, kRealAxes>& steps);  // ET=... at EC, EC+1
+  Status cam_widen(int segment, std::int64_t width);        // EW: segment `segment` spans `width` master counts
+  Status cam_enable(bool enabled);                          // EB1 / EB0
+  Status cam_engage(int axis, std::int64_t master_position);     // EG: engage when the master reaches it
+  Status cam_disengage(int axis, std::int64_t master_position);  // EQ: disengage when the master reaches it
+  Status load_cam(const CamTable& table);                   // EA, EM, EP, ET[...], EB1 in one call
+  bool cam_enabled() const { return cam_.enabled; }
+  bool cam_running() const;                                 // a slave engaged or waiting to engage
+  std::optional<int> cam_master() const { return cam_.master; }
+  // Table value of `axis` at master position `master` (what an engaged slave follows).
+  std::int64_t cam_slave_target(int axis, double master) const;
+  std::optional<std::int64_t> cam_point(int index, int axis) const;
+
+  // ---- PVT (PV, BT) ----
+  Status pvt_add(int axis, const PvtSegment& segment);  // PVa=dp,v,t (255 buffered)
+  Status pvt_end(int axis);                             // PVa=0,0,0
+  Status pvt_clear(int axis);                           // PVa=0,0,-1
+  Status pvt_begin(AxisMask axes);                      // BT
+  std::int64_t pvt_segments_executed(int axis) const;   // _BT
+
+  // ---- Readback ----
+  AxisStatus axis(int axis) const;
+  std::array<AxisStatus, kControllerAxes> axes() const;
+  protocol::GalilDataRecord data_record() const;  // QR / DR, axes A-H
+
+  // ---- The plant (truth and fault injection) ----
+  Plant& plant() { return plant_; }
+  const Plant& plant() const { return plant_; }
+  LegFaults& leg_faults(int leg) { return plant_.faults(leg); }
+  const kin::ForwardResult& true_pose() const { return plant_.true_pose(); }
+
+  const ControllerOptions& options() const { return options_; }
+
+ private:
+  struct Pending {
+    enum class Kind { none, position, jog, find_index, home, find_edge } kind = Kind::none;
+  };
+  struct AxisModel {
+    AxisSettings settings;
+    double reference = 0.0;      // steps, continuous
+    double velocity = 0.0;       // steps/s
+    std::int64_t output_steps = 0;  // steps emitted so far (round(reference) at the last tick)
+    std::int64_t encoder_offset = 0;  // TP = plant counts + offset
+    std::int64_t target = 0;     // PA target / PR end
+    std::int64_t relative = 0;   // PR distance
+    bool relative_pending = false;
+    bool absolute_pending = false;
+    bool jog_pending = false;
+    Pending::Kind armed = Pending::Kind::none;  // FI/HM/FE waiting for BG
+    MotionMode mode = MotionMode::idle;
+    bool stopping = false;       // decelerating to a stop (ST, limit, end of search)
+    double stop_deceleration = 0;
+    StopCode stop_code = StopCode::at_position;
+    bool motor_off = false;
+    // Searches
+    int phase = 0;
+    double return_target = 0.0;  // FI/HM: reference position to return to
+    std::int64_t latched_encoder = 0;
+    bool home_was_active = false;
+    // ECAM
+    bool cam_engaged = false;
+    std::optional<std::int64_t> engage_at;
+    std::optional<std::int64_t> disengage_at;
+    std::int64_t slave_change = 0;
+    // PVT
+    std::vector<PvtSegment> pvt_buffer;
+    std::size_t pvt_next = 0;
+    bool pvt_end_marked = false;
+    std::int64_t pvt_executed = 0;
+    int pvt_sample = 0;
+    double pvt_start_position = 0, pvt_start_velocity = 0;
+  };
+  struct CamState {
+    std::optional<int> master;
+    std::int64_t master_cycle = 0;
+    std::int64_t interval = 0;  // 0 = EP not given
+    std::int64_t start = 0;
+    std::array<std::array<std::optional<std::int64_t>, kRealAxes>, 257> table{};
+    std::array<std::int64_t, 256> widths{};  // 0 = the EP interval
+    int counter = 0;
+    bool enabled = false;
+    double last_master = 0.0;
+  };
+
+  static std::size_t idx(int axis) { return static_cast<std::size_t>(axis); }
+  static bool valid_axis(int axis) { return axis >= 0 && axis < kControllerAxes; }
+  bool emits_steps(int axis) const;
+  bool forward_limit_active(int axis) const;
+  bool reverse_limit_active(int axis) const;
+  bool home_input_active(int axis) const;
+  std::int64_t encoder(int axis) const;
+  std::int64_t position_error(int axis) const;
+  Status check_settable(int axis) const;
+  void update_profile(int axis);
+  void update_slave(int axis, double master_before, double master_now);
+  void update_pvt(int axis);
+  void start_stop(int axis, double deceleration, StopCode code);
+  void finish(int axis, StopCode code);
+  void after_plant(int axis);
+  double master_position() const;
+  int cam_last_index() const;
+  double cam_point_master(int index) const;
+
+  Plant plant_;
+  ControllerOptions options_;
+  std::array<AxisModel, kControllerAxes> axes_{};
+  CamState cam_;
+  int limit_polarity_ = 1;
+  std::int64_t samples_ = 0;
+  double advance_remainder_ = 0.0;
+};
+
+}  // namespace hexapod::sim
