@@ -447,6 +447,7 @@ std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
   add("estimate_rate", "double", false, "Hz", "achieved rate of the forward-kinematics worker");
   add("fk_solve_time", "double", false, "us", "last forward-kinematics solve time (mean and max in diagnostics)");
   add("diagnostics", "json", false, "", "estimator, supervisor and drive statistics");
+  add("sim_true_position", "double[6]", false, "mm,deg", "simulator only: the plant's true pose (null on real drives)");
   add("move", "json", false, "", "the active or last move: plan, phase, corrections");
   return out;
 }
@@ -464,6 +465,8 @@ std::vector<CommandInfo> HexapodDevice::command_infos() const {
       {"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
       {"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
       {"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true},
+      {"InjectFault", "{leg: 1-6, fault: name, value}", "string",
+       "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear", true},
       {"State", "void", "string", "the device state", false},
       {"Status", "void", "string", "the device status text", false},
   };
@@ -541,6 +544,10 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
                        {"last_residual_mm", d.estimate.residual}}},
                      {"supervisor", d.supervisor.diagnostics()},
                      {"drive", d.drive->describe()}};
+  } else if (attribute == "sim_true_position") {
+    const auto truth = d.drive->true_pose();
+    out.value = truth ? pose_json(*truth) : Json(nullptr);
+    out.time = wall_now();
   } else if (attribute == "move") {
     out.value = d.supervisor.move_json();
   } else {
@@ -668,6 +675,16 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
     d.set_pose_known = false;
     d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     return Json(d.status_text);
+  }
+  if (command == "InjectFault") {
+    if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
+      return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
+    const int leg = argument.contains("leg") && argument["leg"].is_number_integer() ? argument["leg"].get<int>() - 1 : -1;
+    const double value = argument.contains("value") && argument["value"].is_number() ? argument["value"].get<double>() : 1.0;
+    const DriveResult r = d.drive->inject_fault(argument["fault"].get<std::string>(), leg, value);
+    if (!r.ok()) return Error{reason::kInvalidValue, r.message};
+    spdlog::warn("{}: injected fault {} on leg {} ({})", d.options.name, argument["fault"].get<std::string>(), leg + 1, value);
+    return Json("injected");
   }
   if (command == "Home") {
     if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {

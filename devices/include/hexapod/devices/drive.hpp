@@ -5,10 +5,11 @@
 // back as a DriveResult.
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "hexapod/config/hexapod_config.hpp"
-#include "hexapod/kinematics/types.hpp"
+#include "hexapod/kinematics/pose.hpp"
 
 namespace hexapod::motion {
 struct MovePlan;
@@ -92,6 +93,15 @@ class Drive {
 
   virtual DriveResult stop() = 0;   // decelerate every leg together
   virtual DriveResult abort() = 0;  // stop every leg at once
+
+  // Simulators only: the platform's true pose (forward kinematics of the true leg
+  // lengths), and faults to inject ("stall", "missed_steps", "slip",
+  // "reverse_wire", "forward_wire", "encoder_stop", "clear"). Real drives have neither.
+  virtual std::optional<kin::Pose> true_pose() { return std::nullopt; }
+  virtual DriveResult inject_fault(const std::string& fault, int leg, double value) {
+    (void)fault, (void)leg, (void)value;
+    return {DriveStatus::rejected, "fault injection exists on the simulator drive only"};
+  }
 
   // Whether the controller knows absolute positions (homed in this power cycle).
   virtual bool positions_known() const = 0;

@@ -1,0 +1,65 @@
+#pragma once
+// The built-in simulator drive: the DMC controller model (sim::Controller) and the
+// stepper plant in process, on a simulated clock that follows wall-clock time
+// (optionally scaled) or, for tests, a clock the caller advances. Moves run as the
+// Galil backend runs them: backlash take-up (PR), then the ECAM table on the
+// virtual master M (or PVT segments), so both drives execute the same MovePlan the
+// same way.
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+
+#include "hexapod/devices/drive.hpp"
+#include "hexapod/devices/drive_spec.hpp"
+#include "hexapod/motion/controller_limits.hpp"
+#include "hexapod/motion/move_plan.hpp"
+#include "hexapod/sim/controller.hpp"
+
+namespace hexapod::dev {
+
+class SimDrive final : public Drive {
+ public:
+  // `clock`: simulated seconds the drive should have reached; by default wall-clock
+  // time since construction times spec.time_scale.
+  SimDrive(const config::HexapodConfig& config, SimDriveSpec spec, std::function<double()> clock = {});
+  ~SimDrive() override;
+
+  std::string describe() const override;
+  DriveResult configure(const config::HexapodConfig& config) override;
+  DriveResult activate() override;
+  DriveResult deactivate() override;
+  DriveResult read(LegReadings& out) override;
+  DriveResult execute(const motion::MovePlan& plan) override;
+  DriveResult move_legs(const LegVector& target_deltas, double speed, double acceleration) override;
+  DriveResult jog(const LegVector& speeds) override;
+  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override;
+  DriveResult define_position(const LegVector& deltas) override;
+  DriveResult stop() override;
+  DriveResult abort() override;
+  bool positions_known() const override;
+  DriveResult set_positions_known(bool known) override;
+  std::optional<kin::Pose> true_pose() override;
+  LegVector true_leg_deltas();
+  DriveResult inject_fault(const std::string& fault, int leg, double value) override;
+
+  // For tests: run `fn` on the controller with the drive's lock held.
+  void with_controller(const std::function<void(sim::Controller&)>& fn);
+
+ private:
+  struct Sequence;
+  void catch_up();  // advance the controller to the clock, stepping any running sequence
+  void step_sequence();
+  DriveResult status(sim::Status s, const char* what) const;
+
+  const config::HexapodConfig& config_;
+  SimDriveSpec spec_;
+  std::function<double()> clock_;
+  mutable std::mutex mutex_;
+  std::unique_ptr<sim::Controller> controller_;
+  std::unique_ptr<Sequence> sequence_;
+  bool positions_known_ = false;
+};
+
+}  // namespace hexapod::dev

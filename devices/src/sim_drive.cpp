@@ -1,0 +1,420 @@
+#include "hexapod/devices/sim_drive.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+namespace hexapod::dev {
+
+namespace {
+
+using sim::kAxisM;
+using sim::kLegAxes;
+
+StopCode stop_code_of(sim::StopCode code) {
+  switch (code) {
+    case sim::StopCode::running:
+    case sim::StopCode::pvt_running: return StopCode::running;
+    case sim::StopCode::at_position:
+    case sim::StopCode::pvt_done: return StopCode::at_position;
+    case sim::StopCode::forward_limit: return StopCode::forward_limit;
+    case sim::StopCode::reverse_limit: return StopCode::reverse_limit;
+    case sim::StopCode::stopped_by_st:
+    case sim::StopCode::pvt_buffer_empty: return StopCode::stopped;
+    case sim::StopCode::aborted: return StopCode::aborted;
+    case sim::StopCode::off_on_error: return StopCode::off_on_error;
+    case sim::StopCode::find_edge_done: return StopCode::find_edge_done;
+    case sim::StopCode::homing_done: return StopCode::homing_done;
+  }
+  return StopCode::stopped;
+}
+
+std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
+
+}  // namespace
+
+// A planned move in progress: take-up, then each cam move (or the PVT segments).
+struct SimDrive::Sequence {
+  enum class Stage { take_up, cam, pvt, stopping };
+  motion::MovePlan plan;
+  Stage stage = Stage::take_up;
+  std::size_t cam_index = 0;
+  std::array<std::size_t, 6> pvt_next{};  // next PV segment to send, per leg
+};
+
+SimDrive::SimDrive(const config::HexapodConfig& config, SimDriveSpec spec, std::function<double()> clock)
+    : config_(config), spec_(spec), clock_(std::move(clock)) {
+  if (!clock_) {
+    const auto start = std::chrono::steady_clock::now();
+    const double scale = spec_.time_scale;
+    clock_ = [start, scale] {
+      return scale * std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+  }
+  sim::PlantOptions plant_options;
+  plant_options.seed = spec_.seed;
+  const kin::Pose start_pose = kin::pose_from_mm_deg(spec_.start_pose_mm_deg);
+  sim::Plant plant(config_, plant_options, sim::PlantStart::from_pose(config_, start_pose, spec_.start_homed));
+  controller_ = std::make_unique<sim::Controller>(std::move(plant));
+  positions_known_ = spec_.start_homed;
+  if (spec_.start_homed) {
+    // A controller that kept its homing: step counters agree with the encoders.
+    for (int i = 0; i < 6; ++i) {
+      const double mm = static_cast<double>(controller_->axis(i).encoder_counts) / config_.legs.encoder_counts_per_mm;
+      (void)controller_->define_position(i, round_steps(mm * config_.legs.motor_steps_per_mm));
+    }
+  }
+}
+
+SimDrive::~SimDrive() = default;
+
+std::string SimDrive::describe() const {
+  return fmt::format("built-in simulator (DMC-4080 model, time x{})", spec_.time_scale);
+}
+
+DriveResult SimDrive::status(sim::Status s, const char* what) const {
+  if (s.ok()) return drive_ok();
+  return {DriveStatus::rejected, fmt::format("{}: controller error {} ({})", what, s.code(), s.text())};
+}
+
+void SimDrive::catch_up() {
+  const double target = clock_();
+  sim::Controller& c = *controller_;
+  if (!sequence_) {
+    if (target > c.time()) c.advance(target - c.time());
+    return;
+  }
+  // Sample by sample while a sequence runs, so that each stage starts on the
+  // sample after the previous one ended, as a controller program would.
+  while (c.time() + sim::Controller::kSamplePeriod <= target + 1e-12) {
+    step_sequence();
+    c.tick();
+  }
+}
+
+void SimDrive::step_sequence() {
+  if (!sequence_) return;
+  sim::Controller& c = *controller_;
+  Sequence& s = *sequence_;
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  auto start_cam = [&](std::size_t k) {
+    const motion::CamMove& cm = s.plan.cam_moves[k];
+    sim::CamTable table;
+    table.master = kAxisM;
+    table.interval = cm.interval_counts;
+    table.start = 0;
+    table.slaves = kLegAxes;
+    for (const auto& point : cm.motor_steps) {
+      std::array<std::int64_t, sim::kRealAxes> row{};
+      for (int i = 0; i < 6; ++i) row[static_cast<std::size_t>(i)] = point[static_cast<std::size_t>(i)];
+      table.points.push_back(row);
+    }
+    sim::Status st = c.define_position(kAxisM, 0);
+    if (st.ok()) st = c.load_cam(table);
+    for (int i = 0; i < 6 && st.ok(); ++i) st = c.cam_engage(i, 0);
+    if (st.ok()) st = c.set_speed(kAxisM, static_cast<double>(cm.master.speed));
+    if (st.ok()) st = c.set_acceleration(kAxisM, static_cast<double>(cm.master.acceleration));
+    if (st.ok()) st = c.set_deceleration(kAxisM, static_cast<double>(cm.master.deceleration));
+    if (st.ok()) st = c.position_absolute(kAxisM, cm.master.distance_counts);
+    if (st.ok()) st = c.begin(sim::axis_bit(kAxisM));
+    if (!st.ok()) {
+      spdlog::error("simulator: cam move {} refused by the controller model: {} {}", k + 1, st.code(), st.text());
+      (void)c.abort_motion();
+      sequence_.reset();
+      return;
+    }
+    s.stage = Sequence::Stage::cam;
+    s.cam_index = k;
+  };
+  auto end_cam = [&] {
+    for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, 0);
+    (void)c.cam_enable(false);
+  };
+  auto top_up_pvt = [&] {
+    for (int i = 0; i < 6; ++i) {
+      auto& segments = s.plan.pvt.legs[static_cast<std::size_t>(i)];
+      auto& next = s.pvt_next[static_cast<std::size_t>(i)];
+      while (next < segments.size() && c.axis(i).pvt_segments_buffered < motion::galil::kPvtMaxBuffered) {
+        const auto& seg = segments[next];
+        if (!c.pvt_add(i, {seg.delta_steps, seg.end_velocity_steps_s, seg.samples}).ok()) break;
+        ++next;
+        if (next == segments.size()) (void)c.pvt_end(i);
+      }
+    }
+  };
+  auto start_move_proper = [&] {
+    if (s.plan.mode == motion::ExecutionMode::pvt) {
+      for (int i = 0; i < 6; ++i) (void)c.pvt_clear(i);
+      top_up_pvt();
+      (void)c.pvt_begin(kLegAxes);
+      s.stage = Sequence::Stage::pvt;
+    } else if (!s.plan.cam_moves.empty()) {
+      start_cam(0);
+    } else {
+      sequence_.reset();
+    }
+  };
+  (void)steps_per_mm;
+  switch (s.stage) {
+    case Sequence::Stage::take_up:
+      if (!c.any_moving(kLegAxes)) start_move_proper();
+      break;
+    case Sequence::Stage::cam:
+      if (!c.axis(kAxisM).moving) {
+        end_cam();
+        if (s.cam_index + 1 < s.plan.cam_moves.size()) start_cam(s.cam_index + 1);
+        else sequence_.reset();
+      }
+      break;
+    case Sequence::Stage::pvt:
+      top_up_pvt();
+      if (!c.any_moving(kLegAxes)) sequence_.reset();
+      break;
+    case Sequence::Stage::stopping:
+      if (!c.any_moving()) {
+        end_cam();
+        sequence_.reset();
+      }
+      break;
+  }
+}
+
+DriveResult SimDrive::configure(const config::HexapodConfig&) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  for (int i = 0; i < 6; ++i) {
+    sim::Status s = c.set_motor_type(i, 2.0);
+    if (s.ok()) s = c.set_speed(i, config_.legs.max_speed * steps_per_mm);
+    if (s.ok()) s = c.set_acceleration(i, config_.legs.max_acceleration * steps_per_mm);
+    if (s.ok()) s = c.set_deceleration(i, config_.legs.max_acceleration * steps_per_mm);
+    if (!s.ok()) return status(s, "configure");
+  }
+  return status(c.set_limit_polarity(1), "configure limit switches");
+}
+
+DriveResult SimDrive::activate() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  return status(controller_->servo_here(kLegAxes), "motors on");
+}
+
+DriveResult SimDrive::deactivate() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sequence_.reset();
+  return status(controller_->motor_off(kLegAxes), "motors off");
+}
+
+DriveResult SimDrive::read(LegReadings& out) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  const sim::Controller& c = *controller_;
+  out.time = c.time();
+  for (int i = 0; i < 6; ++i) {
+    const sim::AxisStatus a = c.axis(i);
+    const auto k = static_cast<std::size_t>(i);
+    out.encoder_counts[k] = a.encoder_counts;
+    out.motor_steps[k] = a.reference_steps;
+    out.encoder[i] = static_cast<double>(a.encoder_counts) / config_.legs.encoder_counts_per_mm;
+    out.commanded[i] = static_cast<double>(a.reference_steps) / config_.legs.motor_steps_per_mm;
+    out.reverse_limit[k] = a.reverse_limit_active;
+    out.forward_limit[k] = a.forward_limit_active;
+    // Between two stages of a planned move no axis runs for a sample: still moving.
+    out.moving[k] = a.moving || sequence_ != nullptr;
+    out.stop_code[k] = stop_code_of(a.stop_code);
+    out.motor_on[k] = !a.motor_off;
+  }
+  return drive_ok();
+}
+
+DriveResult SimDrive::execute(const motion::MovePlan& plan) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  if (plan.null_move()) return drive_ok();
+  sequence_ = std::make_unique<Sequence>();
+  sequence_->plan = plan;
+  const motion::TakeUp& t = plan.take_up;
+  sim::AxisMask take_up_axes = 0;
+  for (int i = 0; i < 6; ++i) {
+    const std::int64_t steps = t.steps[static_cast<std::size_t>(i)];
+    if (steps == 0) continue;
+    sim::Status s = c.set_speed(i, static_cast<double>(t.speed_steps_s));
+    if (s.ok()) s = c.set_acceleration(i, static_cast<double>(t.acceleration_steps_s2));
+    if (s.ok()) s = c.set_deceleration(i, static_cast<double>(t.acceleration_steps_s2));
+    if (s.ok()) s = c.position_relative(i, steps);
+    if (!s.ok()) {
+      sequence_.reset();
+      return status(s, "backlash take-up");
+    }
+    take_up_axes |= sim::axis_bit(i);
+  }
+  sequence_->stage = Sequence::Stage::take_up;
+  if (take_up_axes != 0) {
+    const sim::Status s = c.begin(take_up_axes);
+    if (!s.ok()) {
+      sequence_.reset();
+      return status(s, "backlash take-up");
+    }
+  }
+  step_sequence();  // no take-up: the cam starts on this sample
+  return drive_ok();
+}
+
+DriveResult SimDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  sim::AxisMask axes = 0;
+  for (int i = 0; i < 6; ++i) {
+    const double encoder_mm = static_cast<double>(c.axis(i).encoder_counts) / config_.legs.encoder_counts_per_mm;
+    // Closed on the encoder: the motor travels what the leg still lacks.
+    const std::int64_t steps = round_steps((target_deltas[i] - encoder_mm) * steps_per_mm);
+    if (steps == 0) continue;
+    sim::Status s = c.set_speed(i, speed * steps_per_mm);
+    if (s.ok()) s = c.set_acceleration(i, acceleration * steps_per_mm);
+    if (s.ok()) s = c.set_deceleration(i, acceleration * steps_per_mm);
+    if (s.ok()) s = c.position_relative(i, steps);
+    if (!s.ok()) return status(s, "leg move");
+    axes |= sim::axis_bit(i);
+  }
+  if (axes == 0) return drive_ok();
+  return status(c.begin(axes), "leg move");
+}
+
+DriveResult SimDrive::jog(const LegVector& speeds) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  sim::AxisMask axes = 0;
+  for (int i = 0; i < 6; ++i) {
+    if (speeds[i] == 0) continue;
+    sim::Status s = c.set_acceleration(i, config_.legs.max_acceleration * steps_per_mm);
+    if (s.ok()) s = c.set_deceleration(i, config_.legs.max_acceleration * steps_per_mm);
+    if (s.ok()) s = c.jog(i, speeds[i] * steps_per_mm);
+    if (!s.ok()) return status(s, "jog");
+    axes |= sim::axis_bit(i);
+  }
+  if (axes == 0) return drive_ok();
+  return status(c.begin(axes), "jog");
+}
+
+DriveResult SimDrive::find_index(const std::array<bool, 6>& legs, double speed) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  sim::AxisMask axes = 0;
+  for (int i = 0; i < 6; ++i) {
+    if (!legs[static_cast<std::size_t>(i)]) continue;
+    sim::Status s = c.set_jog_speed(i, speed * steps_per_mm);
+    if (s.ok()) s = c.find_index(i);
+    if (!s.ok()) return status(s, "find index");
+    axes |= sim::axis_bit(i);
+  }
+  if (axes == 0) return drive_ok();
+  return status(c.begin(axes), "find index");
+}
+
+DriveResult SimDrive::define_position(const LegVector& deltas) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "legs must be at rest to define positions"};
+  for (int i = 0; i < 6; ++i) {
+    sim::Status s = c.define_position(i, round_steps(deltas[i] * config_.legs.motor_steps_per_mm));
+    if (s.ok()) s = c.define_encoder(i, round_steps(deltas[i] * config_.legs.encoder_counts_per_mm));
+    if (!s.ok()) return status(s, "define position");
+  }
+  return drive_ok();
+}
+
+DriveResult SimDrive::stop() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  if (sequence_ && sequence_->stage == Sequence::Stage::cam) {
+    // The slaves follow the master down its deceleration: the platform stays on the line.
+    sequence_->stage = Sequence::Stage::stopping;
+    return status(c.stop(sim::axis_bit(kAxisM)), "stop");
+  }
+  if (sequence_) sequence_->stage = Sequence::Stage::stopping;
+  return status(c.stop(kLegAxes | sim::axis_bit(kAxisM)), "stop");
+}
+
+DriveResult SimDrive::abort() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Controller& c = *controller_;
+  const sim::Status s = c.abort_motion();
+  for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, 0);
+  (void)c.cam_enable(false);
+  sequence_.reset();
+  return status(s, "abort");
+}
+
+bool SimDrive::positions_known() const {
+  std::lock_guard lock(mutex_);
+  return positions_known_;
+}
+
+DriveResult SimDrive::set_positions_known(bool known) {
+  std::lock_guard lock(mutex_);
+  positions_known_ = known;
+  return drive_ok();
+}
+
+std::optional<kin::Pose> SimDrive::true_pose() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  const kin::ForwardResult& r = controller_->true_pose();
+  if (!r.ok()) return std::nullopt;
+  return r.pose;
+}
+
+LegVector SimDrive::true_leg_deltas() {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  return controller_->plant().true_leg_deltas();
+}
+
+DriveResult SimDrive::inject_fault(const std::string& fault, int leg, double value) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  sim::Plant& p = controller_->plant();
+  if (fault == "clear" && leg < 0) {
+    for (int i = 0; i < 6; ++i) p.clear_faults(i);
+    return drive_ok();
+  }
+  if (leg < 0 || leg > 5) return {DriveStatus::rejected, fmt::format("leg {} does not exist (legs 1 to 6)", leg + 1)};
+  sim::LegFaults& f = p.faults(leg);
+  if (fault == "stall") f.stalled = value != 0;
+  else if (fault == "missed_steps") p.inject_missed_steps(leg, static_cast<std::int64_t>(value));
+  else if (fault == "slip") f.slip_probability = value;
+  else if (fault == "reverse_wire") f.reverse_switch_wire_broken = value != 0;
+  else if (fault == "forward_wire") f.forward_switch_wire_broken = value != 0;
+  else if (fault == "encoder_stop") f.encoder_stopped = value != 0;
+  else if (fault == "clear") p.clear_faults(leg);
+  else
+    return {DriveStatus::rejected, "unknown fault '" + fault +
+                                       "' (stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear)"};
+  p.refresh_sensors(leg);
+  return drive_ok();
+}
+
+void SimDrive::with_controller(const std::function<void(sim::Controller&)>& fn) {
+  std::lock_guard lock(mutex_);
+  catch_up();
+  fn(*controller_);
+}
+
+}  // namespace hexapod::dev
