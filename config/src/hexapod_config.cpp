@@ -42,6 +42,14 @@ std::optional<double> optional_angle(const Fields& f, const std::string& key) {
   return kin::deg_to_rad(*deg);
 }
 
+// A direction: any non-zero length, stored normalised.
+kin::Vec3 joint_axis(const Fields& f, const std::string& key, const kin::Vec3& fallback) {
+  if (!f.has(key)) return fallback;
+  const kin::Vec3 axis(f.numbers<3>(key).data());
+  if (!(axis.norm() > 0)) f.fail(key, "must be a non-zero direction");
+  return axis.normalized();
+}
+
 Thresholds thresholds(const Fields& f) {
   f.only({"pose_um_urad", "leg_um"});
   Thresholds t;
@@ -68,8 +76,8 @@ HexapodConfig parse(const json& document) {
   c.geometry.base_joints = joints(geometry, "base_joints_mm");
   c.geometry.plate_joints = joints(geometry, "plate_joints_mm");
   c.geometry.home_height = geometry.positive("home_height_mm");
-  if (geometry.has("base_joint_axis")) c.geometry.base_joint_axis = kin::Vec3(geometry.numbers<3>("base_joint_axis").data()).normalized();
-  if (geometry.has("plate_joint_axis")) c.geometry.plate_joint_axis = kin::Vec3(geometry.numbers<3>("plate_joint_axis").data()).normalized();
+  c.geometry.base_joint_axis = joint_axis(geometry, "base_joint_axis", c.geometry.base_joint_axis);
+  c.geometry.plate_joint_axis = joint_axis(geometry, "plate_joint_axis", c.geometry.plate_joint_axis);
 
   const Fields legs = root.object("legs");
   legs.only({"length_at_zero_mm", "stroke_min_mm", "stroke_max_mm", "reverse_limit_switch_mm",
@@ -147,13 +155,24 @@ LoadResult parse_hexapod_config(const json& document) {
     result.config = parse(document);
   } catch (const FieldError& e) {
     result.error = e.what();
+  } catch (const nlohmann::json::exception& e) {  // a type check missed above: still an error, not a crash
+    result.error = std::string("unexpected JSON content: ") + e.what();
   }
   return result;
 }
 
 LoadResult parse_hexapod_config_text(const std::string& text) {
-  const json document = json::parse(text, nullptr, false);
-  if (document.is_discarded()) return {std::nullopt, "not valid JSON (truncated or malformed)"};
+  json document;
+  try {
+    document = json::parse(text);
+  } catch (const json::parse_error& e) {
+    // nlohmann's message reads "[json.exception.parse_error.101] parse error at line
+    // 3, column 1: ..."; keep the part after the bracketed id.
+    std::string message = e.what();
+    if (const auto end = message.find("] "); message.starts_with("[json.exception") && end != std::string::npos)
+      message.erase(0, end + 2);
+    return {std::nullopt, "not valid JSON (truncated or malformed): " + message};
+  }
   return parse_hexapod_config(document);
 }
 
