@@ -1,0 +1,3 @@
+hexapod_add_test(devices_tests
+  SOURCES property_store_test.cpp hexapod_device_test.cpp
+  LIBS hexapod_devices hexapod_config)

@@ -1,0 +1,11 @@
+add_library(hexapod_test_process STATIC process.cpp)
+target_compile_definitions(hexapod_test_process PUBLIC
+  HEXAPOD_SOURCE_DIR="${PROJECT_SOURCE_DIR}" HEXAPOD_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+if(TARGET hexapodd)
+  hexapod_add_test(daemon_tests
+    SOURCES daemon_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(daemon_tests hexapodd)
+endif()

@@ -1,0 +1,210 @@
+// hexapodd as a process on loopback, through both protocol forms.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <fstream>
+
+#include "daemon_fixture.hpp"
+
+namespace hexapod::test {
+namespace {
+
+constexpr double kStaticLinear = 1e-3;  // mm, the thesis' static t1
+
+TEST(Daemon, ReadsTheSixAxesAtHome) {
+  Daemon d("read_home");
+  LineClient c = d.client();
+  json r = ask(c, {{"id", 1}, {"op", "read"}, {"device", "sim/hexapod/m3"}, {"attrs", {"z"}}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_EQ(r["id"], 1);
+  EXPECT_NEAR(r["values"]["z"]["value"].get<double>(), 0.0, kStaticLinear);
+  EXPECT_EQ(r["values"]["z"]["quality"], "VALID");
+  EXPECT_GT(r["values"]["z"]["time"].get<double>(), 1.7e9);
+  r = ask(c, {{"id", 2}, {"op", "read"}, {"attrs", {"x", "y", "z", "theta", "phi", "psi", "leg_lengths", "homed", "State"}}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_EQ(r["values"]["leg_lengths"]["value"].size(), 6u);
+  EXPECT_NEAR(r["values"]["leg_lengths"]["value"][0].get<double>(), 754.0, 1e-3);
+  EXPECT_EQ(r["values"]["State"]["value"], "ON");
+}
+
+TEST(Daemon, WriteMovesAndTheEstimateMatchesThePlantTruth) {
+  Daemon d("write_move");
+  LineClient c = d.client();
+  json r = ask(c, {{"id", 2}, {"op", "write"}, {"attr", "z"}, {"value", 0.2}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_EQ(r["id"], 2);
+  EXPECT_EQ(state_of(c), "MOVING");
+  ASSERT_EQ(wait_not_moving(c), "ON");
+  r = ask(c, {{"id", 3}, {"op", "read"}, {"attrs", {"position", "sim_true_position"}}});
+  ASSERT_TRUE(r["ok"].get<bool>());
+  const json estimate = r["values"]["position"]["value"];
+  const json truth = r["values"]["sim_true_position"]["value"];
+  EXPECT_NEAR(estimate[2].get<double>(), 0.2, kStaticLinear);
+  for (int a = 0; a < 3; ++a) EXPECT_NEAR(estimate[a].get<double>(), truth[a].get<double>(), 1e-3) << a;
+  for (int a = 3; a < 6; ++a) EXPECT_NEAR(estimate[a].get<double>(), truth[a].get<double>(), 1e-6 * 57.3) << a;
+}
+
+TEST(Daemon, MoveToStopMidMoveAndRefusedWritesWhileMoving) {
+  Daemon d("stop_mid", {}, 5.0);
+  LineClient c = d.client();
+  json r = ask(c, {{"id", 4}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 3.0}, {"x", 1.0}}}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  r = ask(c, {{"id", 5}, {"op", "write"}, {"attr", "y"}, {"value", 0.1}});
+  ASSERT_FALSE(r["ok"].get<bool>());
+  EXPECT_EQ(r["error"]["reason"], "NOT_ALLOWED");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  r = ask(c, {{"id", 6}, {"op", "command"}, {"name", "Stop"}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  ASSERT_EQ(wait_not_moving(c), "ON");
+  const double z = read_value(c, "z");
+  const double x = read_value(c, "x");
+  EXPECT_GT(z, 0.0);
+  EXPECT_LT(z, 2.9);
+  // Stopped on the straight line from home to (1, 0, 3): x = z / 3.
+  EXPECT_NEAR(x, z / 3.0, 2e-3);
+}
+
+TEST(Daemon, SubscribersReceiveEventsWhileMoving) {
+  Daemon d("events");
+  LineClient watcher = d.client();
+  json r = ask(watcher, {{"id", 7}, {"op", "subscribe"}, {"attr", "z"}, {"event", "periodic"}, {"period_ms", 20}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  LineClient mover = d.client();
+  ASSERT_TRUE(ask(mover, {{"id", 8}, {"op", "write"}, {"attr", "z"}, {"value", 0.5}})["ok"].get<bool>());
+  int events = 0;
+  int changing = 0;
+  double last = 0;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < deadline && events < 400) {
+    auto line = watcher.read_line(std::chrono::milliseconds(2000));
+    if (!line) break;
+    json e = json::parse(*line, nullptr, false);
+    if (e.is_discarded() || !e.contains("event")) continue;
+    ++events;
+    if (e["quality"] == "CHANGING") ++changing;
+    last = e["value"].get<double>();
+    if (e["quality"] == "VALID" && std::abs(last - 0.5) < 1e-3 && changing > 0) break;
+  }
+  EXPECT_GT(events, 5);
+  EXPECT_GT(changing, 0);
+  EXPECT_NEAR(last, 0.5, 1e-3);
+}
+
+TEST(Daemon, CheckMoveOfUnreachablePosesGivesEveryReason) {
+  Daemon d("checkmove");
+  LineClient c = d.client();
+  json r = ask(c, {{"id", 3}, {"op", "command"}, {"name", "CheckMove"}, {"arg", {{"z", 100}}}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_FALSE(r["result"]["reachable"].get<bool>());
+  EXPECT_NE(r["result"]["reasons"][0].get<std::string>().find("z = 100 mm is above the maximum 40 mm"), std::string::npos);
+  r = ask(c, {{"id", 9}, {"op", "write"}, {"attr", "z"}, {"value", 100}});
+  ASSERT_FALSE(r["ok"].get<bool>());
+  EXPECT_EQ(r["error"]["reason"], "OUT_OF_RANGE");
+  EXPECT_NE(r["error"]["desc"].get<std::string>().find("z = 100 mm is above the maximum 40 mm"), std::string::npos);
+  EXPECT_EQ(state_of(c), "ON");
+}
+
+TEST(Daemon, BadInputGetsItsErrorAndLeavesOthersWorking) {
+  Daemon d("bad_input");
+  LineClient bad = d.client();
+  LineClient good = d.client();
+  auto reply = bad.request("{\"id\": 1, \"op\": ");
+  ASSERT_TRUE(reply);
+  EXPECT_NE(reply->find("BAD_REQUEST"), std::string::npos) << *reply;
+  json r = ask(bad, {{"id", 2}, {"op", "read"}, {"attrs", {"nope"}}});
+  EXPECT_EQ(r["error"]["reason"], "UNKNOWN_ATTRIBUTE") << r.dump();
+  r = ask(bad, {{"id", 3}, {"op", "read"}, {"device", "no/such/device"}, {"attrs", {"z"}}});
+  EXPECT_EQ(r["error"]["reason"], "UNKNOWN_DEVICE") << r.dump();
+  r = ask(bad, {{"id", 4}, {"op", "write"}, {"attr", "z"}, {"value", "NaN"}});
+  EXPECT_FALSE(r["ok"].get<bool>()) << r.dump();
+  reply = bad.request("write z nan");
+  ASSERT_TRUE(reply);
+  EXPECT_EQ(reply->rfind("ERROR", 0), 0u) << *reply;
+  ASSERT_TRUE(bad.send_line(std::string(100000, 'x')));
+  reply = bad.read_line();
+  ASSERT_TRUE(reply);
+  EXPECT_NE(reply->find("LINE_TOO_LONG"), std::string::npos) << *reply;
+  r = ask(bad, {{"id", 5}, {"op", "ping"}});
+  EXPECT_TRUE(r["ok"].get<bool>()) << r.dump();
+  r = ask(good, {{"id", 6}, {"op", "read"}, {"attrs", {"z"}}});
+  EXPECT_TRUE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_EQ(state_of(good), "ON");
+}
+
+TEST(Daemon, TextConsoleSession) {
+  Daemon d("console");
+  LineClient c = d.client();
+  auto reply = c.request("state");
+  ASSERT_TRUE(reply);
+  EXPECT_NE(reply->find("ON"), std::string::npos) << *reply;
+  reply = c.request("move z=0.1");
+  ASSERT_TRUE(reply);
+  EXPECT_EQ(reply->rfind("ERROR", 0), std::string::npos) << *reply;
+  ASSERT_EQ(wait_not_moving(c), "ON");
+  reply = c.request("read z");
+  ASSERT_TRUE(reply);
+  EXPECT_NE(reply->find("0.1"), std::string::npos) << *reply;
+  reply = c.request("move z=100");
+  ASSERT_TRUE(reply);
+  EXPECT_EQ(reply->rfind("ERROR OUT_OF_RANGE", 0), 0u) << *reply;
+  reply = c.request("frobnicate");
+  ASSERT_TRUE(reply);
+  EXPECT_EQ(reply->rfind("ERROR", 0), 0u) << *reply;
+}
+
+TEST(Daemon, ManyClientsAtOnce) {
+  Daemon d("many");
+  std::vector<LineClient> clients;
+  for (int i = 0; i < 40; ++i) clients.push_back(d.client());
+  for (int round = 0; round < 5; ++round) {
+    for (std::size_t i = 0; i < clients.size(); ++i)
+      ASSERT_TRUE(clients[i].send_line(json{{"id", static_cast<int>(i)}, {"op", "read"}, {"attrs", {"z"}}}.dump()));
+    for (std::size_t i = 0; i < clients.size(); ++i) {
+      auto line = clients[i].read_line();
+      ASSERT_TRUE(line) << "client " << i;
+      json r = json::parse(*line);
+      EXPECT_EQ(r["id"], static_cast<int>(i));
+      EXPECT_TRUE(r["ok"].get<bool>());
+    }
+  }
+}
+
+TEST(Daemon, SigtermStopsInOrder) {
+  Daemon d("sigterm", {}, 2.0);
+  LineClient c = d.client();
+  ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "write"}, {"attr", "z"}, {"value", 3.0}})["ok"].get<bool>());
+  d.process->signal(SIGTERM);
+  auto status = d.process->wait(std::chrono::milliseconds(10000));
+  ASSERT_TRUE(status.has_value());
+  EXPECT_EQ(*status, 0);
+}
+
+TEST(Daemon, RestartRestoresProperties) {
+  {
+    Daemon d("restart");
+    LineClient c = d.client();
+    ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "write"}, {"attr", "velocity"}, {"value", 0.45}})["ok"].get<bool>());
+    d.process->signal(SIGTERM);
+    ASSERT_TRUE(d.process->wait(std::chrono::milliseconds(10000)).has_value());
+  }
+  Daemon again("restart", {}, 20.0, /*fresh=*/false);
+  LineClient c = again.client();
+  EXPECT_DOUBLE_EQ(read_value(c, "velocity"), 0.45);
+}
+
+TEST(Daemon, RefusesABadConfigurationNamingTheField) {
+  const std::string dir = scratch_dir("badconfig");
+  const std::string file = dir + "/bad.json";
+  std::ofstream(file) << R"({"server": {"port": 0}, "devices": [{"name": "sim/hexapod/m3", "hexapod": ")"
+                      << source_path("config/m3.json") << R"(", "drive": {"type": "warp"}}]})";
+  ChildProcess p(hexapodd_path(), {"--config", file, "--state-dir", dir}, dir + "/err.log");
+  auto status = p.wait(std::chrono::milliseconds(10000));
+  ASSERT_TRUE(status.has_value());
+  EXPECT_EQ(*status, 2);
+  std::ifstream log(dir + "/err.log");
+  std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("devices[0].drive.type"), std::string::npos) << text;
+}
+
+}  // namespace
+}  // namespace hexapod::test

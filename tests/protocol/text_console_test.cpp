@@ -1,0 +1,285 @@
+// The text console: every verb, every error, the reply and event texts.
+#include "hexapod/protocol/text_console.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <limits>
+
+namespace hexapod::protocol {
+namespace {
+
+using ::testing::HasSubstr;
+using ::testing::StartsWith;
+
+Request parse_ok(std::string_view line) {
+  Decoded decoded = parse_text(line);
+  EXPECT_TRUE(decoded.ok()) << line << " -> " << (decoded.error ? decoded.error->desc : "");
+  EXPECT_EQ(decoded.request.form, Form::Text);
+  return decoded.request;
+}
+
+dev::Error parse_error(std::string_view line) {
+  Decoded decoded = parse_text(line);
+  EXPECT_FALSE(decoded.ok()) << line;
+  return decoded.error.value_or(dev::Error{});
+}
+
+// ---- verbs ------------------------------------------------------------------------
+
+TEST(TextParse, Read) {
+  const Request one = parse_ok("read z");
+  EXPECT_EQ(one.op, Op::Read);
+  EXPECT_EQ(one.attrs, std::vector<std::string>{"z"});
+  EXPECT_EQ(parse_ok("read x  y\tz").attrs, (std::vector<std::string>{"x", "y", "z"}));
+  EXPECT_TRUE(parse_ok("read").attrs.empty());
+  EXPECT_EQ(parse_ok("READ theta").attrs, std::vector<std::string>{"theta"});  // keywords ignore case, names do not
+}
+
+TEST(TextParse, WriteNumbersArraysAndWords) {
+  const Request w = parse_ok("write z 0.2");
+  EXPECT_EQ(w.op, Op::Write);
+  EXPECT_EQ(w.attr, "z");
+  EXPECT_EQ(w.value, Json(0.2));
+  EXPECT_EQ(parse_ok("write z -3").value, Json(-3));
+  EXPECT_EQ(parse_ok("write z +1.5").value, Json(1.5));
+  EXPECT_EQ(parse_ok("write position 0 0 1 0 0 0").value, (Json{0.0, 0.0, 1.0, 0.0, 0.0, 0.0}));
+  EXPECT_EQ(parse_ok("write position [0,0,1,0,0,0]").value, (Json{0, 0, 1, 0, 0, 0}));
+  EXPECT_EQ(parse_ok("write enabled true").value, Json(true));
+  EXPECT_EQ(parse_ok("write label hello world").value, Json("hello world"));
+  EXPECT_EQ(parse_ok("write label \"quoted\"").value, Json("quoted"));
+}
+
+TEST(TextParse, WriteRefusesNonFiniteNumbers) {
+  for (const char* line : {"write z nan", "write z NaN", "write z -nan", "write z inf", "write z -Infinity"}) {
+    const dev::Error e = parse_error(line);
+    EXPECT_EQ(e.reason, dev::reason::kInvalidValue) << line;
+    EXPECT_THAT(e.desc, StartsWith("z = '")) << line;
+    EXPECT_THAT(e.desc, HasSubstr("is not a finite number")) << line;
+  }
+  const dev::Error huge = parse_error("write z 1e999");
+  EXPECT_EQ(huge.reason, dev::reason::kInvalidValue);
+  EXPECT_THAT(huge.desc, HasSubstr("out of the range"));
+  EXPECT_EQ(parse_error("write position 0 0 nan 0 0 0").reason, dev::reason::kInvalidValue);
+}
+
+TEST(TextParse, WriteUsage) {
+  EXPECT_EQ(parse_error("write").desc, "usage: write ATTR VALUE");
+  EXPECT_EQ(parse_error("write z").desc, "usage: write ATTR VALUE");
+}
+
+TEST(TextParse, MoveMvrCheck) {
+  const Request move = parse_ok("move x=1 z=-2");
+  EXPECT_EQ(move.op, Op::Command);
+  EXPECT_EQ(move.name, "MoveTo");
+  EXPECT_EQ(move.arg, (Json{{"x", 1}, {"z", -2}}));
+  const Request mvr = parse_ok("mvr z=0.01");
+  EXPECT_EQ(mvr.name, "MoveRelative");
+  EXPECT_EQ(mvr.arg, (Json{{"z", 0.01}}));
+  const Request check = parse_ok("check x=1, theta=0.5");
+  EXPECT_EQ(check.name, "CheckMove");
+  EXPECT_EQ(check.arg, (Json{{"x", 1}, {"theta", 0.5}}));
+  EXPECT_EQ(parse_ok("check").arg, Json::object());
+  EXPECT_EQ(parse_ok("MOVE X=1").arg, (Json{{"X", 1}}));
+}
+
+TEST(TextParse, MoveErrors) {
+  EXPECT_THAT(parse_error("move").desc, StartsWith("usage: move AXIS=VALUE"));
+  EXPECT_THAT(parse_error("move x").desc, HasSubstr("'x' is not NAME=VALUE"));
+  EXPECT_THAT(parse_error("move x=").desc, HasSubstr("is not NAME=VALUE"));
+  EXPECT_THAT(parse_error("move =1").desc, HasSubstr("is not NAME=VALUE"));
+  EXPECT_EQ(parse_error("move x=1 x=2").desc, "'x' is given twice");
+  const dev::Error nan = parse_error("move z=nan");
+  EXPECT_EQ(nan.reason, dev::reason::kInvalidValue);
+  EXPECT_EQ(nan.desc, "z = 'nan' is not a finite number");
+}
+
+TEST(TextParse, MotorVerbsWithoutArguments) {
+  const std::pair<const char*, const char*> verbs[] = {{"stop", "Stop"}, {"abort", "Abort"}, {"home", "Home"},
+                                                       {"init", "Init"}, {"on", "On"},       {"off", "Off"}};
+  for (const auto& [verb, command] : verbs) {
+    const Request r = parse_ok(verb);
+    EXPECT_EQ(r.op, Op::Command) << verb;
+    EXPECT_EQ(r.name, command);
+    EXPECT_TRUE(r.arg.is_null());
+  }
+  EXPECT_EQ(parse_error("stop now").desc, "stop takes no arguments");
+}
+
+TEST(TextParse, StateStatus) {
+  EXPECT_EQ(parse_ok("state").op, Op::State);
+  EXPECT_EQ(parse_ok("status").op, Op::Status);
+}
+
+TEST(TextParse, Watch) {
+  const Request periodic = parse_ok("watch z");
+  EXPECT_EQ(periodic.op, Op::Subscribe);
+  EXPECT_TRUE(periodic.watch);
+  EXPECT_EQ(periodic.subscription.kind, EventKind::Periodic);
+  EXPECT_DOUBLE_EQ(periodic.subscription.period, 1.0);
+  const Request fast = parse_ok("watch x z 0.2");
+  EXPECT_EQ(fast.attrs, (std::vector<std::string>{"x", "z"}));
+  EXPECT_DOUBLE_EQ(fast.subscription.period, 0.2);
+  const Request change = parse_ok("watch z change abs=0.001 rel=5");
+  EXPECT_EQ(change.subscription.kind, EventKind::Change);
+  EXPECT_DOUBLE_EQ(change.subscription.abs_change.value(), 0.001);
+  EXPECT_DOUBLE_EQ(change.subscription.rel_change.value(), 5.0);
+  EXPECT_EQ(parse_ok("watch z abs=0.5").subscription.kind, EventKind::Change);
+}
+
+TEST(TextParse, WatchErrors) {
+  EXPECT_THAT(parse_error("watch").desc, StartsWith("usage: watch ATTR"));
+  EXPECT_THAT(parse_error("watch 0.5").desc, StartsWith("usage: watch ATTR"));
+  EXPECT_EQ(parse_error("watch z 0").reason, dev::reason::kInvalidValue);
+  EXPECT_EQ(parse_error("watch z nan").reason, dev::reason::kInvalidValue);
+  EXPECT_EQ(parse_error("watch z 99999").reason, dev::reason::kInvalidValue);
+  EXPECT_EQ(parse_error("watch z abs=-1").reason, dev::reason::kInvalidValue);
+  EXPECT_EQ(parse_error("watch z abs=x").reason, dev::reason::kInvalidValue);
+}
+
+TEST(TextParse, Unwatch) {
+  const Request r = parse_ok("unwatch");
+  EXPECT_EQ(r.op, Op::Unsubscribe);
+  EXPECT_TRUE(r.all);
+  EXPECT_TRUE(r.watch);
+}
+
+TEST(TextParse, GenericCommand) {
+  const Request json = parse_ok(R"(cmd SetPivot {"x":0,"y":0,"z":10})");
+  EXPECT_EQ(json.op, Op::Command);
+  EXPECT_EQ(json.name, "SetPivot");
+  EXPECT_EQ(json.arg, (Json{{"x", 0}, {"y", 0}, {"z", 10}}));
+  EXPECT_EQ(parse_ok("cmd SetPivot x=0 y=0 z=10").arg, (Json{{"x", 0}, {"y", 0}, {"z", 10}}));
+  EXPECT_EQ(parse_ok("cmd Wait 2.5").arg, Json(2.5));
+  EXPECT_TRUE(parse_ok("cmd Init").arg.is_null());
+  EXPECT_THAT(parse_error("cmd").desc, StartsWith("usage: cmd NAME"));
+  EXPECT_EQ(parse_error("cmd Wait nan").reason, dev::reason::kInvalidValue);
+}
+
+TEST(TextParse, InfoListDevicePingStatsHelpQuit) {
+  EXPECT_EQ(parse_ok("info").op, Op::Info);
+  EXPECT_EQ(parse_ok("info z MoveTo").attrs, (std::vector<std::string>{"z", "MoveTo"}));
+  EXPECT_EQ(parse_ok("list").op, Op::List);
+  const Request device = parse_ok("device sim/hexapod/m3");
+  EXPECT_EQ(device.op, Op::Select);
+  EXPECT_EQ(device.device, "sim/hexapod/m3");
+  EXPECT_EQ(parse_ok("device").device, "");
+  EXPECT_EQ(parse_error("device a b").desc, "usage: device [NAME]");
+  EXPECT_EQ(parse_ok("ping").op, Op::Ping);
+  EXPECT_EQ(parse_ok("stats").op, Op::Stats);
+  EXPECT_EQ(parse_ok("help").op, Op::Help);
+  EXPECT_EQ(parse_ok("?").op, Op::Help);
+  EXPECT_EQ(parse_ok("quit").op, Op::Quit);
+  EXPECT_EQ(parse_ok("exit").op, Op::Quit);
+}
+
+TEST(TextParse, UnknownVerbAndBlankLine) {
+  const dev::Error unknown = parse_error("fly z=1");
+  EXPECT_EQ(unknown.reason, dev::reason::kBadRequest);
+  EXPECT_EQ(unknown.desc, "unknown command 'fly'; type help");
+  // A blank line is not an error to answer: its reason is empty.
+  EXPECT_EQ(parse_error("   ").reason, "");
+  EXPECT_EQ(parse_error("").reason, "");
+}
+
+TEST(TextValue, Forms) {
+  EXPECT_EQ(parse_text_value("42").value(), Json(42));
+  EXPECT_TRUE(parse_text_value("42").value().is_number_integer());
+  EXPECT_EQ(parse_text_value(" .5 ").value(), Json(0.5));
+  EXPECT_EQ(parse_text_value("1e-3").value(), Json(0.001));
+  EXPECT_EQ(parse_text_value("false").value(), Json(false));
+  EXPECT_EQ(parse_text_value("abc").value(), Json("abc"));
+  EXPECT_EQ(parse_text_value("1 2 x").value(), Json("1 2 x"));
+  EXPECT_EQ(parse_text_value("").error().reason, dev::reason::kBadRequest);
+}
+
+// ---- replies and events -----------------------------------------------------------
+
+TEST(TextFormat, ErrorLine) {
+  const Request request = parse_ok("check z=100");
+  const Reply reply = error_reply(request, {dev::reason::kOutOfRange, "z = 100 mm is above the maximum 40 mm"});
+  EXPECT_EQ(format_text_reply(request, reply), "ERROR OUT_OF_RANGE: z = 100 mm is above the maximum 40 mm");
+  EXPECT_EQ(encode_reply(request, reply), "ERROR OUT_OF_RANGE: z = 100 mm is above the maximum 40 mm\n");
+}
+
+TEST(TextFormat, ReadUsesUnitAndFormat) {
+  const Request request = parse_ok("read z theta");
+  Reply reply = ok_reply(request);
+  reply.body["values"]["z"] = OrderedJson{{"value", 0.2}, {"w_value", 0.2}, {"quality", "VALID"}, {"time", 1.0}};
+  reply.body["values"]["theta"] = OrderedJson{{"value", -0.0125}, {"w_value", 0.0}, {"quality", "CHANGING"}, {"time", 1.0}};
+  reply.text_meta = {{"z", {{"unit", "mm"}, {"format", "%.4f"}}}, {"theta", {{"unit", "deg"}, {"format", "%.3e"}}}};
+  EXPECT_EQ(format_text_reply(request, reply), "z = 0.2000 mm VALID\ntheta = -1.250e-02 deg CHANGING");
+}
+
+TEST(TextFormat, ReadArraysAndWords) {
+  const Request request = parse_ok("read position State");
+  Reply reply = ok_reply(request);
+  reply.body["values"]["position"] = OrderedJson{{"value", {0.0, 1.5}}, {"w_value", nullptr}, {"quality", "VALID"}, {"time", 1.0}};
+  reply.body["values"]["State"] = OrderedJson{{"value", "ON"}, {"w_value", nullptr}, {"quality", "VALID"}, {"time", 1.0}};
+  reply.text_meta = {{"position", {{"unit", "mm"}, {"format", "%.1f"}}}};
+  EXPECT_EQ(format_text_reply(request, reply), "position = [0.0, 1.5] mm VALID\nState = ON VALID");
+}
+
+TEST(TextFormat, CommandResults) {
+  const Request move = parse_ok("move z=1");
+  EXPECT_EQ(format_text_reply(move, ok_reply(move)), "OK");
+  const Request check = parse_ok("check z=100");
+  Reply unreachable = ok_reply(check);
+  unreachable.body["result"] = OrderedJson{{"reachable", false}, {"reasons", {"z = 100 mm is above the maximum 40 mm", "leg 3 too long"}}};
+  EXPECT_EQ(format_text_reply(check, unreachable), "unreachable\n  z = 100 mm is above the maximum 40 mm\n  leg 3 too long");
+  Reply reachable = ok_reply(check);
+  reachable.body["result"] = OrderedJson{{"reachable", true}, {"reasons", OrderedJson::array()}};
+  EXPECT_EQ(format_text_reply(check, reachable), "reachable");
+  const Request cmd = parse_ok("cmd Version");
+  Reply version = ok_reply(cmd);
+  version.body["result"] = "1.2";
+  EXPECT_EQ(format_text_reply(cmd, version), "1.2");
+}
+
+TEST(TextFormat, StateStatusSelectPingQuitWrite) {
+  Reply reply;
+  reply.body = OrderedJson{{"device", "sim/hexapod/m3"}, {"state", "MOVING"}, {"status", "moving to z = 1 mm"}};
+  EXPECT_EQ(format_text_reply(parse_ok("state"), reply), "MOVING");
+  EXPECT_EQ(format_text_reply(parse_ok("status"), reply), "moving to z = 1 mm");
+  EXPECT_EQ(format_text_reply(parse_ok("device sim/hexapod/m3"), reply), "device sim/hexapod/m3");
+  EXPECT_EQ(format_text_reply(parse_ok("ping"), Reply{}), "pong");
+  EXPECT_EQ(format_text_reply(parse_ok("quit"), Reply{}), "bye");
+  EXPECT_EQ(format_text_reply(parse_ok("write z 1"), Reply{}), "OK");
+}
+
+TEST(TextFormat, WatchReplyAndEvent) {
+  const Request watch = parse_ok("watch z 0.5");
+  Reply reply = ok_reply(watch);
+  reply.body["sub"] = 3;
+  EXPECT_EQ(format_text_reply(watch, reply), "watching z every 0.5 s (sub 3); any line stops it");
+  Event event;
+  event.kind = EventKind::Periodic;
+  event.sub = 3;
+  event.attr = "z";
+  event.unit = "mm";
+  event.format = "%.3f";
+  event.reading = dev::AttributeReading{Json(0.25), Json(0.2), dev::Quality::CHANGING, 1765000000.123};
+  // 1765000000 s after the epoch is 05:46:40 UTC.
+  EXPECT_EQ(format_text_event(event), "05:46:40.123 z = 0.250 mm CHANGING");
+  event.reading.reset();
+  event.error = dev::Error{dev::reason::kDriveError, "no answer"};
+  EXPECT_EQ(encode_event(Form::Text, event), "ERROR DRIVE_ERROR: z: no answer\n");
+}
+
+TEST(TextFormat, Numbers) {
+  EXPECT_EQ(format_number(0.2, "%.6f"), "0.200000");
+  EXPECT_EQ(format_number(1234.5, "%.2e"), "1.23e+03");
+  EXPECT_EQ(format_number(0.5, "%g"), "0.5");
+  EXPECT_EQ(format_number(0.1, ""), "0.1");
+  EXPECT_EQ(format_number(0.1, "%s%s%n"), "0.1");  // never handed to printf
+  EXPECT_EQ(format_number(std::numeric_limits<double>::quiet_NaN(), "%.3f"), "nan");
+}
+
+TEST(TextFormat, HelpNamesEveryVerb) {
+  for (const char* verb : {"read", "write", "move", "mvr", "check", "stop", "abort", "home", "state", "status", "watch",
+                           "unwatch", "cmd", "info", "list", "device", "quit"})
+    EXPECT_THAT(text_help(), HasSubstr(verb));
+}
+
+}  // namespace
+}  // namespace hexapod::protocol
