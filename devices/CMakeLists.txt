@@ -7,8 +7,10 @@ add_library(hexapod_devices
   src/move_supervisor.cpp
   src/sim_drive.cpp
   src/drive_spec.cpp
+  src/galil_connection.cpp
+  src/galil_drive.cpp
   src/hexapod_device.cpp)
 target_include_directories(hexapod_devices PUBLIC include)
 target_link_libraries(hexapod_devices
-  PUBLIC hexapod_config hexapod_motion hexapod_sim nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC hexapod_config hexapod_motion hexapod_sim hexapod_protocol_galil nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE spdlog::spdlog fmt::fmt)

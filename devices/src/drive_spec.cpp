@@ -2,6 +2,7 @@
 
 #include <charconv>
 
+#include "hexapod/devices/galil_drive.hpp"
 #include "hexapod/devices/sim_drive.hpp"
 
 namespace hexapod::dev {
@@ -34,8 +35,7 @@ Result<DriveSpec> parse_drive_option(const std::string& text, DriveSpec base) {
 
 Result<std::unique_ptr<Drive>> make_drive(const DriveSpec& spec, const config::HexapodConfig& config) {
   if (spec.type == "sim") return std::unique_ptr<Drive>(std::make_unique<SimDrive>(config, spec.sim));
-  if (spec.type == "galil")
-    return Error{reason::kInvalidValue, "drive type 'galil' is not part of this build; use 'sim'"};
+  if (spec.type == "galil") return std::unique_ptr<Drive>(std::make_unique<GalilDrive>(config, spec.galil));
   return Error{reason::kInvalidValue, "unknown drive type '" + spec.type + "'"};
 }
 

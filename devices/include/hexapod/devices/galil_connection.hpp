@@ -1,0 +1,63 @@
+#pragma once
+// One TCP link to a Galil DMC controller: commands out, framed replies back, each
+// command with its own bound. A `?` is followed by TC1 so the error carries the
+// controller's own code and text. A reply that does not parse, or one that does
+// not come in time, closes the link (a late reply would answer the wrong
+// command); the caller reconnects. Every command and reply is logged at debug
+// level, so that a session with a real controller can be replayed.
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "hexapod/protocol/galil_reply.hpp"
+
+namespace hexapod::dev {
+
+struct GalilCommandResult {
+  enum class Status { ok, rejected, timeout, disconnected, garbled };
+  Status status = Status::ok;
+  std::vector<protocol::GalilReply> replies;  // one per sub-command when ok
+  std::string error;                          // "TC1: 7 Not valid while running" / what went wrong
+  bool ok() const { return status == Status::ok; }
+  // The first reply's text without surrounding spaces ("" when none).
+  std::string text() const;
+};
+
+class GalilConnection {
+ public:
+  GalilConnection() = default;
+  ~GalilConnection();
+  GalilConnection(const GalilConnection&) = delete;
+  GalilConnection& operator=(const GalilConnection&) = delete;
+
+  bool connect(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout, std::string& error);
+  void close();
+  bool connected() const { return fd_ >= 0; }
+
+  // Sends `line` (sub-commands separated by ';', at most 80 characters) and waits
+  // for one reply per sub-command. `binary_size`: the (only) sub-command answers a
+  // binary record of that many bytes (QR).
+  GalilCommandResult command(const std::string& line, std::chrono::milliseconds timeout,
+                             std::size_t binary_size = 0);
+  // Raw bytes, for ^R^V.
+  GalilCommandResult command_bytes(const std::string& bytes, int replies, std::chrono::milliseconds timeout);
+
+  std::string take_unsolicited() { return reader_.take_unsolicited(); }
+  std::uint64_t commands_sent() const { return commands_sent_; }
+
+ private:
+  GalilCommandResult exchange(const std::string& bytes, int replies, std::chrono::milliseconds timeout,
+                              std::size_t binary_size, const std::string& shown);
+  bool send_all(const std::string& bytes);
+
+  int fd_ = -1;
+  protocol::GalilReplyReader reader_{true};
+  std::uint64_t commands_sent_ = 0;
+};
+
+// Number of sub-commands on a line: ';' outside quoted strings separates them.
+int count_galil_commands(const std::string& line);
+
+}  // namespace hexapod::dev

@@ -1,0 +1,85 @@
+#pragma once
+// The drive for a Galil DMC-4080 over TCP (a real controller, or galil-sim).
+// Readings come from the binary data record (QR, polled on every read); moves run
+// as the thesis ran them: backlash take-up (PR), then the leg cam table on the
+// virtual master M (EA/EM/EP/ET/EB/EG, master PA/BG, EQ/EB0 at the end), or PVT.
+// The stages of a move are sequenced from read(), which the device calls at its
+// estimate rate. A lost link is detected within one command timeout; read() then
+// reconnects with back-off and re-synchronises (identity, homed flag) while the
+// device stays in FAULT until Init. docs/galil.md lists every command sent.
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <optional>
+
+#include "hexapod/devices/drive.hpp"
+#include "hexapod/devices/drive_spec.hpp"
+#include "hexapod/devices/galil_connection.hpp"
+#include "hexapod/motion/move_plan.hpp"
+
+namespace hexapod::dev {
+
+class GalilDrive final : public Drive {
+ public:
+  GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec);
+  ~GalilDrive() override;
+
+  std::string describe() const override;
+  DriveResult configure(const config::HexapodConfig& config) override;
+  DriveResult activate() override;
+  DriveResult deactivate() override;
+  DriveResult read(LegReadings& out) override;
+  DriveResult execute(const motion::MovePlan& plan) override;
+  DriveResult move_legs(const LegVector& target_deltas, double speed, double acceleration) override;
+  DriveResult jog(const LegVector& speeds) override;
+  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override;
+  DriveResult define_position(const LegVector& deltas) override;
+  DriveResult stop() override;
+  DriveResult abort() override;
+  bool positions_known() const override;
+  DriveResult set_positions_known(bool known) override;
+
+  // Statistics for diagnostics and benchmarks.
+  std::uint64_t records_read() const;
+  std::uint64_t commands_sent() const;
+
+ private:
+  struct Sequence;
+  DriveResult send(const std::string& line, std::string* value = nullptr);
+  DriveResult ensure_connected();
+  DriveResult identify();
+  DriveResult load_cam(const motion::CamMove& cam);
+  DriveResult start_cam(const motion::CamMove& cam);
+  DriveResult step_sequence(const LegReadings& now);
+  DriveResult top_up_pvt();
+  DriveResult from(const GalilCommandResult& r, const std::string& what) const;
+  double now() const;
+
+  const config::HexapodConfig& config_;
+  GalilDriveSpec spec_;
+  mutable std::mutex mutex_;
+  GalilConnection link_;
+  std::string identity_;  // "DMC4080 Rev 1.3k"
+  int axes_ = 8;          // from QZ
+  bool positions_known_ = false;
+  bool lost_ = false;     // the link dropped: re-synchronise before anything moves
+  std::chrono::steady_clock::time_point next_reconnect_{};
+  std::chrono::milliseconds backoff_{200};
+  std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
+  std::unique_ptr<Sequence> sequence_;
+  std::uint64_t records_ = 0;
+};
+
+// Units of the thesis' controller setup in one place (docs/galil.md):
+// MT 2 (stepper, active-high step pulses), YA 20 microsteps, CN 1 for normally-closed
+// limit switches, KS 2 stepper smoothing; the homed flag is the controller variable
+// `hxhomed` (1 once homed in this power cycle).
+namespace galil_setup {
+inline constexpr const char* kMotorType = "2";
+inline constexpr const char* kLimitPolarity = "1";
+inline constexpr const char* kSmoothing = "2";
+inline constexpr const char* kHomedVariable = "hxhomed";
+inline constexpr const char* kAxes = "ABCDEF";
+}  // namespace galil_setup
+
+}  // namespace hexapod::dev

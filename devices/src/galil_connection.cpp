@@ -1,0 +1,213 @@
+#include "hexapod/devices/galil_connection.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <spdlog/spdlog.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+namespace hexapod::dev {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+
+int remaining_ms(Clock::time_point deadline) {
+  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+  return left > 0 ? static_cast<int>(left) : 0;
+}
+
+// Printable form of raw bytes for the log: controls as \xNN.
+std::string printable(const std::string& bytes) {
+  std::string out;
+  for (unsigned char c : bytes) {
+    if (c == '\r') out += "\\r";
+    else if (c == '\n') out += "\\n";
+    else if (c < 0x20 || c >= 0x7f) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+}  // namespace
+
+std::string GalilCommandResult::text() const {
+  if (replies.empty()) return "";
+  return std::string(replies.front().trimmed());
+}
+
+int count_galil_commands(const std::string& line) {
+  int count = 1;
+  bool quoted = false;
+  for (char c : line) {
+    if (c == '"') quoted = !quoted;
+    else if (c == ';' && !quoted) ++count;
+  }
+  return count;
+}
+
+GalilConnection::~GalilConnection() { close(); }
+
+void GalilConnection::close() {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+  reader_ = protocol::GalilReplyReader(true);
+}
+
+bool GalilConnection::connect(const std::string& host, std::uint16_t port, std::chrono::milliseconds timeout,
+                              std::string& error) {
+  close();
+  addrinfo hints{};
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  addrinfo* found = nullptr;
+  const std::string service = std::to_string(port);
+  if (const int rc = ::getaddrinfo(host.c_str(), service.c_str(), &hints, &found); rc != 0) {
+    error = "cannot resolve " + host + ": " + ::gai_strerror(rc);
+    return false;
+  }
+  const auto deadline = Clock::now() + timeout;
+  error = "no address for " + host;
+  for (addrinfo* a = found; a != nullptr; a = a->ai_next) {
+    const int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_CLOEXEC | SOCK_NONBLOCK, a->ai_protocol);
+    if (fd < 0) continue;
+    int rc = ::connect(fd, a->ai_addr, a->ai_addrlen);
+    if (rc != 0 && errno == EINPROGRESS) {
+      pollfd p{fd, POLLOUT, 0};
+      rc = ::poll(&p, 1, remaining_ms(deadline)) == 1 ? 0 : -1;
+      int so_error = 0;
+      socklen_t len = sizeof so_error;
+      if (rc == 0 && (::getsockopt(fd, SOL_SOCKET, SO_ERROR, &so_error, &len) != 0 || so_error != 0)) {
+        errno = so_error;
+        rc = -1;
+      } else if (rc != 0) {
+        errno = ETIMEDOUT;
+      }
+    }
+    if (rc == 0) {
+      int one = 1;
+      ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+      fd_ = fd;
+      ::freeaddrinfo(found);
+      spdlog::debug("galil: connected to {}:{}", host, port);
+      return true;
+    }
+    error = "cannot connect to " + host + ":" + service + ": " + std::strerror(errno);
+    ::close(fd);
+  }
+  ::freeaddrinfo(found);
+  return false;
+}
+
+bool GalilConnection::send_all(const std::string& bytes) {
+  std::size_t sent = 0;
+  while (sent < bytes.size()) {
+    const ssize_t n = ::send(fd_, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
+    if (n > 0) {
+      sent += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n < 0 && (errno == EAGAIN || errno == EINTR)) {
+      pollfd p{fd_, POLLOUT, 0};
+      if (::poll(&p, 1, 1000) <= 0) return false;
+      continue;
+    }
+    return false;
+  }
+  return true;
+}
+
+GalilCommandResult GalilConnection::exchange(const std::string& bytes, int replies, std::chrono::milliseconds timeout,
+                                             std::size_t binary_size, const std::string& shown) {
+  GalilCommandResult result;
+  if (fd_ < 0) {
+    result.status = GalilCommandResult::Status::disconnected;
+    result.error = "not connected";
+    return result;
+  }
+  if (binary_size > 0) reader_.expect_binary(binary_size);
+  spdlog::debug("galil >> {}", shown);
+  ++commands_sent_;
+  if (!send_all(bytes)) {
+    result.status = GalilCommandResult::Status::disconnected;
+    result.error = std::string("send failed: ") + std::strerror(errno);
+    close();
+    return result;
+  }
+  const auto deadline = Clock::now() + timeout;
+  std::string raw;  // what came back, for the log when it goes wrong
+  while (static_cast<int>(result.replies.size()) < replies) {
+    if (auto reply = reader_.next()) {
+      spdlog::debug("galil << {}", reply->kind == protocol::GalilReply::Kind::binary
+                                       ? "<binary " + std::to_string(reply->bytes.size()) + " bytes>:"
+                                       : printable(reply->text) + (reply->ok() ? ":" : "?"));
+      result.replies.push_back(std::move(*reply));
+      continue;
+    }
+    if (reader_.pending_bytes() > 4096) {
+      result.status = GalilCommandResult::Status::garbled;
+      result.error = "reply does not parse: " + printable(raw.substr(0, 200));
+      spdlog::error("galil: {} (to {})", result.error, shown);
+      close();
+      return result;
+    }
+    pollfd p{fd_, POLLIN, 0};
+    const int ready = ::poll(&p, 1, remaining_ms(deadline));
+    if (ready <= 0) {
+      result.status = GalilCommandResult::Status::timeout;
+      result.error = "no reply to '" + shown + "' within " + std::to_string(timeout.count()) + " ms" +
+                     (raw.empty() ? "" : " (partial: " + printable(raw.substr(0, 200)) + ")");
+      spdlog::error("galil: {}", result.error);
+      close();  // a late reply would answer the next command
+      return result;
+    }
+    char chunk[4096];
+    const ssize_t n = ::recv(fd_, chunk, sizeof chunk, 0);
+    if (n <= 0) {
+      if (n < 0 && (errno == EAGAIN || errno == EINTR)) continue;
+      result.status = GalilCommandResult::Status::disconnected;
+      result.error = n == 0 ? "the controller closed the connection" : std::string("recv: ") + std::strerror(errno);
+      spdlog::error("galil: {} (during '{}')", result.error, shown);
+      close();
+      return result;
+    }
+    raw.append(chunk, static_cast<std::size_t>(n));
+    reader_.feed(std::string_view(chunk, static_cast<std::size_t>(n)));
+  }
+  if (const std::string unsolicited = reader_.take_unsolicited(); !unsolicited.empty())
+    spdlog::info("galil: unsolicited: {}", printable(unsolicited));
+  for (const auto& r : result.replies) {
+    if (!r.ok()) {
+      result.status = GalilCommandResult::Status::rejected;
+      break;
+    }
+  }
+  return result;
+}
+
+GalilCommandResult GalilConnection::command(const std::string& line, std::chrono::milliseconds timeout,
+                                            std::size_t binary_size) {
+  GalilCommandResult r = exchange(line + "\r", count_galil_commands(line), timeout, binary_size, line);
+  if (r.status != GalilCommandResult::Status::rejected) return r;
+  // Ask why: TC1 answers "code text" and clears it.
+  GalilCommandResult why = exchange("TC1\r", 1, timeout, 0, "TC1");
+  r.error = "'" + line + "' rejected" + (why.ok() ? ": TC1 " + why.text() : " (TC1 unanswered: " + why.error + ")");
+  spdlog::warn("galil: {}", r.error);
+  return r;
+}
+
+GalilCommandResult GalilConnection::command_bytes(const std::string& bytes, int replies, std::chrono::milliseconds timeout) {
+  return exchange(bytes, replies, timeout, 0, printable(bytes));
+}
+
+}  // namespace hexapod::dev

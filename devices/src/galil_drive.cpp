@@ -1,0 +1,485 @@
+#include "hexapod/devices/galil_drive.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+#include "hexapod/motion/controller_limits.hpp"
+#include "hexapod/protocol/galil_record.hpp"
+
+namespace hexapod::dev {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr char kLetters[] = "ABCDEF";
+constexpr auto kMaxBackoff = std::chrono::milliseconds(5000);
+
+std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
+
+std::string axes_of(const std::array<bool, 6>& which) {
+  std::string s;
+  for (int i = 0; i < 6; ++i)
+    if (which[static_cast<std::size_t>(i)]) s += kLetters[i];
+  return s;
+}
+
+// "SP 1,2,3,4,5,6": one value per leg axis A-F.
+template <class F>
+std::string per_axis(const char* command, F value) {
+  std::string s = std::string(command) + " ";
+  for (int i = 0; i < 6; ++i) s += (i ? "," : "") + fmt::format("{}", value(i));
+  return s;
+}
+
+StopCode stop_code_of(std::uint8_t sc) {
+  switch (sc) {
+    case 0: return StopCode::running;
+    case 1: return StopCode::at_position;
+    case 2: return StopCode::forward_limit;
+    case 3: return StopCode::reverse_limit;
+    case 4: return StopCode::stopped;
+    case 7: return StopCode::aborted;
+    case 8: return StopCode::off_on_error;
+    case 9: return StopCode::find_edge_done;
+    case 10: return StopCode::homing_done;
+    default: return StopCode::stopped;
+  }
+}
+
+}  // namespace
+
+struct GalilDrive::Sequence {
+  enum class Stage { take_up, cam, pvt, stopping };
+  motion::MovePlan plan;
+  Stage stage = Stage::take_up;
+  std::size_t cam_index = 0;
+  bool cam_loaded = false;  // the table of cam_index is on the controller
+  std::array<std::size_t, 6> pvt_sent{};
+};
+
+GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec) : config_(config), spec_(std::move(spec)) {}
+
+GalilDrive::~GalilDrive() = default;
+
+double GalilDrive::now() const { return std::chrono::duration<double>(Clock::now() - epoch_).count(); }
+
+std::string GalilDrive::describe() const {
+  std::lock_guard lock(mutex_);
+  return fmt::format("Galil {} at {}:{}{}", identity_.empty() ? "controller" : identity_, spec_.host, spec_.port,
+                     link_.connected() ? "" : " (not connected)");
+}
+
+DriveResult GalilDrive::from(const GalilCommandResult& r, const std::string& what) const {
+  using S = GalilCommandResult::Status;
+  switch (r.status) {
+    case S::ok: return drive_ok();
+    case S::rejected: return {DriveStatus::rejected, what + ": " + r.error};
+    case S::timeout: return {DriveStatus::timeout, what + ": " + r.error + "; the link was closed and will be reopened"};
+    case S::disconnected: return {DriveStatus::not_connected, what + ": " + r.error};
+    case S::garbled: return {DriveStatus::not_connected, what + ": " + r.error + "; the link was closed"};
+  }
+  return {DriveStatus::not_connected, what};
+}
+
+DriveResult GalilDrive::send(const std::string& line, std::string* value) {
+  const auto r = link_.command(line, std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000)));
+  if (!r.ok()) {
+    if (!link_.connected()) lost_ = true;
+    return from(r, "'" + line + "'");
+  }
+  if (value) *value = r.text();
+  return drive_ok();
+}
+
+DriveResult GalilDrive::identify() {
+  const auto timeout = std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
+  // ^R^V: model and firmware revision.
+  auto r = link_.command_bytes("\x12\x16\r", 1, timeout);
+  if (!r.ok()) return from(r, "identify (^R^V)");
+  identity_ = r.text();
+  std::string text;
+  if (auto s = send("QZ", &text); !s.ok()) return s;
+  const auto numbers = protocol::parse_galil_numbers(text);
+  if (!numbers || numbers->size() != 4 || (*numbers)[0] < 6)
+    return {DriveStatus::rejected, "QZ answered '" + text + "': expected 4 numbers and at least 6 axes"};
+  axes_ = static_cast<int>((*numbers)[0]);
+  if (auto s = send("WH", &text); !s.ok()) return s;
+  spdlog::info("galil: {} with {} axes on handle {}", identity_, axes_, text);
+  // Whether this controller was homed in this power cycle: its own variable, not our memory.
+  const auto homed = link_.command(std::string(galil_setup::kHomedVariable) + "=?", timeout);
+  if (homed.ok()) {
+    const auto v = protocol::parse_galil_numbers(homed.text());
+    positions_known_ = v && !v->empty() && (*v)[0] == 1.0;
+  } else if (homed.status == GalilCommandResult::Status::rejected) {
+    positions_known_ = false;  // the variable does not exist: never homed since power-up
+  } else {
+    return from(homed, "reading the homed flag");
+  }
+  lost_ = false;
+  backoff_ = std::chrono::milliseconds(200);
+  return drive_ok();
+}
+
+DriveResult GalilDrive::ensure_connected() {
+  if (link_.connected()) return drive_ok();
+  const auto t = Clock::now();
+  if (t < next_reconnect_)
+    return {DriveStatus::not_connected,
+            fmt::format("link to {}:{} lost; reconnecting (next try in {} ms)", spec_.host, spec_.port,
+                        std::chrono::duration_cast<std::chrono::milliseconds>(next_reconnect_ - t).count())};
+  std::string error;
+  if (!link_.connect(spec_.host, spec_.port, std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000)),
+                     error)) {
+    next_reconnect_ = t + backoff_;
+    backoff_ = std::min(backoff_ * 2, kMaxBackoff);
+    lost_ = true;
+    return {DriveStatus::not_connected, error};
+  }
+  const bool was_lost = lost_;
+  if (auto s = identify(); !s.ok()) {
+    link_.close();
+    next_reconnect_ = t + backoff_;
+    backoff_ = std::min(backoff_ * 2, kMaxBackoff);
+    lost_ = true;
+    return s;
+  }
+  if (was_lost) {
+    // Whatever ran while we were away is not ours to continue: stop it.
+    sequence_.reset();
+    (void)send("ST ABCDEFM");
+    spdlog::warn("galil: link re-established; motion stopped and state re-read (homed: {})", positions_known_);
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::configure(const config::HexapodConfig&) {
+  std::lock_guard lock(mutex_);
+  next_reconnect_ = {};
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  const double speed = config_.legs.max_speed * steps_per_mm;
+  const double accel = config_.legs.max_acceleration * steps_per_mm;
+  for (const std::string& line :
+       {std::string("CW1"), per_axis("MT", [](int) { return galil_setup::kMotorType; }),
+        std::string("CN ") + galil_setup::kLimitPolarity, per_axis("LD", [](int) { return 0; }),
+        per_axis("SP", [&](int) { return round_steps(speed); }), per_axis("AC", [&](int) { return round_steps(accel); }),
+        per_axis("DC", [&](int) { return round_steps(accel); }),
+        per_axis("KS", [](int) { return galil_setup::kSmoothing; }), per_axis("OE", [](int) { return 0; })}) {
+    if (auto s = send(line); !s.ok()) return s;
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::activate() {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  return send(std::string("SH ") + galil_setup::kAxes);
+}
+
+DriveResult GalilDrive::deactivate() {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  sequence_.reset();
+  return send(std::string("MO ") + galil_setup::kAxes);
+}
+
+DriveResult GalilDrive::read(LegReadings& out) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
+  const std::size_t size = protocol::galil_record_size(axes_);
+  const auto r = link_.command("QR", std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000)), size);
+  if (!r.ok()) {
+    lost_ = !link_.connected();
+    return from(r, "data record (QR)");
+  }
+  const auto& reply = r.replies.front();
+  const auto decoded = protocol::decode_galil_record(reply.bytes);
+  if (!decoded.ok() || decoded.record.axes.size() < 6) {
+    std::string hex;
+    for (std::size_t i = 0; i < std::min<std::size_t>(reply.bytes.size(), 16); ++i) hex += fmt::format("{:02x} ", reply.bytes[i]);
+    spdlog::error("galil: data record does not decode ({}), {} bytes starting {}", protocol::to_string(decoded.status),
+                  reply.bytes.size(), hex);
+    link_.close();
+    lost_ = true;
+    return {DriveStatus::not_connected, std::string("data record does not decode: ") +
+                                            std::string(protocol::to_string(decoded.status)) + "; the link was closed"};
+  }
+  ++records_;
+  out.time = now();
+  for (int i = 0; i < 6; ++i) {
+    const auto& a = decoded.record.axes[static_cast<std::size_t>(i)];
+    const auto k = static_cast<std::size_t>(i);
+    out.encoder_counts[k] = a.motor_position;
+    out.motor_steps[k] = a.reference_position;
+    out.encoder[i] = a.motor_position / config_.legs.encoder_counts_per_mm;
+    out.commanded[i] = a.reference_position / config_.legs.motor_steps_per_mm;
+    // Switch bits read 1 when the switch is inactive (as _LF/_LR).
+    out.forward_limit[k] = (a.switches & protocol::galil_switch::forward_limit) == 0;
+    out.reverse_limit[k] = (a.switches & protocol::galil_switch::reverse_limit) == 0;
+    out.moving[k] = (a.status & protocol::galil_axis_status::move_in_progress) != 0;
+    out.motor_on[k] = (a.status & protocol::galil_axis_status::motor_off) == 0;
+    out.stop_code[k] = stop_code_of(a.stop_code);
+  }
+  if (sequence_) {
+    if (auto s = step_sequence(out); !s.ok()) {
+      sequence_.reset();
+      (void)send("AB");
+      return s;
+    }
+    if (sequence_) out.moving.fill(true);  // between stages no axis runs for a moment
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
+  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command descriptions).
+  if (auto s = send("EAM"); !s.ok()) return s;
+  if (auto s = send(fmt::format("EMM={}", cam.master.distance_counts)); !s.ok()) return s;
+  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
+  for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
+    const auto& p = cam.motor_steps[k];
+    if (auto s = send(fmt::format("ET[{}]={},{},{},{},{},{}", k, p[0], p[1], p[2], p[3], p[4], p[5])); !s.ok()) return s;
+  }
+  return send("EB1");
+}
+
+DriveResult GalilDrive::start_cam(const motion::CamMove& cam) {
+  const auto& m = cam.master;
+  for (const std::string& line :
+       {std::string("DPM=0"), std::string("EG 0,0,0,0,0,0"),
+        fmt::format("SPM={};ACM={};DCM={}", m.speed, m.acceleration, m.deceleration),
+        fmt::format("PAM={}", m.distance_counts), std::string("BGM")}) {
+    if (auto s = send(line); !s.ok()) return s;
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::top_up_pvt() {
+  Sequence& q = *sequence_;
+  std::string text;
+  if (auto s = send("MG _BTA,_BTB,_BTC,_BTD,_BTE,_BTF", &text); !s.ok()) return s;
+  const auto executed = protocol::parse_galil_numbers(text);
+  if (!executed || executed->size() != 6) return {DriveStatus::rejected, "MG _BT answered '" + text + "'"};
+  for (int i = 0; i < 6; ++i) {
+    const auto& segments = q.plan.pvt.legs[static_cast<std::size_t>(i)];
+    auto& sent = q.pvt_sent[static_cast<std::size_t>(i)];
+    const auto done = static_cast<std::size_t>((*executed)[static_cast<std::size_t>(i)]);
+    while (sent < segments.size() && sent - std::min(sent, done) < static_cast<std::size_t>(motion::galil::kPvtMaxBuffered)) {
+      const auto& seg = segments[sent];
+      if (auto s = send(fmt::format("PV{}={},{},{}", kLetters[i], seg.delta_steps, seg.end_velocity_steps_s, seg.samples));
+          !s.ok())
+        return s;
+      ++sent;
+      if (sent == segments.size())
+        if (auto s = send(fmt::format("PV{}=0,0,0", kLetters[i])); !s.ok()) return s;
+    }
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::step_sequence(const LegReadings& now) {
+  Sequence& q = *sequence_;
+  bool legs_moving = false;
+  for (bool m : now.moving) legs_moving = legs_moving || m;
+  switch (q.stage) {
+    case Sequence::Stage::take_up:
+      if (legs_moving) return drive_ok();
+      if (q.plan.mode == motion::ExecutionMode::pvt) {
+        q.stage = Sequence::Stage::pvt;
+        if (auto s = top_up_pvt(); !s.ok()) return s;
+        return send("BT ABCDEF");
+      }
+      q.stage = Sequence::Stage::cam;
+      return start_cam(q.plan.cam_moves[q.cam_index]);
+    case Sequence::Stage::cam: {
+      std::string text;
+      if (auto s = send("MG _BGM", &text); !s.ok()) return s;
+      const auto v = protocol::parse_galil_numbers(text);
+      if (v && !v->empty() && (*v)[0] != 0) return drive_ok();
+      const std::int64_t end = q.plan.cam_moves[q.cam_index].master.distance_counts;
+      if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", end)); !s.ok()) return s;
+      if (auto s = send("EB0"); !s.ok()) return s;
+      if (++q.cam_index >= q.plan.cam_moves.size()) {
+        sequence_.reset();
+        return drive_ok();
+      }
+      if (auto s = load_cam(q.plan.cam_moves[q.cam_index]); !s.ok()) return s;
+      return start_cam(q.plan.cam_moves[q.cam_index]);
+    }
+    case Sequence::Stage::pvt:
+      if (!legs_moving) {
+        sequence_.reset();
+        return drive_ok();
+      }
+      return top_up_pvt();
+    case Sequence::Stage::stopping: {
+      std::string text;
+      if (auto s = send("MG _BGM", &text); !s.ok()) return s;
+      const auto v = protocol::parse_galil_numbers(text);
+      if (legs_moving || (v && !v->empty() && (*v)[0] != 0)) return drive_ok();
+      (void)send("EB0");
+      sequence_.reset();
+      return drive_ok();
+    }
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (sequence_) return {DriveStatus::busy, "a move is in progress: stop it first"};
+  if (plan.null_move()) return drive_ok();
+  auto q = std::make_unique<Sequence>();
+  q->plan = plan;
+  if (plan.mode == motion::ExecutionMode::ecam) {
+    if (auto s = load_cam(plan.cam_moves.front()); !s.ok()) return s;
+  } else {
+    for (int i = 0; i < 6; ++i)
+      if (auto s = send(fmt::format("PV{}=0,0,-1", kLetters[i])); !s.ok()) return s;
+  }
+  const motion::TakeUp& t = plan.take_up;
+  std::array<bool, 6> take_up_axes{};
+  for (int i = 0; i < 6; ++i) {
+    const std::int64_t steps = t.steps[static_cast<std::size_t>(i)];
+    if (steps == 0) continue;
+    take_up_axes[static_cast<std::size_t>(i)] = true;
+    const char a = kLetters[i];
+    if (auto s = send(fmt::format("SP{0}={1};AC{0}={2};DC{0}={2};PR{0}={3}", a, t.speed_steps_s, t.acceleration_steps_s2, steps));
+        !s.ok())
+      return s;
+  }
+  sequence_ = std::move(q);
+  const std::string axes = axes_of(take_up_axes);
+  if (!axes.empty()) {
+    if (auto s = send("BG" + axes); !s.ok()) {
+      sequence_.reset();
+      return s;
+    }
+    return drive_ok();
+  }
+  // No take-up: start the move proper now.
+  Sequence& started = *sequence_;
+  DriveResult s = drive_ok();
+  if (plan.mode == motion::ExecutionMode::pvt) {
+    started.stage = Sequence::Stage::pvt;
+    s = top_up_pvt();
+    if (s.ok()) s = send("BT ABCDEF");
+  } else {
+    started.stage = Sequence::Stage::cam;
+    s = start_cam(plan.cam_moves.front());
+  }
+  if (!s.ok()) sequence_.reset();
+  return s;
+}
+
+DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
+  LegReadings now;
+  if (auto s = read(now); !s.ok()) return s;
+  std::lock_guard lock(mutex_);
+  if (sequence_ || now.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  std::array<bool, 6> axes{};
+  for (int i = 0; i < 6; ++i) {
+    // Closed on the encoder: the motor travels what the leg still lacks.
+    const std::int64_t steps = round_steps((target_deltas[i] - now.encoder[i]) * steps_per_mm);
+    if (steps == 0) continue;
+    axes[static_cast<std::size_t>(i)] = true;
+    if (auto s = send(fmt::format("SP{0}={1};AC{0}={2};DC{0}={2};PR{0}={3}", kLetters[i], round_steps(speed * steps_per_mm),
+                                  round_steps(acceleration * steps_per_mm), steps));
+        !s.ok())
+      return s;
+  }
+  const std::string letters = axes_of(axes);
+  return letters.empty() ? drive_ok() : send("BG" + letters);
+}
+
+DriveResult GalilDrive::jog(const LegVector& speeds) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  const auto accel = round_steps(config_.legs.max_acceleration * steps_per_mm);
+  std::array<bool, 6> axes{};
+  for (int i = 0; i < 6; ++i) {
+    if (speeds[i] == 0) continue;
+    axes[static_cast<std::size_t>(i)] = true;
+    if (auto s = send(fmt::format("AC{0}={1};DC{0}={1};JG{0}={2}", kLetters[i], accel, round_steps(speeds[i] * steps_per_mm)));
+        !s.ok())
+      return s;
+  }
+  const std::string letters = axes_of(axes);
+  return letters.empty() ? drive_ok() : send("BG" + letters);
+}
+
+DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  for (int i = 0; i < 6; ++i) {
+    if (!legs[static_cast<std::size_t>(i)]) continue;
+    if (auto s = send(fmt::format("JG{0}={1};FI{0}", kLetters[i], round_steps(speed * steps_per_mm))); !s.ok()) return s;
+  }
+  const std::string letters = axes_of(legs);
+  return letters.empty() ? drive_ok() : send("BG" + letters);
+}
+
+DriveResult GalilDrive::define_position(const LegVector& deltas) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  for (int i = 0; i < 6; ++i) {
+    if (auto s = send(fmt::format("DP{0}={1};DE{0}={2}", kLetters[i], round_steps(deltas[i] * config_.legs.motor_steps_per_mm),
+                                  round_steps(deltas[i] * config_.legs.encoder_counts_per_mm)));
+        !s.ok())
+      return s;
+  }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::stop() {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (sequence_ && sequence_->stage == Sequence::Stage::cam) {
+    // The slaves follow the master down its deceleration: the platform stays on the line.
+    sequence_->stage = Sequence::Stage::stopping;
+    return send("STM");
+  }
+  if (sequence_) sequence_->stage = Sequence::Stage::stopping;
+  return send("ST ABCDEFM");
+}
+
+DriveResult GalilDrive::abort() {
+  std::lock_guard lock(mutex_);
+  sequence_.reset();
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  const DriveResult r = send("AB");
+  (void)send("EB0");
+  return r;
+}
+
+bool GalilDrive::positions_known() const {
+  std::lock_guard lock(mutex_);
+  return positions_known_;
+}
+
+DriveResult GalilDrive::set_positions_known(bool known) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (auto s = send(fmt::format("{}={}", galil_setup::kHomedVariable, known ? 1 : 0)); !s.ok()) return s;
+  positions_known_ = known;
+  return drive_ok();
+}
+
+std::uint64_t GalilDrive::records_read() const {
+  std::lock_guard lock(mutex_);
+  return records_;
+}
+
+std::uint64_t GalilDrive::commands_sent() const {
+  std::lock_guard lock(mutex_);
+  return link_.commands_sent();
+}
+
+}  // namespace hexapod::dev
