@@ -241,32 +241,40 @@ TEST(JsonEncode, ErrorForAnUndecodableLineHasNullId) {
 }
 
 TEST(JsonEncode, ChangeEvent) {
-  Event event;
-  event.kind = EventKind::Change;
-  event.sub = 5;
-  event.device = "sim/hexapod/m3";
-  event.attr = "z";
-  event.reading = dev::AttributeReading{Json(0.125), Json(0.2), dev::Quality::CHANGING, 1765000000.5};
+  const Event event{.kind = EventKind::Change,
+                    .sub = 5,
+                    .device = "sim/hexapod/m3",
+                    .attr = "z",
+                    .reading = dev::AttributeReading{Json(0.125), Json(0.2), dev::Quality::CHANGING, 1765000000.5},
+                    .error = std::nullopt,
+                    .unit = "mm",
+                    .format = "%.6f"};
   EXPECT_EQ(encode_json_event(event),
             R"({"event":"change","sub":5,"device":"sim/hexapod/m3","attr":"z","value":0.125,"w_value":0.2,"quality":"CHANGING","time":1765000000.5})");
 }
 
 TEST(JsonEncode, PeriodicErrorEvent) {
-  Event event;
-  event.kind = EventKind::Periodic;
-  event.sub = 6;
-  event.device = "d/f/m";
-  event.attr = "x";
-  event.error = dev::Error{dev::reason::kDriveError, "encoder 3 does not answer"};
+  const Event event{.kind = EventKind::Periodic,
+                    .sub = 6,
+                    .device = "d/f/m",
+                    .attr = "x",
+                    .reading = std::nullopt,
+                    .error = dev::Error{dev::reason::kDriveError, "encoder 3 does not answer"},
+                    .unit = "mm",
+                    .format = ""};
   EXPECT_EQ(encode_json_event(event),
             R"({"event":"periodic","sub":6,"device":"d/f/m","attr":"x","error":{"reason":"DRIVE_ERROR","desc":"encoder 3 does not answer"}})");
 }
 
 TEST(JsonEncode, NonFiniteValuesBecomeNull) {
-  Event event;
-  event.sub = 1;
-  event.attr = "z";
-  event.reading = dev::AttributeReading{Json(std::numeric_limits<double>::quiet_NaN()), Json(), dev::Quality::INVALID, 1.0};
+  const Event event{.kind = EventKind::Change,
+                    .sub = 1,
+                    .device = "d/f/m",
+                    .attr = "z",
+                    .reading = dev::AttributeReading{Json(std::numeric_limits<double>::quiet_NaN()), Json(), dev::Quality::INVALID, 1.0},
+                    .error = std::nullopt,
+                    .unit = "",
+                    .format = ""};
   const std::string line = encode_json_event(event);
   EXPECT_THAT(line, HasSubstr(R"("value":null,"w_value":null,"quality":"INVALID")"));
   EXPECT_FALSE(Json::parse(line, nullptr, false).is_discarded());

@@ -252,13 +252,14 @@ TEST(TextFormat, WatchReplyAndEvent) {
   Reply reply = ok_reply(watch);
   reply.body["sub"] = 3;
   EXPECT_EQ(format_text_reply(watch, reply), "watching z every 0.5 s (sub 3); any line stops it");
-  Event event;
-  event.kind = EventKind::Periodic;
-  event.sub = 3;
-  event.attr = "z";
-  event.unit = "mm";
-  event.format = "%.3f";
-  event.reading = dev::AttributeReading{Json(0.25), Json(0.2), dev::Quality::CHANGING, 1765000000.123};
+  Event event{.kind = EventKind::Periodic,
+              .sub = 3,
+              .device = "d/f/m",
+              .attr = "z",
+              .reading = dev::AttributeReading{Json(0.25), Json(0.2), dev::Quality::CHANGING, 1765000000.123},
+              .error = std::nullopt,
+              .unit = "mm",
+              .format = "%.3f"};
   // 1765000000 s after the epoch is 05:46:40 UTC.
   EXPECT_EQ(format_text_event(event), "05:46:40.123 z = 0.250 mm CHANGING");
   event.reading.reset();

@@ -1,0 +1,89 @@
+#include "hexapod/protocol/request.hpp"
+
+#include <array>
+#include <utility>
+
+#include "hexapod/protocol/json_codec.hpp"
+#include "hexapod/protocol/text_console.hpp"
+
+namespace hexapod::protocol {
+
+namespace {
+struct OpName {
+  Op op;
+  const char* name;
+};
+constexpr std::array<OpName, 14> kOps{{
+    {Op::Read, "read"},
+    {Op::Write, "write"},
+    {Op::Command, "command"},
+    {Op::Subscribe, "subscribe"},
+    {Op::Unsubscribe, "unsubscribe"},
+    {Op::Info, "info"},
+    {Op::List, "list"},
+    {Op::Ping, "ping"},
+    {Op::Stats, "stats"},
+    {Op::State, "state"},
+    {Op::Status, "status"},
+    {Op::Select, "select"},
+    {Op::Help, "help"},
+    {Op::Quit, "quit"},
+}};
+}  // namespace
+
+const char* to_string(Op op) {
+  for (const auto& entry : kOps)
+    if (entry.op == op) return entry.name;
+  return "unknown";
+}
+
+std::optional<Op> op_from_string(std::string_view name) {
+  for (const auto& entry : kOps)
+    if (name == entry.name) return entry.op;
+  return std::nullopt;
+}
+
+const std::vector<std::string>& op_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> all;
+    for (const auto& entry : kOps) all.emplace_back(entry.name);
+    return all;
+  }();
+  return names;
+}
+
+const char* to_string(EventKind kind) { return kind == EventKind::Change ? "change" : "periodic"; }
+
+Reply ok_reply(const Request& request) {
+  Reply reply;
+  reply.id = request.id;
+  return reply;
+}
+
+Reply error_reply(const Request& request, dev::Error error) {
+  Reply reply;
+  reply.id = request.id;
+  reply.error = std::move(error);
+  return reply;
+}
+
+Decoded decode_line(std::string_view line) {
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  const auto first = line.find_first_not_of(" \t");
+  if (first != std::string_view::npos && line[first] == '{') return decode_json(line);
+  return parse_text(line);
+}
+
+std::string encode_reply(const Request& request, const Reply& reply) {
+  std::string out = request.form == Form::Json ? encode_json_reply(reply) : format_text_reply(request, reply);
+  out.push_back('\n');
+  return out;
+}
+
+std::string encode_event(Form form, const Event& event) {
+  std::string out = form == Form::Json ? encode_json_event(event) : format_text_event(event);
+  out.push_back('\n');
+  return out;
+}
+
+}  // namespace hexapod::protocol
