@@ -232,7 +232,7 @@ class Controller {
   bool cam_running() const;                                 // a slave engaged or waiting to engage
   std::optional<int> cam_master() const { return cam_.master; }
   // Table value of `axis` at master position `master` (what an engaged slave follows).
-  std::int64_t cam_slave_target(int axis, double master) const;
+  double cam_slave_target(int axis, double master) const;  // steps
   std::optional<std::int64_t> cam_point(int index, int axis) const;
 
   // ---- PVT (PV, BT) ----
@@ -265,11 +265,10 @@ class Controller {
     double velocity = 0.0;       // steps/s
     std::int64_t output_steps = 0;  // steps emitted so far (round(reference) at the last tick)
     std::int64_t encoder_offset = 0;  // TP = plant counts + offset
-    std::int64_t target = 0;     // PA target / PR end
-    std::int64_t relative = 0;   // PR distance
-    bool relative_pending = false;
-    bool absolute_pending = false;
-    bool jog_pending = false;
+    std::int64_t target = 0;     // target of the running position move, steps
+    std::int64_t absolute_target = 0;  // PA
+    std::int64_t relative_distance = 0;  // PR
+    enum class Next { relative, absolute, jog } next = Next::relative;  // what BG starts
     Pending::Kind armed = Pending::Kind::none;  // FI/HM/FE waiting for BG
     MotionMode mode = MotionMode::idle;
     bool stopping = false;       // decelerating to a stop (ST, limit, end of search)
@@ -285,7 +284,6 @@ class Controller {
     bool cam_engaged = false;
     std::optional<std::int64_t> engage_at;
     std::optional<std::int64_t> disengage_at;
-    std::int64_t slave_change = 0;
     // PVT
     std::vector<PvtSegment> pvt_buffer;
     std::size_t pvt_next = 0;
@@ -296,7 +294,7 @@ class Controller {
   };
   struct CamState {
     std::optional<int> master;
-    std::int64_t master_cycle = 0;
+    std::array<std::int64_t, kControllerAxes> em{};  // EM per axis: master modulus / slave change
     std::int64_t interval = 0;  // 0 = EP not given
     std::int64_t start = 0;
     std::array<std::array<std::optional<std::int64_t>, kRealAxes>, 257> table{};
@@ -316,11 +314,16 @@ class Controller {
   std::int64_t position_error(int axis) const;
   Status check_settable(int axis) const;
   void update_profile(int axis);
+  bool approach_target(AxisModel& m, double target, double speed);  // true on arrival
+  void approach_velocity(AxisModel& m, double velocity);
   void update_slave(int axis, double master_before, double master_now);
   void update_pvt(int axis);
   void start_stop(int axis, double deceleration, StopCode code);
   void finish(int axis, StopCode code);
   void after_plant(int axis);
+  void define_zero_here(int axis, double reference_zero, std::int64_t encoder_zero);
+  void turn_off_on_error(int axis);
+  int direction_of_next_motion(int axis) const;
   double master_position() const;
   int cam_last_index() const;
   double cam_point_master(int index) const;
