@@ -864,6 +864,12 @@ std::optional<std::int64_t> Controller::cam_point(int index, int axis) const {
   return cam_.table[static_cast<std::size_t>(index)][idx(axis)];
 }
 
+std::int64_t Controller::cam_cycle(int axis) const { return valid_axis(axis) ? cam_.em[idx(axis)] : 0; }
+
+std::int64_t Controller::relative_distance(int axis) const {
+  return valid_axis(axis) ? axes_[idx(axis)].relative_distance : 0;
+}
+
 // ---- PVT ------------------------------------------------------------------------
 
 Status Controller::pvt_add(int axis, const PvtSegment& segment) {

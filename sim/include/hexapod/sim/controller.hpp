@@ -234,6 +234,9 @@ class Controller {
   // Table value of `axis` at master position `master` (what an engaged slave follows).
   double cam_slave_target(int axis, double master) const;  // steps
   std::optional<std::int64_t> cam_point(int index, int axis) const;
+  std::int64_t cam_cycle(int axis) const;  // EM of `axis`
+  std::int64_t cam_interval() const { return cam_.interval; }  // EP m
+  std::int64_t cam_start() const { return cam_.start; }        // EP n
 
   // ---- PVT (PV, BT) ----
   Status pvt_add(int axis, const PvtSegment& segment);  // PVa=dp,v,t (255 buffered)
@@ -244,6 +247,7 @@ class Controller {
 
   // ---- Readback ----
   AxisStatus axis(int axis) const;
+  std::int64_t relative_distance(int axis) const;  // the PR distance the next BG uses
   std::array<AxisStatus, kControllerAxes> axes() const;
   protocol::GalilDataRecord data_record() const;  // QR / DR, axes A-H
 

@@ -1,0 +1,113 @@
+#pragma once
+// The DMC-4080 as its host sees it: the command interpreter on top of the
+// controller model, with the controller's handles (one per connection), its error
+// code (TC), variables, a small program memory (DL/XQ) whose MG output is
+// unsolicited, and data-record streaming (DR). Transport-free: bytes in, bytes out;
+// galil_server.hpp puts it on TCP, tests call it directly.
+//
+// Framing follows ../shared/spec/galil-dmc.md; the choices it leaves open are in
+// galil_assumptions.hpp and docs/galil.md.
+#include <array>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "hexapod/sim/controller.hpp"
+
+namespace hexapod::sim {
+
+class GalilEmulator {
+ public:
+  explicit GalilEmulator(Controller controller);
+
+  // ---- Handles (connections) ----
+  // Takes the lowest free handle (0 = A ... 7 = H); empty when all 8 are in use.
+  std::optional<int> open_handle();
+  void close_handle(int handle);
+  bool handle_open(int handle) const;
+
+  // Bytes received on `handle`; returns the reply bytes to send back on it. Lines
+  // end with CR (LF is ignored); a line may hold several `;`-separated commands.
+  std::string receive(int handle, std::string_view bytes);
+  // One command line without its CR; the replies of all its commands.
+  std::string execute_line(int handle, std::string_view line);
+
+  // Output waiting on `handle` besides replies: unsolicited messages (with bit 7
+  // set under CW1) and streamed data records. Taking it empties the queue.
+  std::string take_output(int handle);
+  std::size_t output_size(int handle) const;
+
+  // ---- Time ----
+  // Runs the controller, program threads and DR streaming for `samples` servo samples.
+  void advance_samples(std::int64_t samples);
+  void advance(double seconds);
+
+  // ---- State the host can see ----
+  int error_code() const { return error_code_; }  // _TC
+  std::optional<double> variable(const std::string& name) const;
+  bool program_running() const;
+
+  Controller& controller() { return controller_; }
+  const Controller& controller() const { return controller_; }
+
+ private:
+  struct Handle {
+    bool open = false;
+    std::string partial;        // bytes of a line not yet ended by CR
+    bool downloading = false;   // between DL and '\'
+    std::string output;         // unsolicited bytes and data records
+  };
+  struct Thread {
+    bool running = false;
+    std::size_t line = 0;
+    std::int64_t wait_until = 0;  // sample count
+    AxisMask wait_motion = 0;
+  };
+  struct Reply {
+    bool ok = true;
+    std::string text;    // value reply text (before CR LF); empty = bare ':'
+    bool binary = false;  // text holds raw bytes, answered without CR LF
+  };
+  struct Value {
+    bool ok = false;
+    double number = 0.0;
+  };
+
+  Reply execute_command(int handle, std::string_view command, bool from_program);
+  Reply reject(protocol::GalilError error);
+  Reply reject_code(int code);
+  Value evaluate(std::string_view expression) const;
+  std::optional<double> operand(std::string_view name) const;
+  Reply run_axis_setting(std::string_view name, std::string_view args);
+  Reply run_axis_list(std::string_view name, std::string_view args);
+  Reply run_message(std::string_view args, std::string& out_text);
+  Reply run_ecam(std::string_view name, std::string_view args);
+  Reply run_variable(std::string_view command);
+  Reply run_program_command(int handle, std::string_view name, std::string_view args);
+  void step_threads();
+  void send_unsolicited(std::string_view text);
+  void stream_records();
+  std::string format_reply(const Reply& reply) const;
+
+  Controller controller_;
+  std::array<Handle, 8> handles_{};
+  int error_code_ = 0;
+  std::map<std::string, double> variables_;
+  std::vector<std::string> program_;
+  std::array<Thread, 8> threads_{};
+  int cw_ = 1;
+  int cf_handle_ = 0;
+  int dr_handle_ = -1;              // -1: not streaming
+  std::int64_t dr_period_samples_ = 0;
+  std::int64_t dr_next_sample_ = 0;
+  int mg_decimals_ = 4;
+  double advance_remainder_ = 0.0;
+};
+
+// Splits a line at `;` outside double quotes.
+std::vector<std::string_view> split_galil_commands(std::string_view line);
+
+}  // namespace hexapod::sim

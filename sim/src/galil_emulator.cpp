@@ -1,0 +1,1008 @@
+#include "hexapod/sim/galil_emulator.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <functional>
+
+#include "hexapod/protocol/galil_record.hpp"
+#include "hexapod/protocol/galil_reply.hpp"
+#include "hexapod/sim/galil_assumptions.hpp"
+
+namespace hexapod::sim {
+namespace {
+
+using protocol::galil_format_integer;
+using protocol::galil_format_number;
+
+constexpr std::size_t kMaxPartialLine = 4096;       // bytes kept of a line with no CR yet
+constexpr std::size_t kMaxHandleOutput = 1 << 20;   // bytes queued per handle before records are dropped
+constexpr int kProgramLinesPerSample = 4;           // program lines a thread runs per servo sample
+constexpr std::size_t kMaxProgramLines = 2000;
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+bool is_upper(char c) { return c >= 'A' && c <= 'Z'; }
+bool is_alpha(char c) { return std::isalpha(static_cast<unsigned char>(c)) != 0; }
+bool is_alnum(char c) { return std::isalnum(static_cast<unsigned char>(c)) != 0; }
+
+// Splits at `separator` outside quotes, parentheses and brackets.
+std::vector<std::string_view> split_top(std::string_view s, char separator) {
+  std::vector<std::string_view> parts;
+  int depth = 0;
+  bool quoted = false;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    const char c = s[i];
+    if (c == '"') quoted = !quoted;
+    if (quoted) continue;
+    if (c == '(' || c == '[') ++depth;
+    if (c == ')' || c == ']') --depth;
+    if (c == separator && depth == 0) {
+      parts.push_back(s.substr(start, i - start));
+      start = i + 1;
+    }
+  }
+  parts.push_back(s.substr(start));
+  return parts;
+}
+
+double to_fixed_point(double value) {
+  return std::round(value / assumed::kFixedPointResolution) * assumed::kFixedPointResolution;
+}
+
+}  // namespace
+
+std::vector<std::string_view> split_galil_commands(std::string_view line) {
+  std::vector<std::string_view> parts;
+  bool quoted = false;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    if (line[i] == '"') quoted = !quoted;
+    if (!quoted && line[i] == ';') {
+      parts.push_back(line.substr(start, i - start));
+      start = i + 1;
+    }
+  }
+  parts.push_back(line.substr(start));
+  return parts;
+}
+
+GalilEmulator::GalilEmulator(Controller controller)
+    : controller_(std::move(controller)),
+      cw_(assumed::kPowerUpCw),
+      cf_handle_(assumed::kPowerUpCfHandle - 'A'),
+      mg_decimals_(assumed::kMgDecimals) {}
+
+// ---- Handles ------------------------------------------------------------------
+
+std::optional<int> GalilEmulator::open_handle() {
+  for (int h = 0; h < assumed::kHandles; ++h) {
+    Handle& handle = handles_[static_cast<std::size_t>(h)];
+    if (!handle.open) {
+      handle = Handle{};
+      handle.open = true;
+      return h;
+    }
+  }
+  return std::nullopt;
+}
+
+void GalilEmulator::close_handle(int handle) {
+  if (handle < 0 || handle >= assumed::kHandles) return;
+  handles_[static_cast<std::size_t>(handle)] = Handle{};
+  if (dr_handle_ == handle) dr_handle_ = -1;
+}
+
+bool GalilEmulator::handle_open(int handle) const {
+  return handle >= 0 && handle < assumed::kHandles && handles_[static_cast<std::size_t>(handle)].open;
+}
+
+std::string GalilEmulator::take_output(int handle) {
+  if (!handle_open(handle)) return {};
+  std::string out;
+  out.swap(handles_[static_cast<std::size_t>(handle)].output);
+  return out;
+}
+
+std::size_t GalilEmulator::output_size(int handle) const {
+  return handle_open(handle) ? handles_[static_cast<std::size_t>(handle)].output.size() : 0;
+}
+
+// ---- Bytes and lines ------------------------------------------------------------
+
+std::string GalilEmulator::receive(int handle, std::string_view bytes) {
+  if (!handle_open(handle)) return {};
+  std::string replies;
+  for (char c : bytes) {
+    Handle& h = handles_[static_cast<std::size_t>(handle)];
+    if (h.downloading) {
+      if (c == '\\') {
+        const std::string_view line = trim(h.partial);
+        if (!line.empty() && program_.size() < kMaxProgramLines) program_.emplace_back(line);
+        h.partial.clear();
+        h.downloading = false;
+        replies.push_back(protocol::kGalilOk);
+      } else if (c == '\r' || c == '\n') {
+        const std::string_view line = trim(h.partial);
+        if (!line.empty() && program_.size() < kMaxProgramLines) program_.emplace_back(line);
+        h.partial.clear();
+      } else if (h.partial.size() < kMaxPartialLine) {
+        h.partial.push_back(c);
+      }
+      continue;
+    }
+    if (c == '\n') continue;
+    if (c == '\r') {
+      const std::string line = std::move(h.partial);
+      h.partial.clear();
+      replies += execute_line(handle, line);
+      continue;
+    }
+    if (h.partial.size() < kMaxPartialLine) h.partial.push_back(c);
+  }
+  return replies;
+}
+
+std::string GalilEmulator::execute_line(int handle, std::string_view line) {
+  const std::vector<std::string_view> commands = split_galil_commands(line);
+  std::string out;
+  if (line.size() > protocol::kGalilMaxLineLength) {
+    // Nothing of an over-long line runs; each of its commands is answered '?'.
+    error_code_ = assumed::kLineTooLongError;
+    out.append(commands.size(), protocol::kGalilRejected);
+    return out;
+  }
+  for (std::string_view command : commands) {
+    const Reply reply = execute_command(handle, command, false);
+    out += format_reply(reply);
+    if (!reply.ok && !assumed::kContinueAfterError) break;
+  }
+  return out;
+}
+
+std::string GalilEmulator::format_reply(const Reply& reply) const {
+  if (!reply.ok) return std::string(1, protocol::kGalilRejected);
+  if (reply.binary) return reply.text + protocol::kGalilOk;
+  if (reply.text.empty()) return std::string(1, protocol::kGalilOk);
+  return protocol::galil_value_reply(reply.text);
+}
+
+GalilEmulator::Reply GalilEmulator::reject(protocol::GalilError error) {
+  error_code_ = protocol::galil_error_code(error);
+  return Reply{false, {}, false};
+}
+
+GalilEmulator::Reply GalilEmulator::reject_code(int code) {
+  error_code_ = code;
+  return Reply{false, {}, false};
+}
+
+// ---- Expressions ----------------------------------------------------------------
+
+std::optional<double> GalilEmulator::operand(std::string_view name) const {
+  // "_TC", "_TM", "_EC", "_EB", or "_XXa" with an axis letter.
+  if (name == "_TC") return error_code_;
+  if (name == "_TM") return 1000;
+  if (name == "_EC") return controller_.cam_counter();
+  if (name == "_EB") return controller_.cam_enabled() ? 1 : 0;
+  if (name == "_EP") return static_cast<double>(controller_.cam_interval());
+  if (name.size() != 4) return std::nullopt;
+  const auto axis = axis_from_letter(name[3]);
+  if (!axis) return std::nullopt;
+  const std::string_view op = name.substr(1, 2);
+  const AxisStatus s = controller_.axis(*axis);
+  const AxisSettings& set = controller_.settings(*axis);
+  if (op == "TP") return static_cast<double>(s.encoder_counts);
+  if (op == "TD" || op == "RP") return static_cast<double>(s.reference_steps);
+  if (op == "TE") return static_cast<double>(s.position_error);
+  if (op == "TV") return std::round(s.velocity);
+  if (op == "SC") return static_cast<double>(s.stop_code);
+  if (op == "BG") return s.moving ? 1 : 0;
+  if (op == "LF") return s.forward_limit_active ? 0 : 1;
+  if (op == "LR") return s.reverse_limit_active ? 0 : 1;
+  if (op == "HM") return s.home_input ? 1 : 0;
+  if (op == "MO") return s.motor_off ? 1 : 0;
+  if (op == "TS") return s.ts_byte;
+  if (op == "BT") return static_cast<double>(s.pvt_segments_executed);
+  if (op == "PA") return static_cast<double>(s.target_steps);
+  if (op == "PR") return static_cast<double>(controller_.relative_distance(*axis));
+  if (op == "SP") return set.speed;
+  if (op == "AC") return set.acceleration;
+  if (op == "DC") return set.deceleration;
+  if (op == "SD") return set.switch_deceleration;
+  if (op == "JG") return set.jog_speed;
+  if (op == "HV") return set.home_speed;
+  if (op == "KS") return set.smoothing;
+  if (op == "MT") return set.motor_type;
+  if (op == "YA") return set.microsteps;
+  if (op == "YB") return set.full_steps_per_rev;
+  if (op == "YC") return set.counts_per_rev;
+  if (op == "LD") return set.limit_disable;
+  if (op == "OE") return set.off_on_error ? 1 : 0;
+  if (op == "ER") return static_cast<double>(set.error_limit);
+  if (op == "EM") return static_cast<double>(controller_.cam_cycle(*axis));
+  if (op == "EG") return s.cam_engaged ? 1 : 0;
+  return std::nullopt;
+}
+
+GalilEmulator::Value GalilEmulator::evaluate(std::string_view text) const {
+  // The DMC evaluates left to right with no precedence; parentheses group.
+  struct Parser {
+    const GalilEmulator& emulator;
+    std::string_view s;
+    std::size_t i = 0;
+    bool ok = true;
+
+    void spaces() {
+      while (i < s.size() && s[i] == ' ') ++i;
+    }
+    double primary() {
+      spaces();
+      if (i >= s.size()) {
+        ok = false;
+        return 0;
+      }
+      const char c = s[i];
+      if (c == '(') {
+        ++i;
+        const double v = chain();
+        spaces();
+        if (i >= s.size() || s[i] != ')') ok = false;
+        ++i;
+        return v;
+      }
+      if (c == '-') {
+        ++i;
+        return -primary();
+      }
+      if (c == '+') {
+        ++i;
+        return primary();
+      }
+      if (std::isdigit(static_cast<unsigned char>(c)) || c == '.') {
+        std::size_t end = i;
+        while (end < s.size() && (std::isdigit(static_cast<unsigned char>(s[end])) || s[end] == '.')) ++end;
+        double v = 0;
+        const auto [ptr, ec] = std::from_chars(s.data() + i, s.data() + end, v);
+        if (ec != std::errc() || ptr != s.data() + end) ok = false;
+        i = end;
+        return v;
+      }
+      if (c == '$') {  // hexadecimal
+        std::size_t end = i + 1;
+        while (end < s.size() && std::isxdigit(static_cast<unsigned char>(s[end]))) ++end;
+        long long v = 0;
+        const auto [ptr, ec] = std::from_chars(s.data() + i + 1, s.data() + end, v, 16);
+        if (ec != std::errc() || end == i + 1) ok = false;
+        (void)ptr;
+        i = end;
+        return static_cast<double>(v);
+      }
+      if (c == '_') {
+        std::size_t end = i + 1;
+        while (end < s.size() && is_upper(s[end]) && end - i < 4) ++end;
+        const auto value = emulator.operand(s.substr(i, end - i));
+        i = end;
+        if (!value) ok = false;
+        return value.value_or(0);
+      }
+      if (c == '@') {
+        std::size_t end = i + 1;
+        while (end < s.size() && is_upper(s[end])) ++end;
+        const std::string_view name = s.substr(i + 1, end - i - 1);
+        i = end;
+        if (i >= s.size() || s[i] != '[') {
+          ok = false;
+          return 0;
+        }
+        ++i;
+        const double v = chain();
+        spaces();
+        if (i >= s.size() || s[i] != ']') ok = false;
+        ++i;
+        if (name == "ABS") return std::abs(v);
+        if (name == "INT") return std::trunc(v);
+        if (name == "FRAC") return v - std::trunc(v);
+        if (name == "RND") return std::round(v);
+        if (name == "SQR") return v >= 0 ? std::sqrt(v) : (ok = false, 0.0);
+        ok = false;
+        return 0;
+      }
+      if (is_alpha(c)) {
+        std::size_t end = i;
+        while (end < s.size() && is_alnum(s[end])) ++end;
+        const auto value = emulator.variable(std::string(s.substr(i, end - i)));
+        i = end;
+        if (!value) ok = false;
+        return value.value_or(0);
+      }
+      ok = false;
+      return 0;
+    }
+    double chain() {
+      double v = primary();
+      while (ok) {
+        spaces();
+        if (i >= s.size() || s[i] == ')' || s[i] == ']') break;
+        std::string_view op = s.substr(i, 1);
+        if (i + 1 < s.size() && (s.substr(i, 2) == "<=" || s.substr(i, 2) == ">=" || s.substr(i, 2) == "<>")) {
+          op = s.substr(i, 2);
+        }
+        i += op.size();
+        const double r = primary();
+        if (op == "+") v += r;
+        else if (op == "-") v -= r;
+        else if (op == "*") v *= r;
+        else if (op == "/") v = r != 0 ? v / r : (ok = false, 0.0);
+        else if (op == "<") v = v < r;
+        else if (op == ">") v = v > r;
+        else if (op == "=") v = v == r;
+        else if (op == "<=") v = v <= r;
+        else if (op == ">=") v = v >= r;
+        else if (op == "<>") v = v != r;
+        else if (op == "&") v = (v != 0) && (r != 0);
+        else if (op == "|") v = (v != 0) || (r != 0);
+        else ok = false;
+      }
+      return v;
+    }
+  };
+  Parser parser{*this, trim(text)};
+  if (parser.s.empty()) return Value{false, 0};
+  const double v = parser.chain();
+  if (!parser.ok || parser.i < parser.s.size() || !std::isfinite(v)) return Value{false, 0};
+  return Value{true, v};
+}
+
+std::optional<double> GalilEmulator::variable(const std::string& name) const {
+  const auto it = variables_.find(name);
+  if (it == variables_.end()) return std::nullopt;
+  return it->second;
+}
+
+// ---- Commands ---------------------------------------------------------------------
+
+GalilEmulator::Reply GalilEmulator::execute_command(int handle, std::string_view raw, bool from_program) {
+  std::string_view command = trim(raw);
+  if (command.empty()) return Reply{};
+  if (command == "\x12\x16") return Reply{true, std::string(assumed::kModel), false};
+  if (command.size() >= 2 && is_upper(command[0]) && is_upper(command[1])) {
+    const std::string_view name = command.substr(0, 2);
+    const std::string_view args = command.substr(2);
+    static constexpr std::string_view kAxisSettings[] = {"SP", "AC", "DC", "SD", "JG", "HV", "KS", "YA", "YB",
+                                                         "YC", "MT", "LD", "OE", "ER", "PA", "PR", "DP", "DE"};
+    static constexpr std::string_view kAxisLists[] = {"BG", "ST", "SH", "MO", "HM", "FI", "FE", "BT",
+                                                      "TP", "TD", "TE", "TV", "TS", "SC", "RP"};
+    static constexpr std::string_view kEcam[] = {"EA", "EM", "EP", "ET", "EC", "EB", "EG", "EQ", "EW"};
+    if (std::find(std::begin(kAxisSettings), std::end(kAxisSettings), name) != std::end(kAxisSettings)) {
+      return run_axis_setting(name, args);
+    }
+    if (std::find(std::begin(kAxisLists), std::end(kAxisLists), name) != std::end(kAxisLists)) {
+      if (name == "ST" && trim(args).empty()) {
+        for (Thread& t : threads_) t.running = false;  // ST alone also halts programs
+      }
+      return run_axis_list(name, args);
+    }
+    if (std::find(std::begin(kEcam), std::end(kEcam), name) != std::end(kEcam)) return run_ecam(name, args);
+
+    const std::string_view rest = trim(args);
+    if (name == "MG") {
+      std::string text;
+      Reply reply = run_message(rest, text);
+      if (!reply.ok) return reply;
+      if (from_program) {
+        send_unsolicited(text + "\r\n");
+        return Reply{};
+      }
+      // An empty message still answers its line end.
+      return Reply{true, text.empty() ? std::string(" ") : text, false};
+    }
+    if (name == "TC") {
+      const int code = error_code_;
+      if (rest.empty() || rest == "0") {
+        error_code_ = 0;
+        return Reply{true, galil_format_integer(code), false};
+      }
+      if (rest == "1") {
+        error_code_ = 0;
+        std::string text = galil_format_integer(code);
+        if (code != 0) text += fmt::format(" {}", protocol::galil_error_text(static_cast<GalilError>(code)));
+        return Reply{true, text, false};
+      }
+      return reject(GalilError::number_out_of_range);
+    }
+    if (name == "AB") {
+      if (rest.empty() || rest == "0") {
+        for (Thread& t : threads_) t.running = false;
+      } else if (rest != "1") {
+        return reject(GalilError::number_out_of_range);
+      }
+      (void)controller_.abort_motion();
+      return Reply{};
+    }
+    if (name == "CN") {
+      const auto fields = split_top(rest, ',');
+      if (rest.empty()) return Reply{};
+      if (trim(fields[0]) == "?") return Reply{true, galil_format_integer(controller_.limit_polarity()), false};
+      const Value v = evaluate(fields[0]);
+      if (!v.ok) return reject(GalilError::unrecognized_command);
+      const Status s = controller_.set_limit_polarity(static_cast<int>(std::llround(v.number)));
+      if (!s.ok()) return reject(s.error);
+      return Reply{};
+    }
+    if (name == "TM") {
+      if (rest == "?") return Reply{true, galil_format_integer(1000), false};
+      const Value v = evaluate(rest);
+      if (!v.ok) return reject(GalilError::unrecognized_command);
+      if (v.number != 1000) return reject(GalilError::number_out_of_range);  // the sample rate is fixed here
+      return Reply{};
+    }
+    if (name == "WH") {
+      if (handle < 0) return reject(GalilError::unrecognized_command);
+      return Reply{true, fmt::format("IH{}", static_cast<char>('A' + handle)), false};
+    }
+    if (name == "QZ") {
+      return Reply{true,
+                   fmt::format(" {}, {}, {}, {}", assumed::kQzAxes, assumed::kQzGeneralBytes,
+                               assumed::kQzPlaneBytes, assumed::kQzAxisBytes),
+                   false};
+    }
+    if (name == "QR") {
+      protocol::GalilDataRecord record = controller_.data_record();
+      record.error_code = static_cast<std::uint8_t>(error_code_);
+      for (std::size_t t = 0; t < threads_.size(); ++t) {
+        if (threads_[t].running) record.thread_status = static_cast<std::uint8_t>(record.thread_status | (1u << t));
+      }
+      const auto bytes = protocol::encode_galil_record(record);
+      return Reply{true, std::string(bytes.begin(), bytes.end()), true};
+    }
+    if (name == "DR") {
+      const auto fields = split_top(rest, ',');
+      const Value period = evaluate(fields[0]);
+      if (!period.ok) return reject(GalilError::unrecognized_command);
+      if (period.number == 0) {
+        dr_handle_ = -1;
+        return Reply{};
+      }
+      if (period.number < assumed::kMinDrPeriodMs || period.number > 30000) {
+        return reject(GalilError::number_out_of_range);
+      }
+      int target = handle;
+      if (fields.size() > 1) {
+        const std::string_view h = trim(fields[1]);
+        if (h.size() == 1 && h[0] >= 'A' && h[0] <= 'H') {
+          target = h[0] - 'A';
+        } else {
+          const Value v = evaluate(h);
+          if (!v.ok || v.number < 0 || v.number > 7) return reject(GalilError::number_out_of_range);
+          target = static_cast<int>(v.number);
+        }
+      }
+      if (target < 0) return reject(GalilError::number_out_of_range);
+      dr_handle_ = target;
+      dr_period_samples_ = std::max<std::int64_t>(
+          1, std::llround(period.number / 1000.0 * Controller::kSamplesPerSecond));
+      dr_next_sample_ = controller_.sample_count();
+      stream_records();
+      return Reply{};
+    }
+    if (name == "CF") {
+      if (rest.size() == 1 && rest[0] >= 'A' && rest[0] <= 'H') {
+        cf_handle_ = rest[0] - 'A';
+        return Reply{};
+      }
+      if (rest == "?") return Reply{true, std::string(1, static_cast<char>('A' + cf_handle_)), false};
+      return reject(GalilError::number_out_of_range);
+    }
+    if (name == "CW") {
+      const auto fields = split_top(rest, ',');
+      if (trim(fields[0]) == "?") return Reply{true, galil_format_integer(cw_), false};
+      const Value v = evaluate(fields[0]);
+      if (!v.ok) return reject(GalilError::unrecognized_command);
+      if (v.number != 1 && v.number != 2) return reject(GalilError::number_out_of_range);
+      cw_ = static_cast<int>(v.number);
+      return Reply{};
+    }
+    if (name == "PV") {
+      // PVa=distance,velocity,samples
+      if (rest.size() < 2 || rest[1] != '=') return reject(GalilError::unrecognized_command);
+      const auto axis = axis_from_letter(rest[0]);
+      if (!axis) return reject(GalilError::unrecognized_command);
+      const auto fields = split_top(rest.substr(2), ',');
+      if (fields.size() != 3) return reject(GalilError::unrecognized_command);
+      std::array<double, 3> values{};
+      for (std::size_t i = 0; i < 3; ++i) {
+        const Value v = evaluate(fields[i]);
+        if (!v.ok) return reject(GalilError::unrecognized_command);
+        values[i] = v.number;
+      }
+      Status s;
+      if (values[0] == 0 && values[1] == 0 && values[2] == -1) {
+        s = controller_.pvt_clear(*axis);
+      } else if (values[0] == 0 && values[1] == 0 && values[2] == 0) {
+        s = controller_.pvt_end(*axis);
+      } else {
+        s = controller_.pvt_add(*axis, PvtSegment{std::llround(values[0]), std::llround(values[1]),
+                                                  static_cast<int>(std::llround(values[2]))});
+      }
+      if (!s.ok()) return reject(s.error);
+      return Reply{};
+    }
+    if (name == "DL" || name == "XQ" || name == "HX" || name == "EN" || name == "JP" || name == "WT" ||
+        name == "AM") {
+      return run_program_command(handle, name, rest);
+    }
+  }
+  if (command.front() == '\'' || command.substr(0, 3) == "REM" || command.substr(0, 2) == "NO") return Reply{};
+  return run_variable(command);
+}
+
+GalilEmulator::Reply GalilEmulator::run_variable(std::string_view command) {
+  // name=expression, name=?, or a bare operand query such as "_TPA=?" (not a DMC form).
+  const std::size_t eq = command.find('=');
+  if (eq == std::string_view::npos) return reject(GalilError::unrecognized_command);
+  const std::string_view name = trim(command.substr(0, eq));
+  const std::string_view value = trim(command.substr(eq + 1));
+  const bool valid_name = !name.empty() && name.size() <= 8 && is_alpha(name[0]) &&
+                          std::all_of(name.begin(), name.end(), [](char c) { return is_alnum(c); });
+  if (!valid_name) return reject(GalilError::unrecognized_command);
+  if (value == "?") {
+    const auto v = variable(std::string(name));
+    if (!v) return reject(GalilError::unrecognized_command);
+    return Reply{true, galil_format_number(*v, mg_decimals_), false};
+  }
+  const Value v = evaluate(value);
+  if (!v.ok) return reject(GalilError::unrecognized_command);
+  if (std::abs(v.number) > 2147483647.0) return reject(GalilError::number_out_of_range);
+  variables_[std::string(name)] = to_fixed_point(v.number);
+  return Reply{};
+}
+
+GalilEmulator::Reply GalilEmulator::run_message(std::string_view args, std::string& out) {
+  out.clear();
+  int decimals = mg_decimals_;
+  for (std::string_view item : split_top(args, ',')) {
+    item = trim(item);
+    if (item.empty()) continue;
+    if (item.front() == '"') {
+      if (item.size() < 2 || item.back() != '"') return reject(GalilError::unrecognized_command);
+      out.append(item.substr(1, item.size() - 2));
+      continue;
+    }
+    if (item.front() == '{') {  // {Fm.n}: m integer digits, n decimals; {N}: no line end (ignored here)
+      const std::size_t close = item.find('}');
+      if (close == std::string_view::npos) return reject(GalilError::unrecognized_command);
+      const std::string_view spec = item.substr(1, close - 1);
+      if (!spec.empty() && spec[0] == 'F') {
+        const std::size_t dot = spec.find('.');
+        if (dot != std::string_view::npos) decimals = std::clamp(std::atoi(std::string(spec.substr(dot + 1)).c_str()), 0, 4);
+      }
+      item = trim(item.substr(close + 1));
+      if (item.empty()) continue;
+    }
+    const Value v = evaluate(item);
+    if (!v.ok) return reject(GalilError::unrecognized_command);
+    out += galil_format_number(v.number, decimals);
+  }
+  return Reply{};
+}
+
+GalilEmulator::Reply GalilEmulator::run_axis_setting(std::string_view name, std::string_view args) {
+  struct Setting {
+    std::function<Status(int, double)> set;
+    std::function<double(int)> get;
+    int decimals;
+  };
+  Controller& c = controller_;
+  const auto round_set = [](auto fn) {
+    return [fn](int a, double v) { return fn(a, static_cast<std::int64_t>(std::llround(v))); };
+  };
+  Setting setting;
+  if (name == "SP") setting = {[&c](int a, double v) { return c.set_speed(a, v); }, [&c](int a) { return c.settings(a).speed; }, 0};
+  else if (name == "AC") setting = {[&c](int a, double v) { return c.set_acceleration(a, v); }, [&c](int a) { return c.settings(a).acceleration; }, 0};
+  else if (name == "DC") setting = {[&c](int a, double v) { return c.set_deceleration(a, v); }, [&c](int a) { return c.settings(a).deceleration; }, 0};
+  else if (name == "SD") setting = {[&c](int a, double v) { return c.set_switch_deceleration(a, v); }, [&c](int a) { return c.settings(a).switch_deceleration; }, 0};
+  else if (name == "JG") setting = {[&c](int a, double v) { return c.jog(a, v); }, [&c](int a) { return c.settings(a).jog_speed; }, 0};
+  else if (name == "HV") setting = {[&c](int a, double v) { return c.set_home_speed(a, v); }, [&c](int a) { return c.settings(a).home_speed; }, 0};
+  else if (name == "KS") setting = {[&c](int a, double v) { return c.set_smoothing(a, v); }, [&c](int a) { return c.settings(a).smoothing; }, assumed::kFractionalSettingDecimals};
+  else if (name == "YA") setting = {[&c](int a, double v) { return c.set_microstep_resolution(a, v); }, [&c](int a) { return c.settings(a).microsteps; }, 0};
+  else if (name == "YB") setting = {[&c](int a, double v) { return c.set_full_steps_per_rev(a, v); }, [&c](int a) { return c.settings(a).full_steps_per_rev; }, 0};
+  else if (name == "YC") setting = {[&c](int a, double v) { return c.set_counts_per_rev(a, v); }, [&c](int a) { return c.settings(a).counts_per_rev; }, 0};
+  else if (name == "MT") setting = {[&c](int a, double v) { return c.set_motor_type(a, v); }, [&c](int a) { return c.settings(a).motor_type; }, assumed::kFractionalSettingDecimals};
+  else if (name == "LD") setting = {[&c](int a, double v) { return c.set_limit_disable(a, static_cast<int>(std::llround(v))); }, [&c](int a) { return static_cast<double>(c.settings(a).limit_disable); }, 0};
+  else if (name == "OE") setting = {[&c](int a, double v) { return v == 0 || v == 1 ? c.set_off_on_error(a, v != 0) : Status{GalilError::number_out_of_range}; }, [&c](int a) { return c.settings(a).off_on_error ? 1.0 : 0.0; }, 0};
+  else if (name == "ER") setting = {round_set([&c](int a, std::int64_t v) { return c.set_error_limit(a, v); }), [&c](int a) { return static_cast<double>(c.settings(a).error_limit); }, 0};
+  else if (name == "PA") setting = {round_set([&c](int a, std::int64_t v) { return c.position_absolute(a, v); }), [&c](int a) { return static_cast<double>(c.axis(a).target_steps); }, 0};
+  else if (name == "PR") setting = {round_set([&c](int a, std::int64_t v) { return c.position_relative(a, v); }), [&c](int a) { return static_cast<double>(c.relative_distance(a)); }, 0};
+  else if (name == "DP") setting = {round_set([&c](int a, std::int64_t v) { return c.define_position(a, v); }), [&c](int a) { return static_cast<double>(c.axis(a).reference_steps); }, 0};
+  else if (name == "DE") setting = {round_set([&c](int a, std::int64_t v) { return c.define_encoder(a, v); }), [&c](int a) { return static_cast<double>(c.axis(a).encoder_counts); }, 0};
+  else return reject(GalilError::unrecognized_command);
+
+  const auto format = [&](double v) {
+    return setting.decimals == 0 ? galil_format_integer(std::llround(v)) : galil_format_number(v, setting.decimals);
+  };
+  // Fields: "a=value" for one axis (a = A-H, M, N or * for A-H), or positional A, B, C...
+  std::vector<std::pair<int, std::string_view>> fields;
+  if (args.size() >= 2 && args[1] == '=' && (axis_from_letter(args[0]) || args[0] == '*')) {
+    if (args[0] == '*') {
+      for (int a = 0; a < kRealAxes; ++a) fields.emplace_back(a, args.substr(2));
+    } else {
+      fields.emplace_back(*axis_from_letter(args[0]), args.substr(2));
+    }
+  } else {
+    const auto parts = split_top(args, ',');
+    if (parts.size() > static_cast<std::size_t>(kRealAxes)) return reject(GalilError::unrecognized_command);
+    for (std::size_t i = 0; i < parts.size(); ++i) fields.emplace_back(static_cast<int>(i), parts[i]);
+  }
+  std::vector<std::string> answers;
+  for (const auto& [axis, text] : fields) {
+    const std::string_view value = trim(text);
+    if (value.empty()) continue;
+    if (value == "?") {
+      answers.push_back(format(setting.get(axis)));
+      continue;
+    }
+    const Value v = evaluate(value);
+    if (!v.ok) return reject(GalilError::unrecognized_command);
+    const Status s = setting.set(axis, v.number);
+    if (!s.ok()) return reject(s.error);
+  }
+  if (answers.empty()) return Reply{};
+  std::string text;
+  for (std::size_t i = 0; i < answers.size(); ++i) {
+    if (i > 0) text.push_back(',');
+    text += answers[i];
+  }
+  return Reply{true, text, false};
+}
+
+GalilEmulator::Reply GalilEmulator::run_axis_list(std::string_view name, std::string_view args) {
+  AxisMask mask = 0;
+  for (char c : args) {
+    if (c == ' ' || c == ',') continue;
+    const auto axis = axis_from_letter(c);
+    if (!axis) return reject(GalilError::unrecognized_command);
+    mask = static_cast<AxisMask>(mask | axis_bit(*axis));
+  }
+  const bool none = mask == 0;
+  Controller& c = controller_;
+  const auto reply_status = [this](Status s) { return s.ok() ? Reply{} : reject(s.error); };
+  if (name == "BG") return reply_status(c.begin(none ? kRealAxesMask : mask));
+  if (name == "ST") return reply_status(c.stop(none ? kAllAxes : mask));
+  if (name == "SH") return reply_status(c.servo_here(none ? kAllAxes : mask));
+  if (name == "MO") return reply_status(c.motor_off(none ? kAllAxes : mask));
+  if (name == "BT") {
+    if (none) {
+      for (int a = 0; a < kControllerAxes; ++a) {
+        if (c.axis(a).pvt_segments_buffered > 0) mask = static_cast<AxisMask>(mask | axis_bit(a));
+      }
+    }
+    return reply_status(c.pvt_begin(mask));
+  }
+  if (name == "HM" || name == "FI" || name == "FE") {
+    for (int a = 0; a < kControllerAxes; ++a) {
+      if (!has_axis(none ? kRealAxesMask : mask, a)) continue;
+      const Status s = name == "HM" ? c.home(a) : name == "FI" ? c.find_index(a) : c.find_edge(a);
+      if (!s.ok()) return reject(s.error);
+    }
+    return Reply{};
+  }
+  // Readback: A-H unless axes are named.
+  std::vector<std::int64_t> values;
+  for (int a = 0; a < kControllerAxes; ++a) {
+    if (!has_axis(none ? kRealAxesMask : mask, a)) continue;
+    const AxisStatus s = c.axis(a);
+    if (name == "TP") values.push_back(s.encoder_counts);
+    else if (name == "TD" || name == "RP") values.push_back(s.reference_steps);
+    else if (name == "TE") values.push_back(s.position_error);
+    else if (name == "TV") values.push_back(std::llround(s.velocity));
+    else if (name == "TS") values.push_back(s.ts_byte);
+    else if (name == "SC") values.push_back(static_cast<std::int64_t>(s.stop_code));
+  }
+  return Reply{true, protocol::galil_format_integers(values), false};
+}
+
+GalilEmulator::Reply GalilEmulator::run_ecam(std::string_view name, std::string_view raw_args) {
+  Controller& c = controller_;
+  const std::string_view args = trim(raw_args);
+  const auto reply_status = [this](Status s) { return s.ok() ? Reply{} : reject(s.error); };
+  const auto integer = [this](std::string_view text, std::int64_t& out) {
+    const Value v = evaluate(text);
+    if (!v.ok) return false;
+    out = std::llround(v.number);
+    return true;
+  };
+  if (name == "EA") {
+    if (args == "?") {
+      const auto master = c.cam_master();
+      return Reply{true, master ? std::string(1, axis_letter(*master)) : std::string(" 0"), false};
+    }
+    if (args.size() != 1 || !axis_from_letter(args[0])) return reject(GalilError::number_out_of_range);
+    return reply_status(c.cam_set_master(*axis_from_letter(args[0])));
+  }
+  if (name == "EP") {
+    const auto fields = split_top(args, ',');
+    if (trim(fields[0]) == "?") {
+      return Reply{true, fmt::format("{},{}", galil_format_integer(c.cam_interval()), galil_format_integer(c.cam_start())), false};
+    }
+    std::int64_t interval = 0, start = c.cam_start();
+    if (!integer(fields[0], interval)) return reject(GalilError::unrecognized_command);
+    if (fields.size() > 1 && !trim(fields[1]).empty() && !integer(fields[1], start)) {
+      return reject(GalilError::unrecognized_command);
+    }
+    return reply_status(c.cam_set_interval(interval, start));
+  }
+  if (name == "EC") {
+    if (args == "?") return Reply{true, galil_format_integer(c.cam_counter()), false};
+    std::int64_t index = 0;
+    if (!integer(args, index)) return reject(GalilError::unrecognized_command);
+    return reply_status(c.cam_set_counter(static_cast<int>(std::clamp<std::int64_t>(index, -1, 257))));
+  }
+  if (name == "EB") {
+    if (args == "?") return Reply{true, galil_format_integer(c.cam_enabled() ? 1 : 0), false};
+    std::int64_t on = 0;
+    if (!integer(args, on) || (on != 0 && on != 1)) return reject(GalilError::number_out_of_range);
+    return reply_status(c.cam_enable(on == 1));
+  }
+  if (name == "EW") {
+    const auto fields = split_top(args, ',');
+    if (fields.size() != 2 && fields.size() != 4) return reject(GalilError::unrecognized_command);
+    for (std::size_t i = 0; i + 1 < fields.size(); i += 2) {
+      std::int64_t segment = 0, width = 0;
+      if (!integer(fields[i], segment) || !integer(fields[i + 1], width)) return reject(GalilError::unrecognized_command);
+      const Status s = c.cam_widen(static_cast<int>(std::clamp<std::int64_t>(segment, -1, 256)), width);
+      if (!s.ok()) return reject(s.error);
+    }
+    return Reply{};
+  }
+  if (name == "ET") {
+    // ET[i]=a,b,... (A-H positional), ET[i]=? (query), ET=a,b,... (at EC, then EC+1).
+    std::optional<int> index;
+    std::string_view rest = args;
+    if (!rest.empty() && rest[0] == '[') {
+      const std::size_t close = rest.find(']');
+      if (close == std::string_view::npos) return reject(GalilError::unrecognized_command);
+      std::int64_t i = 0;
+      if (!integer(rest.substr(1, close - 1), i)) return reject(GalilError::unrecognized_command);
+      if (i < 0 || i > 256) return reject(GalilError::ecam_bad_table_index);
+      index = static_cast<int>(i);
+      rest = trim(rest.substr(close + 1));
+    }
+    if (rest.empty() || rest[0] != '=') return reject(GalilError::unrecognized_command);
+    rest = trim(rest.substr(1));
+    const auto fields = split_top(rest, ',');
+    if (fields.size() > static_cast<std::size_t>(kRealAxes)) return reject(GalilError::unrecognized_command);
+    if (index && trim(fields[0]) == "?") {
+      std::vector<std::int64_t> values;
+      for (int a = 0; a < kRealAxes; ++a) values.push_back(c.cam_point(*index, a).value_or(0));
+      return Reply{true, protocol::galil_format_integers(values), false};
+    }
+    std::array<std::optional<std::int64_t>, kRealAxes> row{};
+    for (std::size_t a = 0; a < fields.size(); ++a) {
+      if (trim(fields[a]).empty()) continue;
+      std::int64_t v = 0;
+      if (!integer(fields[a], v)) return reject(GalilError::unrecognized_command);
+      row[a] = v;
+    }
+    if (!index) return reply_status(c.cam_append_point(row));
+    if (c.cam_running()) return reject(GalilError::ecam_running);
+    for (int a = 0; a < kRealAxes; ++a) {
+      if (!row[static_cast<std::size_t>(a)]) continue;
+      const Status s = c.cam_set_point(*index, a, *row[static_cast<std::size_t>(a)]);
+      if (!s.ok()) return reject(s.error);
+    }
+    return Reply{};
+  }
+  // EM, EG, EQ: "a=value" or positional A-H.
+  std::vector<std::pair<int, std::string_view>> fields;
+  if (args.size() >= 2 && args[1] == '=' && axis_from_letter(args[0])) {
+    fields.emplace_back(*axis_from_letter(args[0]), args.substr(2));
+  } else {
+    const auto parts = split_top(args, ',');
+    if (parts.size() > static_cast<std::size_t>(kRealAxes)) return reject(GalilError::unrecognized_command);
+    for (std::size_t i = 0; i < parts.size(); ++i) fields.emplace_back(static_cast<int>(i), parts[i]);
+  }
+  if (fields.size() == 1 && trim(fields[0].second).empty() && name != "EM") {
+    return reject(GalilError::unrecognized_command);
+  }
+  std::vector<std::string> answers;
+  for (const auto& [axis, text] : fields) {
+    const std::string_view value = trim(text);
+    if (value.empty()) continue;
+    if (value == "?") {
+      if (name == "EM") answers.push_back(galil_format_integer(c.cam_cycle(axis)));
+      else if (name == "EG") answers.push_back(galil_format_integer(c.axis(axis).cam_engaged ? 1 : 0));
+      continue;
+    }
+    std::int64_t v = 0;
+    if (!integer(value, v)) return reject(GalilError::unrecognized_command);
+    const Status s = name == "EM" ? c.cam_set_cycle(axis, v) : name == "EG" ? c.cam_engage(axis, v) : c.cam_disengage(axis, v);
+    if (!s.ok()) return reject(s.error);
+  }
+  if (answers.empty()) return Reply{};
+  std::string text;
+  for (std::size_t i = 0; i < answers.size(); ++i) {
+    if (i > 0) text.push_back(',');
+    text += answers[i];
+  }
+  return Reply{true, text, false};
+}
+
+// ---- Programs -------------------------------------------------------------------
+
+GalilEmulator::Reply GalilEmulator::run_program_command(int handle, std::string_view name, std::string_view args) {
+  if (name == "DL") {
+    if (handle < 0 || program_running()) return reject(GalilError::not_valid_while_running);
+    program_.clear();
+    handles_[static_cast<std::size_t>(handle)].downloading = true;
+    return Reply{};
+  }
+  if (name == "XQ") {
+    // XQ #LABEL[,thread] (or XQ alone: from the first line, thread 0).
+    const auto fields = split_top(args, ',');
+    std::size_t line = 0;
+    const std::string_view label = trim(fields[0]);
+    if (!label.empty()) {
+      const auto at = std::find_if(program_.begin(), program_.end(), [&](const std::string& l) {
+        return std::string_view(l).substr(0, label.size()) == label &&
+               (l.size() == label.size() || !is_alnum(l[label.size()]));
+      });
+      if (label[0] != '#' || at == program_.end()) return reject(GalilError::undefined_label);
+      line = static_cast<std::size_t>(at - program_.begin());
+    } else if (program_.empty()) {
+      return reject(GalilError::undefined_label);
+    }
+    int thread = 0;
+    if (fields.size() > 1) {
+      const Value v = evaluate(fields[1]);
+      if (!v.ok || v.number < 0 || v.number > 7) return reject(GalilError::number_out_of_range);
+      thread = static_cast<int>(v.number);
+    }
+    threads_[static_cast<std::size_t>(thread)] = Thread{true, line, 0, 0};
+    return Reply{};
+  }
+  if (name == "HX") {
+    if (args.empty()) {
+      for (Thread& t : threads_) t.running = false;
+    } else {
+      const Value v = evaluate(args);
+      if (!v.ok || v.number < 0 || v.number > 7) return reject(GalilError::number_out_of_range);
+      threads_[static_cast<std::size_t>(v.number)].running = false;
+    }
+    return Reply{};
+  }
+  // EN, JP, WT, AM only mean something inside a program (step_threads runs them).
+  return reject(GalilError::command_only_valid_from_program);
+}
+
+bool GalilEmulator::program_running() const {
+  return std::any_of(threads_.begin(), threads_.end(), [](const Thread& t) { return t.running; });
+}
+
+void GalilEmulator::step_threads() {
+  for (std::size_t n = 0; n < threads_.size(); ++n) {
+    Thread& t = threads_[n];
+    for (int budget = kProgramLinesPerSample; t.running && budget > 0; --budget) {
+      if (t.wait_until > controller_.sample_count()) break;
+      if (t.wait_motion != 0) {
+        if (controller_.any_moving(t.wait_motion)) break;
+        t.wait_motion = 0;
+      }
+      if (t.line >= program_.size()) {
+        t.running = false;
+        break;
+      }
+      const std::size_t line_number = t.line;
+      const std::string& line = program_[line_number];
+      ++t.line;
+      for (std::string_view command : split_galil_commands(line)) {
+        command = trim(command);
+        if (command.empty() || command[0] == '#' || command[0] == '\'') continue;
+        const std::string_view name = command.substr(0, std::min<std::size_t>(2, command.size()));
+        const std::string_view args = trim(command.substr(name.size()));
+        bool jumped = false;
+        if (name == "EN") {
+          t.running = false;
+          break;
+        }
+        if (name == "JP") {
+          const auto fields = split_top(args, ',');
+          const std::string_view label = trim(fields[0]);
+          bool take = true;
+          if (fields.size() > 1) {
+            const Value condition = evaluate(fields[1]);
+            take = condition.ok && condition.number != 0;
+          }
+          if (take) {
+            const auto at = std::find_if(program_.begin(), program_.end(), [&](const std::string& l) {
+              return std::string_view(l).substr(0, label.size()) == label &&
+                     (l.size() == label.size() || !is_alnum(l[label.size()]));
+            });
+            if (at == program_.end()) {
+              error_code_ = protocol::galil_error_code(GalilError::undefined_label);
+              send_unsolicited(fmt::format("?{} {}\r\n", line_number, line));
+              t.running = false;
+              break;
+            }
+            t.line = static_cast<std::size_t>(at - program_.begin());
+            jumped = true;
+          }
+          if (jumped) break;
+          continue;
+        }
+        if (name == "WT") {
+          const Value ms = evaluate(args);
+          if (ms.ok) t.wait_until = controller_.sample_count() + std::llround(ms.number / 1000.0 * Controller::kSamplesPerSecond);
+          continue;
+        }
+        if (name == "AM") {
+          AxisMask mask = 0;
+          for (char c : args) {
+            if (const auto a = axis_from_letter(c)) mask = static_cast<AxisMask>(mask | axis_bit(*a));
+          }
+          t.wait_motion = mask == 0 ? kAllAxes : mask;
+          continue;
+        }
+        const Reply reply = execute_command(-1, command, true);
+        if (!reply.ok) {
+          // A runtime error halts the thread and is reported unsolicited.
+          send_unsolicited(fmt::format("?{} {}\r\n", line_number, line));
+          t.running = false;
+          break;
+        }
+      }
+    }
+  }
+}
+
+void GalilEmulator::send_unsolicited(std::string_view text) {
+  if (!handle_open(cf_handle_)) return;
+  std::string& out = handles_[static_cast<std::size_t>(cf_handle_)].output;
+  if (out.size() > kMaxHandleOutput) return;
+  for (char c : text) out.push_back(cw_ == 1 ? static_cast<char>(static_cast<unsigned char>(c) | 0x80) : c);
+}
+
+void GalilEmulator::stream_records() {
+  if (dr_handle_ < 0) return;
+  if (!handle_open(dr_handle_)) {
+    dr_handle_ = -1;
+    return;
+  }
+  while (controller_.sample_count() >= dr_next_sample_) {
+    dr_next_sample_ += dr_period_samples_;
+    std::string& out = handles_[static_cast<std::size_t>(dr_handle_)].output;
+    if (out.size() > kMaxHandleOutput) continue;  // a slow reader loses records, not memory
+    protocol::GalilDataRecord record = controller_.data_record();
+    record.error_code = static_cast<std::uint8_t>(error_code_);
+    const auto bytes = protocol::encode_galil_record(record);
+    out.append(bytes.begin(), bytes.end());
+  }
+}
+
+// ---- Time -------------------------------------------------------------------------
+
+void GalilEmulator::advance_samples(std::int64_t samples) {
+  for (std::int64_t i = 0; i < samples; ++i) {
+    controller_.tick();
+    if (program_running()) step_threads();
+    if (dr_handle_ >= 0) stream_records();
+  }
+}
+
+void GalilEmulator::advance(double seconds) {
+  if (!(seconds > 0)) return;
+  const double samples = seconds * Controller::kSamplesPerSecond + advance_remainder_;
+  const double whole = std::floor(samples);
+  advance_remainder_ = samples - whole;
+  advance_samples(static_cast<std::int64_t>(whole));
+}
+
+}  // namespace hexapod::sim
