@@ -274,7 +274,8 @@ std::string format_number(double value, std::string_view printf_format) {
 namespace {
 
 std::string format_value(const Json& value, std::string_view printf_format) {
-  if (value.is_number_float()) return format_number(value.get<double>(), printf_format);
+  if (value.is_number_float() || (value.is_number() && !printf_format.empty()))
+    return format_number(value.get<double>(), printf_format);
   if (value.is_number()) return dump_json(value);
   if (value.is_string()) return value.get<std::string>();
   if (value.is_array()) {

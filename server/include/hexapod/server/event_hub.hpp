@@ -17,6 +17,14 @@
 
 namespace hexapod::server {
 
+// One subscription covers at most this many attributes. An event's coalescing key
+// is its subscription id and attribute index in one number.
+inline constexpr std::uint64_t kMaxAttributesPerSubscription = 256;
+inline constexpr std::uint64_t event_key(std::uint64_t sub, std::uint64_t attr_index) {
+  return sub * kMaxAttributesPerSubscription + attr_index;
+}
+inline constexpr std::uint64_t subscription_of_key(std::uint64_t key) { return key / kMaxAttributesPerSubscription; }
+
 // Where a subscription's events go (a session).
 class EventSink {
  public:

@@ -31,6 +31,7 @@ struct ServerOptions {
   double idle_timeout = 0;                  // s without any byte from the client before closing; 0: never
   std::size_t max_sessions = 256;           // further connections get an error line and are closed
   std::size_t max_subscriptions_per_session = 64;
+  int socket_send_buffer = 0;               // bytes (SO_SNDBUF of client sockets); 0: the system's default
   int io_threads = 1;                       // threads running the io_context
   int device_threads = 2;                   // threads making device calls (reads, writes, commands)
 };

@@ -1,0 +1,22 @@
+# The network front of hexapodd: acceptor, sessions, dispatcher, event hub.
+# The hexapodd program and other parts add themselves as server/*.cmake files.
+if(NOT TARGET hexapod_protocol)
+  include(${PROJECT_SOURCE_DIR}/protocol/codec.cmake)
+endif()
+
+add_library(hexapod_server
+  src/dispatcher.cpp
+  src/event_hub.cpp
+  src/session.cpp
+  src/server.cpp
+  src/stats.cpp)
+target_include_directories(hexapod_server PUBLIC include)
+target_link_libraries(hexapod_server
+  PUBLIC hexapod_protocol hexapod_devices Boost::boost Threads::Threads
+  PRIVATE fmt::fmt)
+target_compile_definitions(hexapod_server PUBLIC BOOST_ASIO_NO_DEPRECATED)
+
+file(GLOB server_parts ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(part ${server_parts})
+  include(${part})
+endforeach()

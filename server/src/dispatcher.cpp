@@ -1,0 +1,191 @@
+#include "hexapod/server/dispatcher.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <fmt/format.h>
+
+namespace hexapod::server {
+
+namespace {
+
+using protocol::Json;
+using protocol::Op;
+using protocol::OrderedJson;
+using protocol::Reply;
+using protocol::Request;
+namespace reason = dev::reason;
+
+// JSON cannot carry NaN, but a Request built in process can; devices get finite numbers only.
+bool all_finite(const Json& value) {
+  if (value.is_number_float()) return std::isfinite(value.get<double>());
+  if (value.is_array() || value.is_object())
+    for (const auto& item : value)
+      if (!all_finite(item)) return false;
+  return true;
+}
+
+OrderedJson reading_json(const dev::AttributeReading& reading) {
+  return OrderedJson{{"value", OrderedJson(reading.value)},
+                     {"w_value", OrderedJson(reading.w_value)},
+                     {"quality", dev::to_string(reading.quality)},
+                     {"time", reading.time}};
+}
+
+OrderedJson names_of(const std::vector<dev::AttributeInfo>& infos) {
+  OrderedJson names = OrderedJson::array();
+  for (const auto& info : infos) names.push_back(info.name);
+  return names;
+}
+
+OrderedJson names_of(const std::vector<dev::CommandInfo>& infos) {
+  OrderedJson names = OrderedJson::array();
+  for (const auto& info : infos) names.push_back(info.name);
+  return names;
+}
+
+Reply read(const Request& request, dev::Device& device) {
+  std::vector<std::string> attrs = request.attrs;
+  std::vector<dev::AttributeInfo> infos;
+  if (attrs.empty() || request.form == protocol::Form::Text) infos = device.attribute_infos();
+  if (attrs.empty())
+    for (const auto& info : infos) attrs.push_back(info.name);
+  Reply reply = protocol::ok_reply(request);
+  OrderedJson values = OrderedJson::object();
+  for (const auto& attr : attrs) {
+    auto reading = device.read(attr);
+    if (!reading) return protocol::error_reply(request, reading.error());
+    values[attr] = reading_json(reading.value());
+  }
+  reply.body["values"] = std::move(values);
+  if (request.form == protocol::Form::Text) {
+    reply.text_meta = Json::object();
+    for (const auto& info : infos) reply.text_meta[info.name] = {{"unit", info.unit}, {"format", info.format}};
+  }
+  return reply;
+}
+
+Reply info(const Request& request, dev::Device& device) {
+  const auto attributes = device.attribute_infos();
+  const auto commands = device.command_infos();
+  OrderedJson attribute_list = OrderedJson::array();
+  OrderedJson command_list = OrderedJson::array();
+  if (request.attrs.empty()) {
+    for (const auto& a : attributes) attribute_list.push_back(OrderedJson(a.to_json()));
+    for (const auto& c : commands) command_list.push_back(OrderedJson(c.to_json()));
+  }
+  for (const auto& name : request.attrs) {
+    bool found = false;
+    for (const auto& a : attributes)
+      if (a.name == name) {
+        attribute_list.push_back(OrderedJson(a.to_json()));
+        found = true;
+      }
+    for (const auto& c : commands)
+      if (c.name == name) {
+        command_list.push_back(OrderedJson(c.to_json()));
+        found = true;
+      }
+    if (!found)
+      return protocol::error_reply(
+          request, {reason::kUnknownAttribute, fmt::format("no attribute or command named '{}' on {}", name, device.name())});
+  }
+  Reply reply = protocol::ok_reply(request);
+  reply.body["device"] = device.name();
+  reply.body["attributes"] = std::move(attribute_list);
+  reply.body["commands"] = std::move(command_list);
+  return reply;
+}
+
+Reply list(const Request& request, const dev::Registry& registry) {
+  OrderedJson devices = OrderedJson::array();
+  for (const auto& device : registry.devices()) {
+    if (!request.device.empty() && device->name() != request.device) continue;
+    devices.push_back(OrderedJson{{"name", device->name()},
+                                  {"state", dev::to_string(device->state())},
+                                  {"attributes", names_of(device->attribute_infos())},
+                                  {"commands", names_of(device->command_infos())}});
+  }
+  if (!request.device.empty() && devices.empty()) {
+    auto found = registry.find(request.device);
+    return protocol::error_reply(request, found ? dev::Error{reason::kInternal, "device vanished"} : found.error());
+  }
+  Reply reply = protocol::ok_reply(request);
+  reply.body["devices"] = std::move(devices);
+  return reply;
+}
+
+}  // namespace
+
+double wall_time() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+Reply Dispatcher::dispatch(const Request& request) const {
+  try {
+    return dispatch_unguarded(request);
+  } catch (const std::exception& e) {
+    return protocol::error_reply(request, {reason::kInternal, fmt::format("{} failed: {}", protocol::to_string(request.op), e.what())});
+  } catch (...) {
+    return protocol::error_reply(request, {reason::kInternal, fmt::format("{} failed", protocol::to_string(request.op))});
+  }
+}
+
+Reply Dispatcher::dispatch_unguarded(const Request& request) const {
+  switch (request.op) {
+    case Op::Ping: {
+      Reply reply = protocol::ok_reply(request);
+      reply.body["pong"] = true;
+      reply.body["time"] = wall_time();
+      return reply;
+    }
+    case Op::Help: {
+      Reply reply = protocol::ok_reply(request);
+      reply.body["ops"] = protocol::op_names();
+      return reply;
+    }
+    case Op::List: return list(request, registry_);
+    default: break;
+  }
+
+  auto found = registry_.find(request.device);
+  if (!found) return protocol::error_reply(request, found.error());
+  dev::Device& device = *found.value();
+
+  switch (request.op) {
+    case Op::Read: return read(request, device);
+    case Op::Write: {
+      if (!all_finite(request.value))
+        return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the value must be finite", request.attr)});
+      auto written = device.write(request.attr, request.value);
+      return written ? protocol::ok_reply(request) : protocol::error_reply(request, written.error());
+    }
+    case Op::Command: {
+      if (!all_finite(request.arg))
+        return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the argument must be finite", request.name)});
+      auto result = device.command(request.name, request.arg);
+      if (!result) return protocol::error_reply(request, result.error());
+      Reply reply = protocol::ok_reply(request);
+      if (!result.value().is_null()) reply.body["result"] = OrderedJson(result.value());
+      return reply;
+    }
+    case Op::Info: return info(request, device);
+    case Op::State:
+    case Op::Status: {
+      Reply reply = protocol::ok_reply(request);
+      reply.body["device"] = device.name();
+      reply.body["state"] = dev::to_string(device.state());
+      reply.body["status"] = device.status();
+      return reply;
+    }
+    case Op::Select: {
+      Reply reply = protocol::ok_reply(request);
+      reply.body["device"] = device.name();
+      return reply;
+    }
+    default:
+      return protocol::error_reply(request, {reason::kInternal, fmt::format("op {} is not handled by the dispatcher", protocol::to_string(request.op))});
+  }
+}
+
+}  // namespace hexapod::server

@@ -1,0 +1,468 @@
+#include "session.hpp"
+
+#include <boost/asio/post.hpp>
+#include <boost/asio/write.hpp>
+#include <cstring>
+#include <fmt/format.h>
+
+#include "hexapod/protocol/json_codec.hpp"
+
+namespace hexapod::server {
+
+namespace asio = boost::asio;
+using protocol::Form;
+using protocol::Op;
+using protocol::OrderedJson;
+using protocol::Reply;
+using protocol::Request;
+namespace reason = dev::reason;
+
+namespace {
+
+// At most this much output goes into one gathered write.
+constexpr std::size_t kMaxBatchEntries = 64;
+constexpr std::size_t kMaxBatchBytes = 64 * 1024;
+// How long a closing session waits for a client to read its last lines.
+constexpr auto kCloseGrace = std::chrono::seconds(2);
+
+bool looks_like_json(std::string_view text) {
+  const auto first = text.find_first_not_of(" \t");
+  return first != std::string_view::npos && text[first] == '{';
+}
+
+Request request_in_form(Form form) {
+  Request request;
+  request.form = form;
+  return request;
+}
+
+}  // namespace
+
+Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id)
+    : socket_(std::move(socket)), timer_(socket_.get_executor()), context_(context), id_(id) {
+  boost::system::error_code ec;
+  const auto remote = socket_.remote_endpoint(ec);
+  peer_ = ec ? std::string("?") : fmt::format("{}:{}", remote.address().to_string(), remote.port());
+  socket_.set_option(asio::ip::tcp::no_delay(true), ec);
+  if (context_.options.socket_send_buffer > 0)
+    socket_.set_option(asio::socket_base::send_buffer_size(context_.options.socket_send_buffer), ec);
+}
+
+void Session::start() {
+  asio::post(socket_.get_executor(), [self = shared_from_this()] {
+    self->last_input_ = Clock::now();
+    self->arm_timer();
+    self->maybe_read();
+  });
+}
+
+void Session::close() {
+  asio::post(socket_.get_executor(), [self = shared_from_this()] { self->do_close(); });
+}
+
+void Session::push_event(std::uint64_t key, std::string line) {
+  asio::post(socket_.get_executor(), [self = shared_from_this(), key, line = std::move(line)]() mutable {
+    self->enqueue_event(key, std::move(line));
+  });
+}
+
+SessionStats Session::stats() const {
+  SessionStats s;
+  s.id = id_;
+  s.peer = peer_;
+  s.connected_for = std::chrono::duration<double>(Clock::now() - connected_at_).count();
+  s.requests = requests_.load();
+  s.errors = errors_.load();
+  s.events_sent = events_sent_.load();
+  s.events_dropped = events_dropped_.load();
+  s.lines_too_long = lines_too_long_.load();
+  s.bytes_in = bytes_in_.load();
+  s.bytes_out = bytes_out_.load();
+  s.subscriptions = context_.hub.count(id_);
+  s.queued = queued_.load();
+  return s;
+}
+
+// ---- input -------------------------------------------------------------------
+
+void Session::maybe_read() {
+  // One read at a time, and only once every line already received is answered:
+  // a client that pipelines is slowed to the pace of its replies.
+  if (closed_ || closing_ || reading_ || input_ended_ || busy_ || paused_ || !lines_.empty()) return;
+  reading_ = true;
+  socket_.async_read_some(asio::buffer(read_buffer_), [self = shared_from_this()](const boost::system::error_code& ec, std::size_t n) {
+    self->on_read(ec, n);
+  });
+}
+
+void Session::on_read(const boost::system::error_code& ec, std::size_t bytes) {
+  reading_ = false;
+  if (closed_) return;
+  if (ec) {
+    // End of input (or a reset): answer what was received, then close.
+    input_ended_ = true;
+    if (ec != asio::error::eof) {
+      do_close();
+      return;
+    }
+    if (!partial_line_.empty() && !discarding_) {
+      lines_.push_back(Line{std::move(partial_line_), false, false});
+      partial_line_.clear();
+    }
+    process_lines();
+    return;
+  }
+  bytes_in_ += bytes;
+  last_input_ = Clock::now();
+  split_lines(read_buffer_.data(), bytes);
+  process_lines();
+  maybe_read();
+}
+
+void Session::split_lines(const char* data, std::size_t size) {
+  const std::size_t max_line = context_.options.max_line_length;
+  std::size_t pos = 0;
+  while (pos < size) {
+    const auto* newline = static_cast<const char*>(std::memchr(data + pos, '\n', size - pos));
+    const std::size_t end = newline ? static_cast<std::size_t>(newline - data) : size;
+    const std::string_view segment(data + pos, end - pos);
+    if (discarding_) {
+      if (newline) discarding_ = false;
+    } else if (partial_line_.size() + segment.size() > max_line) {
+      const std::string head = partial_line_ + std::string(segment.substr(0, 64));
+      lines_.push_back(Line{{}, true, looks_like_json(head)});
+      partial_line_.clear();
+      discarding_ = newline == nullptr;
+    } else {
+      partial_line_.append(segment);
+      if (newline) {
+        lines_.push_back(Line{std::move(partial_line_), false, false});
+        partial_line_.clear();
+      }
+    }
+    pos = newline ? end + 1 : size;
+  }
+}
+
+void Session::process_lines() {
+  while (!closed_ && !closing_ && !busy_ && !paused_ && !lines_.empty()) {
+    Line line = std::move(lines_.front());
+    lines_.pop_front();
+    handle_line(std::move(line));
+  }
+  maybe_finish();
+}
+
+void Session::handle_line(Line line) {
+  if (line.too_long) {
+    ++lines_too_long_;
+    ++context_.lines_too_long;
+    const Request request = request_in_form(line.json ? Form::Json : Form::Text);
+    send_reply(request, protocol::error_reply(request, {reason::kLineTooLong,
+                                                        fmt::format("a line may hold at most {} bytes; this one was discarded",
+                                                                    context_.options.max_line_length)}));
+    return;
+  }
+  if (!watches_.empty()) {
+    // Any line ends the console's watches, the way a key press ends `watch` in a shell.
+    for (const std::uint64_t sub : watches_) {
+      context_.hub.unsubscribe(id_, sub);
+      subscriptions_.erase(sub);
+    }
+    watches_.clear();
+    if (line.text.find_first_not_of(" \t\r") == std::string::npos) {
+      enqueue_reply("watch stopped\n");
+      return;
+    }
+  }
+  protocol::Decoded decoded = protocol::decode_line(line.text);
+  if (!decoded.ok()) {
+    if (decoded.error->reason.empty()) return;  // a blank line: nothing to answer
+    send_reply(decoded.request, protocol::error_reply(decoded.request, *decoded.error));
+    return;
+  }
+  execute(std::move(decoded.request));
+}
+
+// ---- requests ----------------------------------------------------------------
+
+void Session::execute(Request request) {
+  last_form_ = request.form;
+  switch (request.op) {
+    case Op::Quit: {
+      Reply reply = protocol::ok_reply(request);
+      reply.close_after = true;
+      send_reply(request, reply);
+      return;
+    }
+    case Op::Stats: {
+      Reply reply = protocol::ok_reply(request);
+      reply.body["session"] = stats().to_json();
+      ServerStats overall = context_.server_stats();
+      overall.sessions.clear();  // every session's counters: see the server's stats(), not every client
+      reply.body["server"] = overall.to_json();
+      reply.body["server"].erase("sessions");
+      send_reply(request, reply);
+      return;
+    }
+    case Op::Unsubscribe: {
+      Reply reply = protocol::ok_reply(request);
+      if (request.all) {
+        const std::size_t removed = context_.hub.unsubscribe_all(id_, request.watch);
+        for (const std::uint64_t sub : watches_) subscriptions_.erase(sub);
+        watches_.clear();
+        if (!request.watch) subscriptions_.clear();
+        reply.body["removed"] = removed;
+      } else if (!context_.hub.unsubscribe(id_, request.sub)) {
+        reply = protocol::error_reply(request, {reason::kBadRequest, fmt::format("no subscription {} on this connection", request.sub)});
+      } else {
+        subscriptions_.erase(request.sub);
+        watches_.erase(request.sub);
+        reply.body["removed"] = 1;
+      }
+      send_reply(request, reply);
+      return;
+    }
+    case Op::Select:
+      if (request.device.empty()) {
+        Reply reply = protocol::ok_reply(request);
+        if (!selected_device_.empty()) {
+          reply.body["device"] = selected_device_;
+        } else if (auto only = context_.registry.find(""); only) {
+          reply.body["device"] = only.value()->name();
+        } else {
+          reply = protocol::error_reply(request, only.error());
+        }
+        send_reply(request, reply);
+        return;
+      }
+      break;
+    case Op::Ping:
+    case Op::Help:
+      send_reply(request, context_.dispatcher.dispatch(request));
+      return;
+    case Op::List:
+      break;
+    default:
+      if (request.device.empty()) request.device = selected_device_;
+      break;
+  }
+  run_on_device_pool(std::move(request));
+}
+
+void Session::run_on_device_pool(Request request) {
+  busy_ = true;
+  asio::post(context_.device_pool, [self = shared_from_this(), request = std::move(request)]() mutable {
+    Reply reply;
+    if (request.op == Op::Subscribe) {
+      auto sub = self->context_.hub.subscribe(self->id_, self->weak_from_this(), request,
+                                              self->context_.options.max_subscriptions_per_session);
+      if (sub) {
+        reply = protocol::ok_reply(request);
+        reply.body["sub"] = sub.value();
+      } else {
+        reply = protocol::error_reply(request, sub.error());
+      }
+    } else {
+      reply = self->context_.dispatcher.dispatch(request);
+    }
+    auto executor = self->socket_.get_executor();
+    asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)] {
+      self->busy_ = false;
+      self->finish(request, reply);
+      self->process_lines();
+      self->maybe_read();
+    });
+  });
+}
+
+void Session::finish(const Request& request, const Reply& reply) {
+  const bool subscribed = request.op == Op::Subscribe && !reply.error;
+  const std::uint64_t sub = subscribed ? reply.body.value("sub", std::uint64_t{0}) : 0;
+  if (closed_) {
+    if (subscribed) context_.hub.unsubscribe(id_, sub);
+    return;
+  }
+  if (request.op == Op::Select && !reply.error) selected_device_ = reply.body.value("device", "");
+  send_reply(request, reply);
+  if (subscribed) {
+    subscriptions_.insert(sub);
+    if (request.watch) watches_.insert(sub);
+    context_.hub.activate(sub);  // after the reply is queued: the first event follows it
+  }
+}
+
+void Session::send_reply(const Request& request, const Reply& reply) {
+  ++requests_;
+  ++context_.requests;
+  if (reply.error) {
+    ++errors_;
+    ++context_.errors;
+  }
+  enqueue_reply(protocol::encode_reply(request, reply));
+  if (reply.close_after) close_after_output(kCloseGrace);
+}
+
+// ---- output ------------------------------------------------------------------
+
+void Session::enqueue_reply(std::string bytes) {
+  if (closed_) return;
+  reply_bytes_ += bytes.size();
+  queue_.push_back(Outgoing{std::move(bytes), false, 0});
+  queued_ = queue_.size();
+  if (reply_bytes_ > context_.options.max_queued_reply_bytes) paused_ = true;
+  do_write();
+}
+
+void Session::enqueue_event(std::uint64_t key, std::string line) {
+  if (closed_ || closing_ || !subscriptions_.contains(subscription_of_key(key))) return;
+  if (queued_events_ >= context_.options.max_queued_events) {
+    ++events_dropped_;
+    ++context_.events_dropped;
+    // The newest value of an attribute replaces its older one still waiting...
+    for (auto& waiting : queue_)
+      if (waiting.event && waiting.key == key) {
+        waiting.bytes = std::move(line);
+        return;
+      }
+    // ...otherwise the oldest waiting event makes room. Replies are never dropped.
+    bool made_room = false;
+    for (auto it = queue_.begin(); it != queue_.end(); ++it)
+      if (it->event) {
+        queue_.erase(it);
+        --queued_events_;
+        made_room = true;
+        break;
+      }
+    if (!made_room) return;
+  }
+  queue_.push_back(Outgoing{std::move(line), true, key});
+  ++queued_events_;
+  queued_ = queue_.size();
+  do_write();
+}
+
+void Session::do_write() {
+  if (writing_ || closed_ || queue_.empty()) return;
+  in_flight_.clear();
+  std::size_t bytes = 0;
+  while (!queue_.empty() && in_flight_.size() < kMaxBatchEntries && (in_flight_.empty() || bytes + queue_.front().bytes.size() <= kMaxBatchBytes)) {
+    bytes += queue_.front().bytes.size();
+    if (queue_.front().event) --queued_events_;
+    in_flight_.push_back(std::move(queue_.front()));
+    queue_.pop_front();
+  }
+  queued_ = queue_.size();
+  write_buffers_.clear();
+  for (const auto& out : in_flight_) write_buffers_.push_back(asio::buffer(out.bytes));
+  writing_ = true;
+  asio::async_write(socket_, write_buffers_, [self = shared_from_this()](const boost::system::error_code& ec, std::size_t n) {
+    self->on_write(ec, n);
+  });
+}
+
+void Session::on_write(const boost::system::error_code& ec, std::size_t bytes) {
+  writing_ = false;
+  if (closed_) return;
+  if (ec) {
+    do_close();
+    return;
+  }
+  bytes_out_ += bytes;
+  std::uint64_t events = 0;
+  for (const auto& out : in_flight_) {
+    if (out.event) {
+      ++events;
+    } else {
+      reply_bytes_ -= out.bytes.size();
+    }
+  }
+  events_sent_ += events;
+  context_.events_sent += events;
+  in_flight_.clear();
+  if (paused_ && reply_bytes_ <= context_.options.max_queued_reply_bytes / 2) {
+    paused_ = false;
+    process_lines();
+    maybe_read();
+  }
+  if (!queue_.empty()) {
+    do_write();
+  } else if (closing_) {
+    do_close();
+  } else {
+    maybe_finish();
+  }
+}
+
+// ---- closing -----------------------------------------------------------------
+
+void Session::close_after_output(Clock::duration grace) {
+  closing_ = true;
+  close_deadline_ = Clock::now() + grace;
+  arm_timer();
+  if (!writing_ && queue_.empty()) do_close();
+}
+
+void Session::maybe_finish() {
+  // The client ended its input: close once every line is answered and written.
+  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_) close_after_output(kCloseGrace);
+}
+
+void Session::arm_timer() {
+  if (closed_) return;
+  Clock::time_point deadline;
+  if (closing_) {
+    deadline = close_deadline_;
+  } else if (context_.options.idle_timeout > 0) {
+    deadline = last_input_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(context_.options.idle_timeout));
+  } else {
+    return;
+  }
+  timer_.expires_at(deadline);
+  timer_.async_wait([self = shared_from_this()](const boost::system::error_code& ec) { self->on_timer(ec); });
+}
+
+void Session::on_timer(const boost::system::error_code& ec) {
+  if (ec == asio::error::operation_aborted || closed_) return;
+  const auto now = Clock::now();
+  if (closing_) {
+    if (now >= close_deadline_) {
+      do_close();  // the client does not read its last lines: give up on them
+    } else {
+      arm_timer();
+    }
+    return;
+  }
+  const auto idle = std::chrono::duration<double>(context_.options.idle_timeout);
+  if (now - last_input_ < idle || busy_) {
+    if (busy_) last_input_ = now;  // a slow device call is not the client's silence
+    arm_timer();
+    return;
+  }
+  ++context_.idle_closed;
+  const std::string desc = fmt::format("no input for {} s; closing the connection", context_.options.idle_timeout);
+  if (last_form_ == Form::Json) {
+    OrderedJson farewell{{"event", "closing"}, {"error", {{"reason", reason::kTimeout}, {"desc", desc}}}};
+    enqueue_reply(protocol::dump_json(farewell) + "\n");
+  } else {
+    enqueue_reply(fmt::format("ERROR {}: {}\n", reason::kTimeout, desc));
+  }
+  close_after_output(kCloseGrace);
+}
+
+void Session::do_close() {
+  if (closed_) return;
+  closed_ = true;
+  context_.hub.unsubscribe_all(id_);
+  timer_.cancel();
+  boost::system::error_code ignored;
+  socket_.shutdown(asio::ip::tcp::socket::shutdown_both, ignored);
+  socket_.close(ignored);
+  queue_.clear();
+  queued_events_ = 0;
+  queued_ = 0;
+  lines_.clear();
+  context_.unregister(id_);
+}
+
+}  // namespace hexapod::server

@@ -1,0 +1,131 @@
+#pragma once
+// One client connection, in the style of the Asio chat server (the session keeps
+// itself alive with shared_from_this; exactly one write in flight, fed by a queue)
+// plus what that example lacks: a line-length cap, a bounded outgoing queue where a
+// slow reader loses or coalesces events but never replies, back-pressure on
+// requests whose replies are not read, an idle timeout and an orderly close.
+//
+// Threading: every member below is touched on the socket's strand only, except
+// the atomics (stats) and push_event()/close(), which post to the strand.
+#include <array>
+#include <atomic>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/thread_pool.hpp>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <string>
+#include <unordered_set>
+#include <vector>
+
+#include "hexapod/server/dispatcher.hpp"
+#include "hexapod/server/event_hub.hpp"
+#include "hexapod/server/server.hpp"
+#include "hexapod/server/stats.hpp"
+
+namespace hexapod::server {
+
+// What every session shares; owned by the server.
+struct ServerContext {
+  const ServerOptions& options;
+  const dev::Registry& registry;
+  Dispatcher dispatcher;
+  EventHub& hub;
+  boost::asio::thread_pool& device_pool;
+  std::function<ServerStats()> server_stats;
+  std::function<void(std::uint64_t session)> unregister;
+
+  std::atomic<std::uint64_t> requests{0};
+  std::atomic<std::uint64_t> errors{0};
+  std::atomic<std::uint64_t> events_sent{0};
+  std::atomic<std::uint64_t> events_dropped{0};
+  std::atomic<std::uint64_t> lines_too_long{0};
+  std::atomic<std::uint64_t> idle_closed{0};
+};
+
+class Session : public EventSink, public std::enable_shared_from_this<Session> {
+ public:
+  // `socket`'s executor must be a strand: the session relies on it for ordering.
+  Session(boost::asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id);
+
+  void start();
+  void close();  // thread-safe; immediate: pending output is discarded
+  void push_event(std::uint64_t coalesce_key, std::string line) override;
+  SessionStats stats() const;  // thread-safe
+  std::uint64_t id() const { return id_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  struct Line {
+    std::string text;
+    bool too_long = false;
+    bool json = false;  // the too-long line looked like JSON: answer in JSON
+  };
+  struct Outgoing {
+    std::string bytes;
+    bool event = false;
+    std::uint64_t key = 0;
+  };
+
+  void maybe_read();
+  void on_read(const boost::system::error_code& ec, std::size_t bytes);
+  void split_lines(const char* data, std::size_t size);
+  void process_lines();
+  void handle_line(Line line);
+  void execute(protocol::Request request);
+  void run_on_device_pool(protocol::Request request);
+  void finish(const protocol::Request& request, const protocol::Reply& reply);
+  void send_reply(const protocol::Request& request, const protocol::Reply& reply);
+  void enqueue_reply(std::string bytes);
+  void enqueue_event(std::uint64_t key, std::string line);
+  void do_write();
+  void on_write(const boost::system::error_code& ec, std::size_t bytes);
+  void close_after_output(Clock::duration grace);
+  void maybe_finish();
+  void arm_timer();
+  void on_timer(const boost::system::error_code& ec);
+  void do_close();
+
+  boost::asio::ip::tcp::socket socket_;
+  boost::asio::steady_timer timer_;  // idle timeout and the grace of a closing session
+  ServerContext& context_;
+  const std::uint64_t id_;
+  std::string peer_;
+  const Clock::time_point connected_at_ = Clock::now();
+
+  std::array<char, 4096> read_buffer_{};
+  std::string partial_line_;
+  bool discarding_ = false;  // inside an overlong line, until its newline
+  std::deque<Line> lines_;   // received, not yet answered
+  bool reading_ = false;
+  bool input_ended_ = false;
+  bool busy_ = false;        // a request is on the device pool
+  bool paused_ = false;      // replies not read by the client fill the queue: stop taking requests
+  Clock::time_point last_input_ = Clock::now();
+
+  std::deque<Outgoing> queue_;          // waiting to be written
+  std::vector<Outgoing> in_flight_;     // being written
+  std::vector<boost::asio::const_buffer> write_buffers_;
+  bool writing_ = false;
+  std::size_t queued_events_ = 0;       // events in queue_
+  std::size_t reply_bytes_ = 0;         // reply bytes in queue_ and in_flight_
+
+  bool closing_ = false;                // no more requests: close once the output is written
+  Clock::time_point close_deadline_{};
+  bool closed_ = false;
+  std::string selected_device_;
+  // The session's subscriptions as it knows them: an event of any other (one
+  // cancelled a moment ago) is not sent, so nothing follows an unsubscribe reply.
+  std::unordered_set<std::uint64_t> subscriptions_;
+  std::unordered_set<std::uint64_t> watches_;  // text-console watches end at the next line
+  protocol::Form last_form_ = protocol::Form::Text;
+
+  std::atomic<std::uint64_t> requests_{0}, errors_{0}, events_sent_{0}, events_dropped_{0};
+  std::atomic<std::uint64_t> lines_too_long_{0}, bytes_in_{0}, bytes_out_{0};
+  std::atomic<std::size_t> queued_{0};
+};
+
+}  // namespace hexapod::server
