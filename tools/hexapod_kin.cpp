@@ -3,6 +3,10 @@
 //   hexapod-kin [--config FILE] [--pivot X Y Z] ik X Y Z THETA PHI PSI      (mm, degrees)
 //   hexapod-kin [--config FILE] [--pivot X Y Z] fk [--seed X Y Z THETA PHI PSI] D1 .. D6   (leg deltas, mm)
 //
+// ik prints pose, leg_lengths_mm, leg_deltas_mm, reachable, reasons, condition_number;
+// fk prints leg_deltas_mm, pose (null unless converged), status, iterations,
+// residual_mm, and for a converged pose also reachable and reasons. Both end with
+// pivot_mm and config.
 // Each prints one JSON object on stdout, on one line (--pretty indents it). Exit status: 0 for an answer (ik always, even
 // for an unreachable pose, which says so in `reachable` and `reasons`; fk when it
 // converged), 1 when forward kinematics did not converge, 2 for bad arguments or a
@@ -145,6 +149,14 @@ int main(int argc, char** argv) {
     out["status"] = std::string(kin::to_string(r.status));
     out["iterations"] = r.iterations;
     out["residual_mm"] = r.residual;
+    if (r.ok()) {
+      // Newton answers the geometric question; whether the platform can be there
+      // (strokes, ranges) is the workspace's question, asked of the answer.
+      const kin::PoseCheck check = kin::check_pose(c.geometry, c.workspace, r.pose, centre);
+      out["reachable"] = check.reachable;
+      out["reasons"] = json::array();
+      for (const kin::Reason& reason : check.reasons) out["reasons"].push_back(reason_json(reason));
+    }
     status = r.ok() ? 0 : 1;
   }
   out["pivot_mm"] = {centre.x(), centre.y(), centre.z()};

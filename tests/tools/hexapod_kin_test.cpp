@@ -168,6 +168,20 @@ TEST(HexapodKin, UnreachablePoseListsItsReasons) {
   EXPECT_EQ(axis["reasons"][0]["unit"], "deg");
 }
 
+TEST(HexapodKin, ForwardChecksTheWorkspaceOfItsAnswer) {
+  // 60 mm on one leg is a pose of the geometry, but beyond the leg's stroke.
+  const ProcessResult r = run("fk 0 0 0 60 0 0");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json out = parse_one_line(r);
+  EXPECT_EQ(out["status"], "converged");
+  EXPECT_EQ(out["reachable"], false);
+  bool leg4 = false;
+  for (const json& reason : out["reasons"])
+    if (reason["violation"] == "leg_stroke" && reason["leg"] == 4) leg4 = true;
+  EXPECT_TRUE(leg4) << out.dump();
+  EXPECT_EQ(parse_one_line(run("fk 1 1 1 1 1 1"))["reachable"], true);
+}
+
 TEST(HexapodKin, ForwardFailureExitsOneWithoutAPose) {
   const ProcessResult r = run("fk 1000 0 0 0 0 0");
   EXPECT_EQ(r.exit_code, 1);
