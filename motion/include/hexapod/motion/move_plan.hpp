@@ -9,6 +9,9 @@
 //  - motor positions: the stepper's commanded position in microsteps. It differs
 //    from the leg position by the backlash of each screw, and by whatever offset the
 //    drive's step counter has against its encoder.
+// A plan keeps that offset: every motor command is
+//    motor = round(leg_mm x steps_per_mm) + (motor_start - round(start_leg_mm x steps_per_mm)) + take-up
+// with motor_start the drive's step count when the plan begins (PlanRequest).
 #include <array>
 #include <cstdint>
 #include <string>
@@ -75,6 +78,10 @@ struct PvtMove {
   LegSteps start_steps{};    // motor positions at the start, microsteps
   std::array<std::vector<PvtSegment>, kin::kLegs> legs;
   int chunks = 0;            // ceil(segments / 255)
+  // The knots the segments were made from, exact (before rounding to steps):
+  std::vector<int> knot_samples;                   // samples from the PVT start, knot 0 at 0
+  std::vector<kin::LegVector> knot_leg_mm;         // leg positions, mm
+  std::vector<kin::LegVector> knot_leg_velocity;   // leg velocities, mm/s
 };
 
 // Before the cam starts, every leg whose direction of travel differs from its last
@@ -93,7 +100,8 @@ struct TakeUp {
 struct LegMotion {
   double start_mm = 0, end_mm = 0;                 // leg positions (leg deltas), mm, exact
   std::int64_t start_counts = 0, end_counts = 0;   // leg positions, encoder counts
-  std::int64_t start_steps = 0, end_steps = 0;     // motor positions, microsteps (take-up included)
+  std::int64_t start_steps = 0;  // motor position when the plan begins (before the take-up), microsteps
+  std::int64_t end_steps = 0;    // motor position at the end (take-up included), microsteps
   int start_direction = 0;  // direction of travel when the move begins (+1, -1, 0 not moving)
   int end_direction = 0;    // direction of the last motion: the next move's "last direction"
   std::vector<double> reversals_s;  // path parameters where the leg turns round within the move
@@ -136,6 +144,7 @@ struct MovePlan {
   // Interpolating the exact leg positions (table or PVT) against exact inverse
   // kinematics, translated into pose error; verified by forward kinematics.
   PoseDeviation interpolation_deviation;
+  double interpolation_leg_error_mm = 0;  // largest |interpolated - exact| leg position, mm
   // Bound on what rounding to whole motor steps and encoder counts adds.
   PoseDeviation rounding_deviation;
   PoseDeviation predicted_deviation;  // the sum: the largest deviation to expect from the commands

@@ -33,6 +33,8 @@ struct PlanRequest {
   std::optional<LegSteps> motor_start_steps;
   ExecutionMode mode = ExecutionMode::ecam;
   int max_segments = 256;  // per cam table, 1..256
+  int min_segments = 1;    // per cam table: the planner uses the fewest segments that meet the
+                           // tolerance (fewer ET lines to send), at least this many
   int max_cam_moves = 8;   // when one table cannot meet the tolerance, at most this many consecutive ones
 };
 
