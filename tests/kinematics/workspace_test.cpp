@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "hexapod/kinematics/inverse.hpp"
+#include "pose_sampler.hpp"
 #include "test_support.hpp"
 
 namespace hexapod::kin {
@@ -207,6 +208,16 @@ TEST(CheckPose, ConditionBoundIsConfigurable) {
   ASSERT_EQ(singular.size(), 1u);
   EXPECT_EQ(singular[0].value, c.condition_number);
   EXPECT_EQ(singular[0].limit, 1.0);
+}
+
+TEST(CheckPose, M3WorkspaceIsFarFromSingular) {
+  // The sampler keeps only poses check_pose accepts, so the interesting number is how
+  // far below the bound they stay: a well designed hexapod stays close to its home value.
+  test::PoseSampler sampler(m3(), 23, m3().pivot);
+  double worst = 0;
+  for (int n = 0; n < 5000; ++n) worst = std::max(worst, check(sampler.next()).condition_number);
+  std::printf("M3 normalized condition number: at most %.4g over the sampled workspace\n", worst);
+  EXPECT_LT(worst, 6.0);
 }
 
 TEST(CheckPose, NotANumberIsRejectedBeforeAnythingElse) {
