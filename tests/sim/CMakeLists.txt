@@ -1,3 +1,9 @@
 hexapod_add_test(sim_tests
   SOURCES plant_test.cpp controller_test.cpp emulator_test.cpp
   LIBS hexapod_sim hexapod_config fmt::fmt)
+
+# Starts galil-sim as a process on an ephemeral loopback port.
+hexapod_add_test(galil_sim_process_tests
+  SOURCES galil_sim_process_test.cpp
+  LIBS hexapod_protocol_galil)
+add_dependencies(galil_sim_process_tests galil-sim)
