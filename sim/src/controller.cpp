@@ -306,7 +306,7 @@ void Controller::update_pvt(int axis) {
     return;
   }
   if (m.pvt_next >= m.pvt_buffer.size()) {
-    finish(axis, m.pvt_end_marked ? StopCode::pvt_done : StopCode::pvt_buffer_empty);
+    finish_pvt(axis, m.pvt_end_marked ? StopCode::pvt_done : StopCode::pvt_buffer_empty);
     return;
   }
   const PvtSegment& seg = m.pvt_buffer[m.pvt_next];
@@ -327,13 +327,20 @@ void Controller::update_pvt(int axis) {
     m.pvt_sample = 0;
     ++m.pvt_next;
     ++m.pvt_executed;
-    if (m.pvt_next >= m.pvt_buffer.size() && m.pvt_end_marked) {
-      finish(axis, StopCode::pvt_done);
-    }
+    if (m.pvt_next >= m.pvt_buffer.size() && m.pvt_end_marked) finish_pvt(axis, StopCode::pvt_done);
     return;
   }
   m.reference = m.pvt_start_position + v0 * t + c2 * t * t + c3 * t * t * t;
   m.velocity = v0 + 2.0 * c2 * t + 3.0 * c3 * t * t;
+}
+
+void Controller::finish_pvt(int axis, StopCode code) {
+  AxisModel& m = axes_[idx(axis)];
+  finish(axis, code);
+  // The move is consumed: the next PV segments start a new one (_BT keeps its count).
+  m.pvt_buffer.clear();
+  m.pvt_next = 0;
+  m.pvt_end_marked = false;
 }
 
 void Controller::define_zero_here(int axis, double reference_zero, std::int64_t encoder_zero) {

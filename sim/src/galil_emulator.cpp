@@ -569,12 +569,14 @@ GalilEmulator::Reply GalilEmulator::run_variable(std::string_view command) {
 GalilEmulator::Reply GalilEmulator::run_message(std::string_view args, std::string& out) {
   out.clear();
   int decimals = mg_decimals_;
+  bool previous_was_number = false;
   for (std::string_view item : split_top(args, ',')) {
     item = trim(item);
     if (item.empty()) continue;
     if (item.front() == '"') {
       if (item.size() < 2 || item.back() != '"') return reject(GalilError::unrecognized_command);
       out.append(item.substr(1, item.size() - 2));
+      previous_was_number = false;
       continue;
     }
     if (item.front() == '{') {  // {Fm.n}: m integer digits, n decimals; {N}: no line end (ignored here)
@@ -590,7 +592,12 @@ GalilEmulator::Reply GalilEmulator::run_message(std::string_view args, std::stri
     }
     const Value v = evaluate(item);
     if (!v.ok) return reject(GalilError::unrecognized_command);
-    out += galil_format_number(v.number, decimals);
+    const std::string number = galil_format_number(v.number, decimals);
+    // Numbers stay apart: a negative one after another gets a space for its sign.
+    if (previous_was_number && number.front() == '-') out.push_back(' ');
+    out += number;
+    previous_was_number = true;
+    continue;
   }
   return Reply{};
 }

@@ -134,7 +134,8 @@ TEST_F(Emulator, EightHandlesAtMost) {
 TEST_F(Emulator, MgFormatsNumbersStringsAndLists) {
   EXPECT_EQ(send("MG -1.5"), "-1.5000\r\n:");
   EXPECT_EQ(send("x=2;y=-3"), "::");
-  EXPECT_EQ(send("MG x,y"), " 2.0000-3.0000\r\n:");
+  EXPECT_EQ(send("MG x,y"), " 2.0000 -3.0000\r\n:");
+  EXPECT_EQ(send("MG y,x"), "-3.0000 2.0000\r\n:");
   EXPECT_EQ(send("MG \"X=\",x"), "X= 2.0000\r\n:");
   EXPECT_EQ(send("MG {F3.1} x"), " 2.0\r\n:");
   EXPECT_EQ(send("MG 1+2*3"), " 9.0000\r\n:");   // left to right, no precedence
@@ -585,7 +586,12 @@ TEST_F(Emulator, PvtSegmentsRunAndBtCountsThem) {
   EXPECT_EQ(number("SCA"), 31);
   EXPECT_NEAR(plant().leg(0).delta, 6000 / kStepsPerMm, 1e-9);
   EXPECT_EQ(send("PVA=1,1,0"), "?");
-  EXPECT_EQ(send("PVA=0,0,-1"), ":");
+  // The finished move is consumed: a second one needs no clear.
+  EXPECT_EQ(send("PVA=-6000,0,1024;PVA=0,0,0;BTA"), ":::");
+  emulator_.advance_samples(1024);
+  EXPECT_EQ(number("TDA"), 0);
+  EXPECT_EQ(number("MG _BTA"), 1);
+  EXPECT_EQ(send("PVA=100,0,10;PVA=0,0,-1;MG _BTA"), ":: 1.0000\r\n:");
 }
 
 // ---- Faults where a controller shows them --------------------------------------------

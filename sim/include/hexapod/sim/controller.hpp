@@ -324,6 +324,7 @@ class Controller {
   void update_pvt(int axis);
   void start_stop(int axis, double deceleration, StopCode code);
   void finish(int axis, StopCode code);
+  void finish_pvt(int axis, StopCode code);
   void after_plant(int axis);
   void define_zero_here(int axis, double reference_zero, std::int64_t encoder_zero);
   void turn_off_on_error(int axis);
