@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/LU>
+
 #include "hexapod/kinematics/geometry.hpp"
 #include "hexapod/motion/move_plan.hpp"
 #include "hexapod/motion/path.hpp"
@@ -61,7 +63,18 @@ LimitCheck check_limits(const StraightLinePath& path, double s0, double s1, cons
 PoseDeviation pose_error(const kin::Geometry& geometry, const StraightLinePath& path, double s,
                          const kin::LegVector& legs_mm);
 
-// The pose error that small leg errors (mm) cause at pose(s), to first order: J^-1 dl.
+// The pose error that small leg errors (mm) cause at pose(s), to first order: J^-1 dl,
+// i.e. one Newton step of forward kinematics seeded at the exact pose.
+class LinearizedPose {
+ public:
+  LinearizedPose() = default;
+  LinearizedPose(const kin::Geometry& geometry, const StraightLinePath& path, double s);
+  PoseDeviation of(const kin::LegVector& leg_error_mm) const;
+
+ private:
+  Eigen::PartialPivLU<kin::Jacobian> lu_;
+};
+
 PoseDeviation linear_pose_error(const kin::Geometry& geometry, const StraightLinePath& path, double s,
                                 const kin::LegVector& leg_error_mm);
 

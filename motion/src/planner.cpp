@@ -252,9 +252,16 @@ CurvatureEffect curvature_effect(const kin::Geometry& g, const StraightLinePath&
   CurvatureEffect out;
   double step_t = 0, step_r = 0;
   kin::PoseVector previous = kin::PoseVector::Zero();
+  // The Jacobian changes far more slowly along the path than l'' does: factor it every
+  // few samples and use the nearest.
+  constexpr int kJacobianEvery = 8;
+  Eigen::PartialPivLU<kin::Jacobian> lu;
   for (int k = 0; k <= grid.intervals(); ++k) {
-    const kin::Jacobian j = kin::jacobian(g, path.pose(grid.s[k]), path.pivot());
-    const kin::PoseVector e = Eigen::PartialPivLU<kin::Jacobian>(j).solve(grid.legs[k].second);
+    if (k % kJacobianEvery == 0) {
+      const int centre = std::min(k + kJacobianEvery / 2, grid.intervals());
+      lu.compute(kin::jacobian(g, path.pose(grid.s[centre]), path.pivot()));
+    }
+    const kin::PoseVector e = lu.solve(grid.legs[k].second);
     out.translation = std::max(out.translation, e.head<3>().cwiseAbs().maxCoeff());
     out.rotation = std::max(out.rotation, e.tail<3>().cwiseAbs().maxCoeff());
     if (k > 0) {
@@ -392,38 +399,67 @@ MasterProfile make_master(ProfileKind kind, const SigmaLimits& sl, int segments,
   return m;
 }
 
-// Builds the cam table of one stretch and checks it by forward kinematics at points
-// within every segment. Returns the largest deviation found.
-PoseDeviation build_table(const kin::Geometry& g, const StraightLinePath& path, double s0, double s1,
-                          int segments, const MovePlan& plan, const LegSteps& motor_base, CamMove& cam,
-                          double& leg_error_mm) {
+struct TableCheck {
+  PoseDeviation interpolation;  // exact table, linearly interpolated, against exact inverse kinematics
+  PoseDeviation rounding;       // whole steps against the exact table, at the table points
+  double leg_error_mm = 0;      // largest |interpolated - exact| leg
+  double rounding_steps = 0;    // largest |whole - exact| motor step
+};
+
+void take_max(PoseDeviation& into, const PoseDeviation& e) {
+  into.translation_mm = std::max(into.translation_mm, e.translation_mm);
+  into.rotation_rad = std::max(into.rotation_rad, e.rotation_rad);
+}
+
+// Builds the cam table of one stretch and checks it at points within every segment:
+// the pose the interpolated legs give is one Newton step of forward kinematics from
+// the exact pose (the step converges to 1e-14 mm from a seed this close); the worst
+// point is then solved again by kin::forward to full convergence.
+TableCheck build_table(const kin::Geometry& g, const StraightLinePath& path, double s0, double s1, int segments,
+                       const MovePlan& plan, const LegSteps& motor_base, const Tolerance& tolerance, CamMove& cam) {
   cam.s_begin = s0;
   cam.s_end = s1;
   cam.segments = segments;
   cam.leg_mm.resize(segments + 1);
   cam.motor_steps.resize(segments + 1);
   cam.encoder_counts.resize(segments + 1);
+  TableCheck check;
+  LinearizedPose previous, current;
+  double worst_excess = -1, worst_s = 0;
+  kin::LegVector worst_legs = kin::LegVector::Zero();
   for (int k = 0; k <= segments; ++k) {
     const double s = s0 + (s1 - s0) * k / segments;
     cam.leg_mm[k] = path.leg_positions(s);
+    current = LinearizedPose(g, path, s);
+    kin::LegVector rounding_mm;
     for (int i = 0; i < kin::kLegs; ++i) {
-      cam.motor_steps[k][i] = motor_base[i] + round_to_int(cam.leg_mm[k][i] * plan.steps_per_mm);
+      const double exact = cam.leg_mm[k][i] * plan.steps_per_mm;
+      const std::int64_t whole = round_to_int(exact);
+      cam.motor_steps[k][i] = motor_base[i] + whole;
       cam.encoder_counts[k][i] = round_to_int(cam.leg_mm[k][i] * plan.counts_per_mm);
+      rounding_mm[i] = (double(whole) - exact) / plan.steps_per_mm;
+      check.rounding_steps = std::max(check.rounding_steps, std::abs(double(whole) - exact));
     }
-  }
-  PoseDeviation worst;
-  for (int k = 0; k < segments; ++k) {
+    take_max(check.rounding, current.of(rounding_mm));
+    if (k == 0) {
+      previous = current;
+      continue;
+    }
     for (int p = 1; p <= kVerifyPointsPerSegment; ++p) {
       const double u = double(p) / (kVerifyPointsPerSegment + 1);
-      const double s = s0 + (s1 - s0) * (k + u) / segments;
-      const kin::LegVector legs = (1 - u) * cam.leg_mm[k] + u * cam.leg_mm[k + 1];
-      leg_error_mm = std::max(leg_error_mm, (legs - path.leg_positions(s)).cwiseAbs().maxCoeff());
-      const PoseDeviation e = pose_error(g, path, s, legs);
-      worst.translation_mm = std::max(worst.translation_mm, e.translation_mm);
-      worst.rotation_rad = std::max(worst.rotation_rad, e.rotation_rad);
+      const double s_here = s0 + (s1 - s0) * (k - 1 + u) / segments;
+      const kin::LegVector legs = (1 - u) * cam.leg_mm[k - 1] + u * cam.leg_mm[k];
+      const kin::LegVector error = legs - path.leg_positions(s_here);
+      check.leg_error_mm = std::max(check.leg_error_mm, error.cwiseAbs().maxCoeff());
+      const PoseDeviation e = (u <= 0.5 ? previous : current).of(error);
+      take_max(check.interpolation, e);
+      const double x = std::max(e.translation_mm / tolerance.translation_mm, e.rotation_rad / tolerance.rotation_rad);
+      if (x > worst_excess) worst_excess = x, worst_s = s_here, worst_legs = legs;
     }
+    previous = current;
   }
-  return worst;
+  if (worst_excess >= 0) take_max(check.interpolation, pose_error(g, path, worst_s, worst_legs));
+  return check;
 }
 
 bool within(const PoseDeviation& d, const Tolerance& t) {
@@ -551,15 +587,18 @@ PlanResult plan_move(const config::HexapodConfig& config, const kin::Pose& from,
       const int segments = std::max(request.min_segments, (needed + pieces - 1) / pieces);
       plan.cam_moves.assign(pieces, CamMove{});
       PoseDeviation worst;
-      double leg_error = 0;
+      plan.interpolation_leg_error_mm = 0;
+      plan.max_rounding_steps = 0;
+      plan.rounding_deviation = PoseDeviation{};
       for (int p = 0; p < pieces; ++p) {
-        const PoseDeviation e = build_table(g, path, double(p) / pieces, double(p + 1) / pieces, segments, plan,
-                                            motor_base, plan.cam_moves[p], leg_error);
-        worst.translation_mm = std::max(worst.translation_mm, e.translation_mm);
-        worst.rotation_rad = std::max(worst.rotation_rad, e.rotation_rad);
+        const TableCheck c = build_table(g, path, double(p) / pieces, double(p + 1) / pieces, segments, plan,
+                                         motor_base, request.tolerance, plan.cam_moves[p]);
+        take_max(worst, c.interpolation);
+        take_max(plan.rounding_deviation, c.rounding);
+        plan.interpolation_leg_error_mm = std::max(plan.interpolation_leg_error_mm, c.leg_error_mm);
+        plan.max_rounding_steps = std::max(plan.max_rounding_steps, c.rounding_steps);
       }
       plan.interpolation_deviation = worst;
-      plan.interpolation_leg_error_mm = leg_error;
       if (within(worst, request.tolerance)) {
         done = true;
       } else {
@@ -615,27 +654,6 @@ PlanResult plan_move(const config::HexapodConfig& config, const kin::Pose& from,
       }
     }
     plan.duration_s = start_time;
-    // Rounding to whole steps, translated into pose error at every table point (the cam
-    // interpolates linearly, so between points the effect lies between its ends).
-    double rounding = 0;
-    PoseDeviation rounded;
-    for (const CamMove& cam : plan.cam_moves) {
-      for (int k = 0; k <= cam.segments; ++k) {
-        kin::LegVector error_mm;
-        for (int i = 0; i < kin::kLegs; ++i) {
-          const double exact = double(motor_base[i]) + cam.leg_mm[k][i] * plan.steps_per_mm;
-          const double error = double(cam.motor_steps[k][i]) - exact;
-          rounding = std::max(rounding, std::abs(error));
-          error_mm[i] = error / plan.steps_per_mm;
-        }
-        const double s = cam.s_begin + (cam.s_end - cam.s_begin) * k / cam.segments;
-        const PoseDeviation e = linear_pose_error(g, path, s, error_mm);
-        rounded.translation_mm = std::max(rounded.translation_mm, e.translation_mm);
-        rounded.rotation_rad = std::max(rounded.rotation_rad, e.rotation_rad);
-      }
-    }
-    plan.max_rounding_steps = rounding;
-    plan.rounding_deviation = rounded;
   }
   plan.predicted_deviation = {plan.interpolation_deviation.translation_mm + plan.rounding_deviation.translation_mm,
                               plan.interpolation_deviation.rotation_rad + plan.rounding_deviation.rotation_rad};

@@ -77,8 +77,13 @@ PvtBuildResult build_pvt_move(const kin::Geometry& g, const StraightLinePath& pa
     velocity.back().setZero();
     worst = PoseDeviation{};
     double leg_error = 0;
+    // One Newton step of forward kinematics from the exact pose per check point (the
+    // Jacobian factored once per segment), the worst point again by kin::forward.
+    double worst_excess = -1, worst_s = 0;
+    kin::LegVector worst_legs = kin::LegVector::Zero();
     for (std::size_t k = 0; k + 1 < knots.size(); ++k) {
       const double t0 = knots[k] / kRate, duration = (knots[k + 1] - knots[k]) / kRate;
+      const LinearizedPose linear(g, path, profile.position(t0 + 0.5 * duration));
       for (int p = 1; p <= kVerifyPoints; ++p) {
         const double u = double(p) / (kVerifyPoints + 1);
         kin::LegVector legs;
@@ -86,11 +91,19 @@ PvtBuildResult build_pvt_move(const kin::Geometry& g, const StraightLinePath& pa
           legs[i] = hermite(position[k][i], velocity[k][i], position[k + 1][i], velocity[k + 1][i], duration, u);
         }
         const double s_here = profile.position(t0 + u * duration);
-        leg_error = std::max(leg_error, (legs - path.leg_positions(s_here)).cwiseAbs().maxCoeff());
-        const PoseDeviation e = pose_error(g, path, s_here, legs);
+        const kin::LegVector error = legs - path.leg_positions(s_here);
+        leg_error = std::max(leg_error, error.cwiseAbs().maxCoeff());
+        const PoseDeviation e = linear.of(error);
         worst.translation_mm = std::max(worst.translation_mm, e.translation_mm);
         worst.rotation_rad = std::max(worst.rotation_rad, e.rotation_rad);
+        const double x = std::max(e.translation_mm / tolerance.translation_mm, e.rotation_rad / tolerance.rotation_rad);
+        if (x > worst_excess) worst_excess = x, worst_s = s_here, worst_legs = legs;
       }
+    }
+    if (worst_excess >= 0) {
+      const PoseDeviation e = pose_error(g, path, worst_s, worst_legs);
+      worst.translation_mm = std::max(worst.translation_mm, e.translation_mm);
+      worst.rotation_rad = std::max(worst.rotation_rad, e.rotation_rad);
     }
     const double ratio = std::max(worst.translation_mm / tolerance.translation_mm,
                                   worst.rotation_rad / tolerance.rotation_rad);

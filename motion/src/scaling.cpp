@@ -192,6 +192,14 @@ PoseDeviation pose_error(const kin::Geometry& geometry, const StraightLinePath& 
   return out;
 }
 
+LinearizedPose::LinearizedPose(const kin::Geometry& geometry, const StraightLinePath& path, double s)
+    : lu_(kin::jacobian(geometry, path.pose(s), path.pivot())) {}
+
+PoseDeviation LinearizedPose::of(const kin::LegVector& leg_error_mm) const {
+  const kin::PoseVector e = lu_.solve(leg_error_mm);
+  return PoseDeviation{e.head<3>().cwiseAbs().maxCoeff(), e.tail<3>().cwiseAbs().maxCoeff()};
+}
+
 PoseDeviation linear_pose_error(const kin::Geometry& geometry, const StraightLinePath& path, double s,
                                 const kin::LegVector& leg_error_mm) {
   const kin::Jacobian j = kin::jacobian(geometry, path.pose(s), path.pivot());

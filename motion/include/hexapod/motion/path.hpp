@@ -40,6 +40,7 @@ class StraightLinePath {
   kin::Vec3 pivot_;
   kin::PoseVector delta_;
   bool rotates_ = false;
+  kin::Mat3 fixed_rotation_;  // R along a path that does not rotate
   std::array<kin::Vec3, kin::kLegs> arm_;     // p_i - pivot, platform frame, mm
   std::array<kin::Vec3, kin::kLegs> offset_;  // (0, 0, h) + pivot - b_i, mm
   LegVector length_at_zero_;

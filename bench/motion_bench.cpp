@@ -1,0 +1,92 @@
+// plan_move from the daemon's point of view: how long a move takes to plan, table
+// and verification included. Every plan is checked to be ok, so a refusal cannot
+// pass for a fast plan.
+#include <benchmark/benchmark.h>
+
+#include <stdexcept>
+
+#include "hexapod/config/hexapod_config.hpp"
+#include "hexapod/motion/planner.hpp"
+
+namespace {
+
+using namespace hexapod;
+
+const config::HexapodConfig& m3() {
+  static const config::HexapodConfig config = [] {
+    auto loaded = config::load_hexapod_config(HEXAPOD_SOURCE_DIR "/config/m3.json");
+    if (!loaded.ok()) throw std::runtime_error(loaded.error);
+    return *loaded.config;
+  }();
+  return config;
+}
+
+void run_plan(benchmark::State& state, const std::array<double, 6>& to, const motion::PlanRequest& request) {
+  const kin::Pose target = kin::pose_from_mm_deg(to);
+  int segments = 0;
+  for (auto _ : state) {
+    motion::PlanResult r = motion::plan_move(m3(), kin::Pose{}, target, request);
+    if (!r.ok()) {
+      state.SkipWithError("plan refused");
+      return;
+    }
+    segments = r.plan.segments;
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["segments"] = segments;
+}
+
+motion::PlanRequest with(int min_segments, motion::ExecutionMode mode = motion::ExecutionMode::ecam,
+                         motion::ProfileKind kind = motion::ProfileKind::trapezoid) {
+  motion::PlanRequest r;
+  r.min_segments = min_segments;
+  r.mode = mode;
+  r.profile = kind;
+  return r;
+}
+
+// The target: 4 mm with its 256-segment table and dense verification, <= 1 ms.
+void BM_Plan_Z4mm_256Segments(benchmark::State& s) { run_plan(s, {0, 0, 4, 0, 0, 0}, with(256)); }
+void BM_Plan_X4mm_256Segments(benchmark::State& s) { run_plan(s, {4, 0, 0, 0, 0, 0}, with(256)); }
+void BM_Plan_Z4mm(benchmark::State& s) { run_plan(s, {0, 0, 4, 0, 0, 0}, with(1)); }
+void BM_Plan_XYZ1mm(benchmark::State& s) { run_plan(s, {1, 1, 1, 0, 0, 0}, with(1)); }
+void BM_Plan_Psi1_5deg(benchmark::State& s) { run_plan(s, {0, 0, 0, 0, 0, 1.5}, with(1)); }
+void BM_Plan_Psi1_5deg_256Segments(benchmark::State& s) { run_plan(s, {0, 0, 0, 0, 0, 1.5}, with(256)); }
+void BM_Plan_Z4mm_SCurve(benchmark::State& s) {
+  run_plan(s, {0, 0, 4, 0, 0, 0}, with(1, motion::ExecutionMode::ecam, motion::ProfileKind::s_curve));
+}
+void BM_Plan_Z4mm_Pvt(benchmark::State& s) { run_plan(s, {0, 0, 4, 0, 0, 0}, with(1, motion::ExecutionMode::pvt)); }
+void BM_Plan_Psi1_5deg_Pvt(benchmark::State& s) {
+  run_plan(s, {0, 0, 0, 0, 0, 1.5}, with(1, motion::ExecutionMode::pvt));
+}
+
+// One sample of a planned move: what a simulator pays per control tick.
+void BM_Sample_Z4mm_256Segments(benchmark::State& state) {
+  const motion::PlanResult r = motion::plan_move(m3(), kin::Pose{}, kin::pose_from_mm_deg({0, 0, 4, 0, 0, 0}), with(256));
+  if (!r.ok()) {
+    state.SkipWithError("plan refused");
+    return;
+  }
+  double t = 0;
+  const double step = r.plan.duration_s / 997;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(motion::sample(r.plan, t));
+    t += step;
+    if (t > r.plan.duration_s) t = 0;
+  }
+}
+
+BENCHMARK(BM_Plan_Z4mm_256Segments)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_X4mm_256Segments)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Z4mm)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_XYZ1mm)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Psi1_5deg)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Psi1_5deg_256Segments)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Z4mm_SCurve)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Z4mm_Pvt)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Plan_Psi1_5deg_Pvt)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Sample_Z4mm_256Segments)->Unit(benchmark::kNanosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
