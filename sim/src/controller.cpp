@@ -666,6 +666,7 @@ bool Controller::cam_running() const {
 }
 
 Status Controller::cam_set_master(int axis) {
+  cam_.shape_known = false;
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   if (cam_running()) return fail(GalilError::ecam_running);
   cam_.master = axis;
@@ -673,6 +674,7 @@ Status Controller::cam_set_master(int axis) {
 }
 
 Status Controller::cam_set_cycle(int axis, std::int64_t value) {
+  cam_.shape_known = false;
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   if (cam_running()) return fail(GalilError::ecam_running);
   const bool is_master = cam_.master && *cam_.master == axis;
@@ -685,6 +687,7 @@ Status Controller::cam_set_cycle(int axis, std::int64_t value) {
 }
 
 Status Controller::cam_set_interval(std::int64_t interval, std::int64_t start) {
+  cam_.shape_known = false;
   if (cam_running()) return fail(GalilError::ecam_running);
   if (interval < 1 || interval > 32767) return fail(GalilError::number_out_of_range);
   if (cam_.master && cam_.em[idx(*cam_.master)] > 256 * interval) return fail(GalilError::ecam_modulus_too_large);
@@ -694,6 +697,7 @@ Status Controller::cam_set_interval(std::int64_t interval, std::int64_t start) {
 }
 
 Status Controller::cam_set_point(int index, int axis, std::int64_t steps) {
+  cam_.shape_known = false;
   if (cam_running()) return fail(GalilError::ecam_running);
   if (index < 0 || index > 256) return fail(GalilError::ecam_bad_table_index);
   if (axis < 0 || axis >= kRealAxes) return fail(GalilError::unrecognized_command);
@@ -708,6 +712,7 @@ Status Controller::cam_set_counter(int index) {
 }
 
 Status Controller::cam_append_point(const std::array<std::optional<std::int64_t>, kRealAxes>& steps) {
+  cam_.shape_known = false;
   if (cam_running()) return fail(GalilError::ecam_running);
   if (cam_.counter < 0 || cam_.counter > 256) return fail(GalilError::ecam_bad_table_index);
   for (int a = 0; a < kRealAxes; ++a) {
@@ -718,6 +723,7 @@ Status Controller::cam_append_point(const std::array<std::optional<std::int64_t>
 }
 
 Status Controller::cam_widen(int segment, std::int64_t width) {
+  cam_.shape_known = false;
   if (cam_running()) return fail(GalilError::ecam_running);
   if (segment < 0 || segment > 255) return fail(GalilError::ecam_bad_table_index);
   if (width < 1 || width > 256 * 32767) return fail(GalilError::number_out_of_range);
@@ -736,6 +742,7 @@ Status Controller::cam_enable(bool enabled) {
     return fail(GalilError::ecam_modulus_too_large);
   }
   if (cam_.interval == 0) cam_.interval = 1;
+  cam_.shape_known = false;
   cam_.enabled = true;
   return kOk;
 }
@@ -798,28 +805,33 @@ Status Controller::load_cam(const CamTable& table) {
 }
 
 int Controller::cam_last_index() const {
+  if (cam_.shape_known) return cam_.last_index;
+  cam_.uniform = std::all_of(cam_.widths.begin(), cam_.widths.end(), [](std::int64_t w) { return w == 0; });
   const std::int64_t cycle = cam_.master ? cam_.em[idx(*cam_.master)] : 0;
+  int last = 0;
   if (cycle > 0) {
     // The table covers one master cycle.
     std::int64_t covered = 0;
-    int segments = 0;
-    while (covered < cycle && segments < 256) {
-      const std::int64_t width = cam_.widths[static_cast<std::size_t>(segments)];
-      covered += width > 0 ? width : cam_.interval;
-      ++segments;
+    while (covered < cycle && last < 256) {
+      const std::int64_t width = cam_.widths[static_cast<std::size_t>(last)];
+      covered += width > 0 ? width : std::max<std::int64_t>(cam_.interval, 1);
+      ++last;
     }
-    return segments;
-  }
-  int last = 0;
-  for (int i = 0; i <= 256; ++i) {
-    for (const auto& entry : cam_.table[static_cast<std::size_t>(i)]) {
-      if (entry) last = i;
+  } else {
+    for (int i = 0; i <= 256; ++i) {
+      for (const auto& entry : cam_.table[static_cast<std::size_t>(i)]) {
+        if (entry) last = i;
+      }
     }
   }
+  cam_.last_index = last;
+  cam_.shape_known = true;
   return last;
 }
 
 double Controller::cam_point_master(int index) const {
+  (void)cam_last_index();  // refreshes `uniform`
+  if (cam_.uniform) return static_cast<double>(cam_.start) + static_cast<double>(index) * static_cast<double>(cam_.interval);
   double position = static_cast<double>(cam_.start);
   for (int i = 0; i < index && i < 256; ++i) {
     const std::int64_t width = cam_.widths[static_cast<std::size_t>(i)];
@@ -850,8 +862,7 @@ double Controller::cam_slave_target(int axis, double master) const {
   } else {
     // Uniform segments need no search; widened ones are walked.
     int segment = 0;
-    const bool uniform = std::all_of(cam_.widths.begin(), cam_.widths.end(), [](std::int64_t w) { return w == 0; });
-    if (uniform) {
+    if (cam_.uniform) {
       segment = std::clamp(static_cast<int>(std::floor((phase - static_cast<double>(cam_.start)) /
                                                         static_cast<double>(cam_.interval))),
                            0, last - 1);

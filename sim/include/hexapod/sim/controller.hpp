@@ -305,7 +305,10 @@ class Controller {
     std::array<std::int64_t, 256> widths{};  // 0 = the EP interval
     int counter = 0;
     bool enabled = false;
-    double last_master = 0.0;
+    // Derived from the table, recomputed after a change (every sample reads them).
+    mutable bool shape_known = false;
+    mutable int last_index = 0;
+    mutable bool uniform = true;
   };
 
   static std::size_t idx(int axis) { return static_cast<std::size_t>(axis); }
