@@ -14,6 +14,10 @@ option(HEXAPOD_BUILD_BENCH "Build the benchmarks" ON)
 option(HEXAPOD_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 add_compile_options(-Wall -Wextra)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports -Wrestrict inside libstdc++'s std::string at -O2 (GCC bug 105329).
+  add_compile_options(-Wno-restrict)
+endif()
 if(HEXAPOD_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
@@ -44,7 +48,8 @@ endforeach()
 
 # The daemon's main sits beside the server library it wires to the devices.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/hexapodd/CMakeLists.txt AND TARGET hexapod_server)
-  add_subdirectory(server/hexapodd)
+  # Its build files live apart: build/server/hexapodd is the executable.
+  add_subdirectory(server/hexapodd ${PROJECT_BINARY_DIR}/hexapodd-build)
 endif()
 
 add_subdirectory(tests)

@@ -68,7 +68,7 @@ struct HexapodDevice::Impl {
         options(o),
         store(o.properties_file),
         estimator(config.geometry, config.pivot),
-        supervisor(config, *drive, o) {
+        supervisor(config, *drive, options) {
     pivot = config.pivot;
     speed = config.legs.max_speed;
     acceleration = config.legs.max_acceleration;
@@ -352,6 +352,8 @@ Status HexapodDevice::start() {
       d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     }
   }
+  // One estimate before anyone can ask: the device is usable as soon as start() returns.
+  d.cycle();
   d.running = true;
   d.worker = std::thread([&d] { d.run_worker(); });
   std::lock_guard lock(d.mutex);

@@ -128,7 +128,9 @@ void SimDrive::step_sequence() {
     s.cam_index = k;
   };
   auto end_cam = [&] {
-    for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, 0);
+    // EQ takes effect when the master reaches the given position: where it stands now.
+    const std::int64_t here = c.axis(kAxisM).reference_steps;
+    for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, here);
     (void)c.cam_enable(false);
   };
   auto top_up_pvt = [&] {
@@ -172,9 +174,10 @@ void SimDrive::step_sequence() {
       if (!c.any_moving(kLegAxes)) sequence_.reset();
       break;
     case Sequence::Stage::stopping:
-      if (!c.any_moving()) {
+      // Engaged slaves count as moving until EQ: the master standing still is the end.
+      if (!c.axis(kAxisM).moving) {
         end_cam();
-        sequence_.reset();
+        if (!c.any_moving(kLegAxes) || c.cam_running()) sequence_.reset();
       }
       break;
   }
@@ -356,7 +359,8 @@ DriveResult SimDrive::abort() {
   catch_up();
   sim::Controller& c = *controller_;
   const sim::Status s = c.abort_motion();
-  for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, 0);
+  const std::int64_t here = c.axis(kAxisM).reference_steps;
+  for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, here);
   (void)c.cam_enable(false);
   sequence_.reset();
   return status(s, "abort");

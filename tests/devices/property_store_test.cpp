@@ -1,8 +1,6 @@
 #include "hexapod/devices/property_store.hpp"
 
 #include <gtest/gtest.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -51,14 +49,14 @@ TEST(PropertyStore, CorruptFileFallsBackToTheBackup) {
 }
 
 TEST(PropertyStore, FailedWriteLeavesTheOldFileAndSaysWhy) {
-  if (::geteuid() == 0) GTEST_SKIP() << "root ignores directory permissions";
-  const fs::path dir = fresh_dir("readonly");
+  const fs::path dir = fresh_dir("failedwrite");
   const fs::path file = dir / "p.json";
   PropertyStore store(file);
   ASSERT_TRUE(store.save(Json{{"a", 1}}).ok());
-  ::chmod(dir.c_str(), 0500);
+  // The temporary file cannot be created (a directory stands in its place), as on a
+  // full or read-only disk; this holds for root too, unlike permissions.
+  fs::create_directories(file.string() + ".tmp");
   const Status s = store.save(Json{{"a", 2}});
-  ::chmod(dir.c_str(), 0700);
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.error().desc.find("unchanged"), std::string::npos) << s.error().desc;
   EXPECT_EQ(store.load().value()["a"], 1);
