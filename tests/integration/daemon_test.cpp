@@ -65,9 +65,9 @@ TEST(Daemon, MoveToStopMidMoveAndRefusedWritesWhileMoving) {
 }
 
 TEST(Daemon, SubscribersReceiveEventsWhileMoving) {
-  Daemon d("events");
+  Daemon d("events", {}, 2.0);
   LineClient watcher = d.client();
-  json r = ask(watcher, {{"id", 7}, {"op", "subscribe"}, {"attr", "z"}, {"event", "periodic"}, {"period_ms", 20}});
+  json r = ask(watcher, {{"id", 7}, {"op", "subscribe"}, {"attr", "z"}, {"event", "periodic"}, {"period", 0.02}});
   ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
   LineClient mover = d.client();
   ASSERT_TRUE(ask(mover, {{"id", 8}, {"op", "write"}, {"attr", "z"}, {"value", 0.5}})["ok"].get<bool>());
