@@ -122,7 +122,10 @@ int main(int argc, char** argv) {
   plant_options.seed = seed;
   plant_options.screw_error_amplitude = kin::LegVector::Constant(screw_error_um / 1000.0);
   plant_options.screw_error_period = kin::LegVector::Constant(screw_period_mm);
-  if (home_switch_mm) plant_options.home_switch = kin::LegVector::Constant(*home_switch_mm);
+  if (home_switch_mm) {
+    plant_options.has_home_switch = true;
+    plant_options.home_switch = kin::LegVector::Constant(*home_switch_mm);
+  }
 
   sim::PlantStart start;
   if (!start_pose.empty()) {

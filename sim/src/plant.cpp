@@ -54,7 +54,7 @@ void Plant::refresh_sensors(int i) {
       fault.reverse_switch_wire_broken || leg.delta <= config_.legs.reverse_limit_switch[i];
   leg.forward_switch_open =
       fault.forward_switch_wire_broken || leg.delta >= config_.legs.forward_limit_switch[i];
-  leg.home_input_active = options_.home_switch.has_value() && leg.delta < (*options_.home_switch)[i];
+  leg.home_input_active = options_.has_home_switch && leg.delta < options_.home_switch[i];
 }
 
 void Plant::move_leg(int i, std::int64_t commanded, double dt) {

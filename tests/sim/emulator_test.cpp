@@ -466,6 +466,7 @@ class EmulatorWithHomeSwitch : public Emulator {
   EmulatorWithHomeSwitch() : Emulator({}, options()) {}
   static PlantOptions options() {
     PlantOptions o;
+    o.has_home_switch = true;
     o.home_switch = LegVector::Constant(-0.5);
     return o;
   }

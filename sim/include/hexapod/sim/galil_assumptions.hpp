@@ -75,6 +75,10 @@ inline constexpr int kPvtMaxSegmentSamples = 2048;
 // already there engages at once. EW segment,width widens one segment to `width`
 // master counts. The master position of a real-axis master is its reference.
 // EB0 with an engaged slave answers TC 100.
+// Order (the spec's assumption): EA, EM, EP, ET[0..n], EB1, EG, master move, EQ, EB0.
+// The emulator enforces what the error codes imply (EB1 needs EA: 102; EG needs
+// EB1: 105; no table change while a slave is engaged or waiting: 100) and accepts
+// any other order.
 // TV: reference velocity in steps/s (steppers have no encoder velocity filter here).
 // TE: reference x YC/(YA x YB) minus the encoder, in counts.
 // KS (step smoothing) is stored and read back but does not filter the steps: TD = RP.

@@ -33,9 +33,10 @@ struct PlantOptions {
   // Periodic screw error added to the nut travel: amplitude * sin(2 pi nut / period).
   LegVector screw_error_amplitude = LegVector::Zero();  // mm
   LegVector screw_error_period = LegVector::Constant(1.0);  // mm of nut travel
-  // Home input of each leg: active while the leg delta is below this position. The M3
-  // has no home switch, so it is absent unless given (HM then searches until a limit).
-  std::optional<LegVector> home_switch;  // mm, leg delta
+  // Home input of each leg: active while the leg delta is below `home_switch`. The M3
+  // has no home switch, so there is none unless asked for (HM then runs into a limit).
+  bool has_home_switch = false;
+  LegVector home_switch = LegVector::Zero();  // mm, leg delta
 };
 
 // Where the legs are when the simulation starts (power-up).
