@@ -5,7 +5,6 @@
 
 #include <fmt/format.h>
 
-#include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/jacobian.hpp"
 #include "leg_evaluation.hpp"
 
