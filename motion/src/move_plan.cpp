@@ -82,7 +82,7 @@ MoveSample sample(const MovePlan& plan, double t) {
   if (!(t > 0)) t = 0;  // NaN too
   out.finished = t >= plan.duration_s;
   if (plan.null_move() || out.finished) {
-    at_rest(plan, !plan.null_move() && out.finished, out);
+    at_rest(plan, out.finished, out);
     return out;
   }
   if (t < plan.take_up.duration_s) {

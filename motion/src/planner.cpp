@@ -301,8 +301,7 @@ PoseDeviation leg_error_gain(const kin::Geometry& g, const StraightLinePath& pat
 }
 
 // Directions of travel: at the start, at the end, and where each leg turns round.
-void leg_directions(const StraightLinePath& path, const PathGrid& grid, const BacklashState& backlash,
-                    MovePlan& plan) {
+void leg_directions(const PathGrid& grid, const BacklashState& backlash, MovePlan& plan) {
   for (int i = 0; i < kin::kLegs; ++i) {
     LegMotion& leg = plan.legs[i];
     const double start = grid.legs[0].position[i];
@@ -341,7 +340,6 @@ void leg_directions(const StraightLinePath& path, const PathGrid& grid, const Ba
     leg.end_direction = current != 0 ? current : leg.start_direction;
     plan.end_directions[i] = leg.end_direction;
   }
-  (void)path;
 }
 
 // Galil's SP and AC rounded down to what the controller takes.
@@ -522,7 +520,7 @@ PlanResult plan_move(const config::HexapodConfig& config, const kin::Pose& from,
     motor_start[i] = request.motor_start_steps ? (*request.motor_start_steps)[i]
                                                : round_to_int(start_legs[i] * plan.steps_per_mm);
   }
-  leg_directions(path, grid, request.backlash, plan);
+  leg_directions(grid, request.backlash, plan);
   double largest_change = 0;
   for (int i = 0; i < kin::kLegs; ++i) {
     const double change = std::abs(grid.legs.back().position[i] - start_legs[i]);
