@@ -57,13 +57,16 @@ struct GalilDrive::Sequence {
   std::size_t cam_index = 0;
   bool cam_loaded = false;  // the table of cam_index is on the controller
   std::array<std::size_t, 6> pvt_sent{};
+  // Controller time (s) of the first record after the plan, and the present stage,
+  // started: the plan's clock without the host's latency between stages.
+  double plan_started = -1;
+  double stage_started = -1;
+  double stage_plan_time = 0;  // plan time at which the present stage begins (s)
 };
 
 GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec) : config_(config), spec_(std::move(spec)) {}
 
 GalilDrive::~GalilDrive() = default;
-
-double GalilDrive::now() const { return std::chrono::duration<double>(Clock::now() - epoch_).count(); }
 
 std::string GalilDrive::describe() const {
   std::lock_guard lock(mutex_);
@@ -185,10 +188,7 @@ DriveResult GalilDrive::deactivate() {
   return send(std::string("MO ") + galil_setup::kAxes);
 }
 
-DriveResult GalilDrive::read(LegReadings& out) {
-  std::lock_guard lock(mutex_);
-  if (auto s = ensure_connected(); !s.ok()) return s;
-  if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
+DriveResult GalilDrive::read_record(LegReadings& out) {
   const std::size_t size = protocol::galil_record_size(axes_);
   const auto r = link_.command("QR", std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000)), size);
   if (!r.ok()) {
@@ -208,7 +208,13 @@ DriveResult GalilDrive::read(LegReadings& out) {
                                             std::string(protocol::to_string(decoded.status)) + "; the link was closed"};
   }
   ++records_;
-  out.time = now();
+  // The controller's own clock (servo samples, 16 bits, unwrapped): the plan's time
+  // base, whatever the host's scheduling or an emulator's time scale.
+  const std::uint16_t sample = decoded.record.sample_number;
+  if (records_ == 1) last_sample_ = sample;
+  samples_ += static_cast<std::uint16_t>(sample - last_sample_);
+  last_sample_ = sample;
+  out.time = static_cast<double>(samples_) / motion::galil::kPvtSamplesPerSecond;
   for (int i = 0; i < 6; ++i) {
     const auto& a = decoded.record.axes[static_cast<std::size_t>(i)];
     const auto k = static_cast<std::size_t>(i);
@@ -223,7 +229,25 @@ DriveResult GalilDrive::read(LegReadings& out) {
     out.motor_on[k] = (a.status & protocol::galil_axis_status::motor_off) == 0;
     out.stop_code[k] = stop_code_of(a.stop_code);
   }
+  return drive_ok();
+}
+
+double GalilDrive::stamp() {
+  LegReadings now;
+  return read_record(now).ok() ? now.time : -1;
+}
+
+DriveResult GalilDrive::read(LegReadings& out) {
+  std::lock_guard lock(mutex_);
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
+  if (auto s = read_record(out); !s.ok()) return s;
   if (sequence_) {
+    Sequence& q = *sequence_;
+    if (q.plan_started < 0) q.plan_started = out.time;
+    if (q.stage_started < 0) q.stage_started = out.time;
+    out.plan_time = q.stage == Sequence::Stage::take_up ? out.time - q.plan_started
+                                                         : q.stage_plan_time + (out.time - q.stage_started);
     if (auto s = step_sequence(out); !s.ok()) {
       sequence_.reset();
       (void)send("AB");
@@ -246,13 +270,20 @@ DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
   return send("EB1");
 }
 
-DriveResult GalilDrive::start_cam(const motion::CamMove& cam) {
+DriveResult GalilDrive::prepare_master(const motion::CamMove& cam) {
   const auto& m = cam.master;
-  for (const std::string& line :
-       {std::string("DPM=0"), std::string("EG 0,0,0,0,0,0"),
-        fmt::format("SPM={};ACM={};DCM={}", m.speed, m.acceleration, m.deceleration),
-        fmt::format("PAM={}", m.distance_counts), std::string("BGM")}) {
-    if (auto s = send(line); !s.ok()) return s;
+  if (auto s = send("DPM=0"); !s.ok()) return s;
+  return send(fmt::format("SPM={};ACM={};DCM={};PAM={}", m.speed, m.acceleration, m.deceleration, m.distance_counts));
+}
+
+DriveResult GalilDrive::start_cam(const motion::CamMove& cam) {
+  // Everything else was sent beforehand: one line starts the cam, so the host's
+  // latency between the take-up and the cam is one round trip.
+  if (auto s = send("EG 0,0,0,0,0,0;BGM"); !s.ok()) return s;
+  if (sequence_) {
+    // The controller's clock right after the start: one round trip late at most.
+    sequence_->stage_started = stamp();
+    sequence_->stage_plan_time = cam.start_time_s;
   }
   return drive_ok();
 }
@@ -289,8 +320,11 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
       if (legs_moving) return drive_ok();
       if (q.plan.mode == motion::ExecutionMode::pvt) {
         q.stage = Sequence::Stage::pvt;
+        q.stage_plan_time = q.plan.pvt.start_time_s;
         if (auto s = top_up_pvt(); !s.ok()) return s;
-        return send("BT ABCDEF");
+        if (auto s = send("BT ABCDEF"); !s.ok()) return s;
+        q.stage_started = stamp();
+        return drive_ok();
       }
       q.stage = Sequence::Stage::cam;
       return start_cam(q.plan.cam_moves[q.cam_index]);
@@ -307,6 +341,7 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
         return drive_ok();
       }
       if (auto s = load_cam(q.plan.cam_moves[q.cam_index]); !s.ok()) return s;
+      if (auto s = prepare_master(q.plan.cam_moves[q.cam_index]); !s.ok()) return s;
       return start_cam(q.plan.cam_moves[q.cam_index]);
     }
     case Sequence::Stage::pvt:
@@ -319,7 +354,14 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
       std::string text;
       if (auto s = send("MG _BGM", &text); !s.ok()) return s;
       const auto v = protocol::parse_galil_numbers(text);
-      if (legs_moving || (v && !v->empty() && (*v)[0] != 0)) return drive_ok();
+      if (v && !v->empty() && (*v)[0] != 0) return drive_ok();
+      // Engaged slaves read as moving until EQ: the master standing still is the end.
+      // EQ takes effect when the master reaches the given position: where it stands.
+      if (auto s = send("MG _TPM", &text); !s.ok()) return s;
+      const auto here = protocol::parse_galil_numbers(text);
+      if (!here || here->empty()) return {DriveStatus::rejected, "MG _TPM answered '" + text + "'"};
+      const auto at = static_cast<std::int64_t>(std::llround((*here)[0]));
+      if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", at)); !s.ok()) return s;
       (void)send("EB0");
       sequence_.reset();
       return drive_ok();
@@ -337,6 +379,7 @@ DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
   q->plan = plan;
   if (plan.mode == motion::ExecutionMode::ecam) {
     if (auto s = load_cam(plan.cam_moves.front()); !s.ok()) return s;
+    if (auto s = prepare_master(plan.cam_moves.front()); !s.ok()) return s;
   } else {
     for (int i = 0; i < 6; ++i)
       if (auto s = send(fmt::format("PV{}=0,0,-1", kLetters[i])); !s.ok()) return s;
@@ -359,8 +402,10 @@ DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
       sequence_.reset();
       return s;
     }
+    sequence_->plan_started = stamp();
     return drive_ok();
   }
+  sequence_->plan_started = stamp();
   // No take-up: start the move proper now.
   Sequence& started = *sequence_;
   DriveResult s = drive_ok();

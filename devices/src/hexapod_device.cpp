@@ -94,6 +94,9 @@ struct HexapodDevice::Impl {
   Estimator estimator;  // worker thread only (pivot changes go through pending_pivot)
   std::optional<kin::Vec3> pending_pivot;
   MoveSupervisor supervisor;  // under mutex
+  // Counts commands given to the drive; a reading taken before the latest command
+  // must not be judged against it (it would show the legs not yet moving).
+  std::uint64_t command_epoch = 0;
 
   std::thread worker;
   std::atomic<bool> running{false};
@@ -280,6 +283,11 @@ struct HexapodDevice::Impl {
 
   void cycle() {
     LegReadings readings;
+    std::uint64_t epoch_at_read = 0;
+    {
+      std::lock_guard lock(mutex);
+      epoch_at_read = command_epoch;
+    }
     const DriveResult r = drive->read(readings);
     const double now = wall_now();
     {
@@ -307,8 +315,7 @@ struct HexapodDevice::Impl {
           set_pose = estimate.pose;
           set_pose_known = true;
         }
-        const SupervisorOutcome outcome = supervisor.step(estimate, state);
-        apply(outcome);
+        if (epoch_at_read == command_epoch) apply(supervisor.step(estimate, state));
       }
     }
     notify();
@@ -603,6 +610,7 @@ Status HexapodDevice::write(const std::string& attribute, const Json& value) {
 Result<Json> HexapodDevice::command(const std::string& command, const Json& argument) {
   Impl& d = *impl_;
   std::unique_lock lock(d.mutex);
+  ++d.command_epoch;
   if (command == "State") return Json(to_string(d.state));
   if (command == "Status") return Json(d.status_text);
   if (command == "MoveTo" || command == "MoveRelative") {
@@ -694,6 +702,8 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
     }
     auto started = d.supervisor.start_homing(d.estimate, d.pivot, d.speed, d.acceleration);
     if (!started) return started.error();
+    d.set_pose = kin::Pose{};  // homing ends at the home pose
+    d.set_pose_known = true;
     d.set_state(DevState::MOVING, started.value());
     return Json(started.value());
   }

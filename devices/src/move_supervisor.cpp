@@ -304,7 +304,7 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
     return fail(std::string("forward kinematics failed during the move (") + std::string(kin::to_string(e.status)) +
                 "): the pose is unknown, motion stopped. Check the encoders, then Init");
   }
-  const double t = e.legs.time - a.start_time;
+  const double t = e.legs.plan_time ? *e.legs.plan_time : e.legs.time - a.start_time;
   switch (phase_) {
     case Phase::executing: {
       const LegVector leg_error = e.legs.encoder - plan::reference_legs(*a.plan, t);
@@ -459,8 +459,10 @@ SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
         if (e.legs.stop_code[i] != StopCode::find_edge_done && e.legs.stop_code[i] != StopCode::homing_done)
           return fail(fmt::format("homing: leg {} did not find its index mark (stop code {}): check its encoder",
                                   i + 1, static_cast<int>(e.legs.stop_code[i])));
-      // The index marks are calibrated positions: from here the legs are known.
-      DriveResult r = drive_.define_position(config_.legs.index_position);
+      // The index marks are calibrated positions: from here the legs are known. The
+      // controller zeroed each encoder at its index (FI), so a leg now reads its
+      // distance from the mark (the return may end a backlash short of it).
+      DriveResult r = drive_.define_position(config_.legs.index_position + e.legs.encoder);
       if (r.ok()) r = drive_.set_positions_known(true);
       if (!r.ok()) return fail("homing: defining the index positions failed: " + r.message);
       homing_step_ = HomingStep::index_to_home;

@@ -9,3 +9,11 @@ if(TARGET hexapodd)
     LABELS integration)
   add_dependencies(daemon_tests hexapodd)
 endif()
+
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(galil_tests
+    SOURCES galil_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(galil_tests hexapodd galil-sim)
+endif()

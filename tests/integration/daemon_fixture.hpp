@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
+#include <algorithm>
+#include <filesystem>
 #include <thread>
 
 #include "process.hpp"
@@ -24,8 +26,9 @@ struct Daemon {
                   bool fresh = true) {
     dir = fresh ? scratch_dir(name) : std::string(HEXAPOD_BINARY_DIR) + "/test-scratch/" + name;
     std::filesystem::create_directories(dir);
-    std::vector<std::string> args = {"--config", source_path("config/hexapodd.json"), "--port", "0",
-                                     "--state-dir", dir, "--time-scale", std::to_string(time_scale)};
+    std::vector<std::string> args = {"--port", "0", "--state-dir", dir, "--time-scale", std::to_string(time_scale)};
+    if (std::find(extra.begin(), extra.end(), "--config") == extra.end())
+      args.insert(args.end(), {"--config", source_path("config/hexapodd.json")});
     args.insert(args.end(), extra.begin(), extra.end());
     process = std::make_unique<ChildProcess>(hexapodd_path(), args, dir + "/hexapodd.log");
     auto p = listening_port(*process, std::chrono::milliseconds(15000));

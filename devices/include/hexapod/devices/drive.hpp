@@ -60,6 +60,10 @@ struct LegReadings {
   std::array<bool, 6> moving{};                 // the axis profiler is running
   std::array<StopCode, 6> stop_code{};
   std::array<bool, 6> motor_on{};
+  // Time into the running plan as the drive executed it (s): the plan's own clock,
+  // with any delay between its stages (take-up, cam moves) taken out. Empty when no
+  // plan runs, or when the drive cannot tell (then: time since the plan started).
+  std::optional<double> plan_time;
   bool any_moving() const {
     for (bool m : moving) if (m) return true;
     return false;

@@ -46,14 +46,16 @@ class GalilDrive final : public Drive {
  private:
   struct Sequence;
   DriveResult send(const std::string& line, std::string* value = nullptr);
+  DriveResult read_record(LegReadings& out);  // QR into readings (lock held)
+  double stamp();                             // controller time now (s), -1 when unreadable
   DriveResult ensure_connected();
   DriveResult identify();
   DriveResult load_cam(const motion::CamMove& cam);
-  DriveResult start_cam(const motion::CamMove& cam);
+  DriveResult prepare_master(const motion::CamMove& cam);  // DP, SP, AC, DC, PA of the master M
+  DriveResult start_cam(const motion::CamMove& cam);       // EG and BGM
   DriveResult step_sequence(const LegReadings& now);
   DriveResult top_up_pvt();
   DriveResult from(const GalilCommandResult& r, const std::string& what) const;
-  double now() const;
 
   const config::HexapodConfig& config_;
   GalilDriveSpec spec_;
@@ -65,9 +67,10 @@ class GalilDrive final : public Drive {
   bool lost_ = false;     // the link dropped: re-synchronise before anything moves
   std::chrono::steady_clock::time_point next_reconnect_{};
   std::chrono::milliseconds backoff_{200};
-  std::chrono::steady_clock::time_point epoch_ = std::chrono::steady_clock::now();
   std::unique_ptr<Sequence> sequence_;
   std::uint64_t records_ = 0;
+  std::uint16_t last_sample_ = 0;  // data record sample counter at the last read
+  std::uint64_t samples_ = 0;      // servo samples since the first record (unwrapped)
 };
 
 // Units of the thesis' controller setup in one place (docs/galil.md):

@@ -1,0 +1,212 @@
+// hexapodd driving galil-sim over TCP: two processes on loopback (issue 7).
+#include <gtest/gtest.h>
+
+#include <arpa/inet.h>
+#include <algorithm>
+#include <csignal>
+#include <fstream>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include "daemon_fixture.hpp"
+
+namespace hexapod::test {
+namespace {
+
+inline std::string galil_sim_path() { return std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim"; }
+
+struct GalilSim {
+  std::unique_ptr<ChildProcess> process;
+  int port = 0;
+  GalilSim(const std::string& dir, std::vector<std::string> extra = {}, int fixed_port = 0) {
+    std::vector<std::string> args = {"--port", std::to_string(fixed_port), "--time-scale", "20"};
+    if (std::find(extra.begin(), extra.end(), "--config") == extra.end()) extra.insert(extra.begin(), {"--config", source_path("config/m3.json")});
+    args.insert(args.end(), extra.begin(), extra.end());
+    process = std::make_unique<ChildProcess>(galil_sim_path(), args, dir + "/galil-sim.log");
+    auto p = listening_port(*process, std::chrono::milliseconds(10000));
+    EXPECT_TRUE(p.has_value()) << "galil-sim did not print its port";
+    port = p.value_or(0);
+  }
+};
+
+// A raw DMC command on a second connection to the emulator (what an engineer with
+// a terminal on the controller would do).
+std::string raw_galil(int port, const std::string& command) {
+  LineClient c;
+  if (!c.connect(port)) return "";
+  c.send_raw(command + "\r");
+  std::string out;
+  char buf[256];
+  for (int i = 0; i < 50 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
+    const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
+    if (n > 0) out.append(buf, static_cast<std::size_t>(n));
+    else ::usleep(10000);
+  }
+  return out;
+}
+
+struct GalilRig {
+  std::string dir;
+  std::unique_ptr<GalilSim> sim;
+  std::unique_ptr<Daemon> daemon;
+  std::vector<std::string> daemon_extra;
+  explicit GalilRig(const std::string& name, std::vector<std::string> sim_extra = {},
+                    std::vector<std::string> daemon_args = {})
+      : daemon_extra(std::move(daemon_args)) {
+    dir = scratch_dir(name);
+    sim = std::make_unique<GalilSim>(dir, sim_extra);
+    start_daemon(name, true);
+  }
+  void start_daemon(const std::string& name, bool fresh) {
+    std::vector<std::string> args = {"--drive", "galil:127.0.0.1:" + std::to_string(sim->port)};
+    args.insert(args.end(), daemon_extra.begin(), daemon_extra.end());
+    daemon = std::make_unique<Daemon>(name + "_daemon", args, 1.0, fresh);
+  }
+};
+
+void home(LineClient& c) {
+  json r = ask(c, {{"id", 1}, {"op", "command"}, {"name", "Home"}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  ASSERT_EQ(wait_not_moving(c, std::chrono::milliseconds(60000)), "ON");
+  EXPECT_EQ(ask(c, {{"id", 2}, {"op", "read"}, {"attrs", {"homed"}}})["values"]["homed"]["value"], true);
+}
+
+std::array<double, 6> position(LineClient& c) {
+  json r = ask(c, {{"id", 3}, {"op", "read"}, {"attrs", {"position"}}});
+  std::array<double, 6> p{};
+  for (int a = 0; a < 6; ++a) p[a] = r["values"]["position"]["value"][a].get<double>();
+  return p;
+}
+
+constexpr std::array<double, 6> kStatic = {1e-3, 1e-3, 1e-3, 57.3e-6, 28.65e-6, 28.65e-6};  // mm, deg
+
+TEST(GalilDrive, HomesThroughTheControllerAndRunsTheThesisMoves) {
+  GalilRig rig("galil_moves");
+  LineClient c = rig.daemon->client();
+  EXPECT_EQ(state_of(c), "STANDBY");  // a fresh controller: not homed
+  home(c);
+  const std::array<std::array<double, 6>, 5> targets = {{{4, 0, 0, 0, 0, 0},
+                                                         {0, 0, 4, 0, 0, 0},
+                                                         {0, 0, 0, 0, 0, 1.5},
+                                                         {0.1, 0.1, 0.1, 0, 0, 0},
+                                                         {0, 0, 0, 0, 0, 0}}};
+  for (const auto& t : targets) {
+    json r = ask(c, {{"id", 4}, {"op", "command"}, {"name", "MoveTo"}, {"arg", t}});
+    ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+    ASSERT_EQ(wait_not_moving(c), "ON");
+    const auto p = position(c);
+    for (int a = 0; a < 6; ++a) EXPECT_NEAR(p[a], t[a], kStatic[a]) << "axis " << a << " of " << json(t).dump();
+  }
+  json rate = ask(c, {{"id", 5}, {"op", "read"}, {"attrs", {"estimate_rate"}}});
+  EXPECT_GT(rate["values"]["estimate_rate"]["value"].get<double>(), 100.0);
+}
+
+TEST(GalilDrive, StopAndAbortMidMove) {
+  GalilRig rig("galil_stop");
+  LineClient c = rig.daemon->client();
+  home(c);
+  for (const char* how : {"Stop", "Abort"}) {
+    ASSERT_TRUE(ask(c, {{"id", 6}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 20}}}})["ok"].get<bool>());
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    json r = ask(c, {{"id", 7}, {"op", "command"}, {"name", how}});
+    ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+    ASSERT_EQ(wait_not_moving(c), "ON") << how;
+    const double z = read_value(c, "z");
+    EXPECT_GT(z, 0.5) << how;
+    EXPECT_LT(z, 19.0) << how;
+    ASSERT_TRUE(ask(c, {{"id", 8}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0}}}})["ok"].get<bool>());
+    ASSERT_EQ(wait_not_moving(c), "ON");
+  }
+}
+
+TEST(GalilDrive, ALimitHitStopsEverythingAndAllowsTheWayBack) {
+  // The configuration puts leg 3's forward switch at +2.0 mm (stroke +1.9 mm); on the
+  // emulated hexapod it sits at +1.7 mm, as a mis-adjusted switch would: a z move
+  // that the daemon allows runs into it.
+  const std::string dir = scratch_dir("galil_limit_config");
+  std::ifstream in(source_path("config/m3.json"));
+  json cfg = json::parse(in);
+  cfg["legs"]["stroke_max_mm"][2] = 1.9;
+  cfg["legs"]["forward_limit_switch_mm"][2] = 2.0;
+  std::ofstream(dir + "/daemon.json") << cfg.dump(2);
+  cfg["legs"]["stroke_max_mm"][2] = 1.6;
+  cfg["legs"]["forward_limit_switch_mm"][2] = 1.7;
+  std::ofstream(dir + "/hardware.json") << cfg.dump(2);
+  GalilRig rig("galil_limit", {"--config", dir + "/hardware.json"}, {"--config", dir + "/daemon.json"});
+  LineClient c = rig.daemon->client();
+  home(c);
+  ASSERT_TRUE(ask(c, {{"id", 9}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 1.9}}}})["ok"].get<bool>());
+  EXPECT_EQ(wait_not_moving(c), "ALARM");
+  json s = ask(c, {{"id", 10}, {"op", "read"}, {"attrs", {"Status"}}});
+  EXPECT_NE(s["values"]["Status"]["value"].get<std::string>().find("leg 3 forward limit switch"), std::string::npos) << s.dump();
+  json refused = ask(c, {{"id", 11}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 1.9}}}});
+  EXPECT_FALSE(refused["ok"].get<bool>());
+  ASSERT_TRUE(ask(c, {{"id", 12}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0}}}})["ok"].get<bool>());
+  EXPECT_EQ(wait_not_moving(c), "ON");
+}
+
+TEST(GalilDrive, APausedControllerGivesFaultThenRecoversAfterInit) {
+  GalilRig rig("galil_pause");
+  LineClient c = rig.daemon->client();
+  home(c);
+  ASSERT_TRUE(ask(c, {{"id", 13}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 10}}}})["ok"].get<bool>());
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  rig.sim->process->signal(SIGSTOP);
+  // Detected within a bounded time: the command timeout (1 s) and a margin.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  std::string state = state_of(c);
+  while (state != "FAULT" && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    state = state_of(c);
+  }
+  EXPECT_EQ(state, "FAULT");
+  json moved = ask(c, {{"id", 14}, {"op", "write"}, {"attr", "z"}, {"value", 1}});
+  EXPECT_FALSE(moved["ok"].get<bool>());
+  rig.sim->process->signal(SIGCONT);
+  // Init reconnects and re-reads the controller: the platform is still homed.
+  json init;
+  for (int i = 0; i < 50; ++i) {
+    init = ask(c, {{"id", 15}, {"op", "command"}, {"name", "Init"}}, std::chrono::milliseconds(8000));
+    if (init["ok"].get<bool>()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  ASSERT_TRUE(init["ok"].get<bool>()) << init.dump();
+  EXPECT_EQ(state_of(c), "ON");
+  ASSERT_TRUE(ask(c, {{"id", 16}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0}}}})["ok"].get<bool>());
+  EXPECT_EQ(wait_not_moving(c), "ON");
+  EXPECT_NEAR(read_value(c, "z"), 0.0, 1e-3);
+}
+
+TEST(GalilDrive, ADaemonRestartKeepsAHomedPlatform) {
+  GalilRig rig("galil_restart");
+  {
+    LineClient c = rig.daemon->client();
+    home(c);
+    ASSERT_TRUE(ask(c, {{"id", 17}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 1.5}, {"y", 0.5}}}})["ok"].get<bool>());
+    ASSERT_EQ(wait_not_moving(c), "ON");
+  }
+  rig.daemon->process->signal(SIGKILL);
+  ASSERT_TRUE(rig.daemon->process->wait(std::chrono::milliseconds(5000)).has_value());
+  rig.start_daemon("galil_restart", /*fresh=*/false);
+  LineClient c = rig.daemon->client();
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_EQ(ask(c, {{"id", 18}, {"op", "read"}, {"attrs", {"homed"}}})["values"]["homed"]["value"], true);
+  EXPECT_NEAR(read_value(c, "z"), 1.5, 1e-3);
+  EXPECT_NEAR(read_value(c, "y"), 0.5, 1e-3);
+}
+
+TEST(GalilDrive, AControllerRejectionComesBackWithItsTcText) {
+  GalilRig rig("galil_reject");
+  LineClient c = rig.daemon->client();
+  home(c);
+  // Someone turns the motors off at the controller; the next move's BG is refused.
+  raw_galil(rig.sim->port, "MO ABCDEF");
+  json r = ask(c, {{"id", 19}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 1}}}});
+  ASSERT_FALSE(r["ok"].get<bool>()) << r.dump();
+  EXPECT_EQ(r["error"]["reason"], "DRIVE_ERROR");
+  EXPECT_NE(r["error"]["desc"].get<std::string>().find("TC1 20"), std::string::npos) << r.dump();
+  EXPECT_NE(state_of(c), "MOVING");
+}
+
+}  // namespace
+}  // namespace hexapod::test
