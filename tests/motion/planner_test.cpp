@@ -187,7 +187,7 @@ TEST(RandomMoves, AcrossTheWorkspace) {
   std::mt19937_64 rng(20240607);
   std::uniform_real_distribution<double> x(-9, 9), y(-4.5, 4.5), z(-35, 35), angle(-1.8, 1.8);
   const auto random_pose = [&] { return kin::pose_from_mm_deg({x(rng), y(rng), z(rng), angle(rng), angle(rng), angle(rng)}); };
-  const int cases = 16;
+  const int cases = 40;
   int planned = 0;
   for (int c = 0; c < cases; ++c) {
     const kin::Pose from = random_pose(), to = random_pose();
