@@ -1,0 +1,614 @@
+// hexapod-console: the text console of hexapodd for a person at the beamline
+// (line editing, history, completion, a prompt that shows the device state, a
+// live `watch`) and for scripts (commands from a file or standard input, exit
+// status on the first error). docs/clients.md describes every option.
+#include <poll.h>
+#include <signal.h>
+#include <sys/ioctl.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fmt/format.h>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <thread>
+
+#include "hexapod/clients/connection.hpp"
+#include "hexapod/clients/text_bridge.hpp"
+#include "hexapod/protocol/text_console.hpp"
+#include "line_editor.hpp"
+
+namespace {
+
+using namespace hexapod::clients;
+namespace protocol = hexapod::protocol;
+using Clock = std::chrono::steady_clock;
+
+constexpr int kExitOk = 0;
+constexpr int kExitCommandFailed = 1;
+constexpr int kExitUsage = 2;
+
+const std::vector<std::string> kPose = {"x", "y", "z", "theta", "phi", "psi"};
+const std::vector<std::string> kVerbs = {"help",  "read", "write", "move",  "mvr",     "check", "stop",   "abort",
+                                         "home",  "init", "on",    "off",   "state",   "status", "watch", "unwatch",
+                                         "cmd",   "info", "list",  "device", "ping",   "stats", "wait",   "sleep",
+                                         "quit",  "exit"};
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) { g_interrupted.store(true); }
+
+std::string lower(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return text;
+}
+
+std::vector<std::string> split_words(const std::string& text) {
+  std::vector<std::string> words;
+  std::string word;
+  for (char c : text) {
+    if (c == ' ' || c == '\t' || c == '\r') {
+      if (!word.empty()) words.push_back(word);
+      word.clear();
+    } else {
+      word.push_back(c);
+    }
+  }
+  if (!word.empty()) words.push_back(word);
+  return words;
+}
+
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+struct Options {
+  std::string host = "127.0.0.1";
+  int port = 5025;
+  std::string device;
+  std::string script;
+  std::vector<std::string> commands;
+  bool keep_going = false;
+  bool echo = false;
+  bool sync = false;
+  std::string history;
+  bool no_history = false;
+  double timeout_s = 10;
+  double wait_timeout_s = 600;
+};
+
+enum class Outcome { ok, failed, quit };
+
+// The terminal in single-key mode while `watch` runs; restored on destruction.
+class KeyMode {
+ public:
+  KeyMode() {
+    if (::tcgetattr(STDIN_FILENO, &saved_) != 0) return;
+    termios raw = saved_;
+    raw.c_lflag &= static_cast<tcflag_t>(~(ICANON | ECHO | ISIG));
+    raw.c_cc[VMIN] = 1;
+    raw.c_cc[VTIME] = 0;
+    active_ = ::tcsetattr(STDIN_FILENO, TCSANOW, &raw) == 0;
+  }
+  ~KeyMode() {
+    if (active_) ::tcsetattr(STDIN_FILENO, TCSANOW, &saved_);
+  }
+  KeyMode(const KeyMode&) = delete;
+  KeyMode& operator=(const KeyMode&) = delete;
+
+ private:
+  termios saved_{};
+  bool active_ = false;
+};
+
+int terminal_columns() {
+  winsize size{};
+  if (::ioctl(STDOUT_FILENO, TIOCGWINSZ, &size) == 0 && size.ws_col > 0) return size.ws_col;
+  return 80;
+}
+
+class Console {
+ public:
+  Console(Options options, bool interactive) : options_(std::move(options)), interactive_(interactive) {}
+
+  bool connect() {
+    if (auto connected = connection_.connect(options_.host, options_.port, options_.timeout_s); !connected) {
+      std::cerr << "hexapod-console: " << connected.error().desc << "\n";
+      return false;
+    }
+    connection_.set_device(options_.device);
+    load_device();
+    return true;
+  }
+
+  int run_interactive();
+  int run_script(std::istream& in, const std::string& source);
+  int run_commands(const std::vector<std::string>& lines);
+
+ private:
+  // What the daemon says about the device: its name, attributes and commands
+  // (for completion), units and formats (for printing), and its state.
+  void load_device() {
+    auto state = connection_.request(Json{{"op", "state"}}, options_.timeout_s);
+    if (state) {
+      device_ = state.value().value("device", std::string());
+      state_ = state.value().value("state", std::string("UNKNOWN"));
+    }
+    auto info = connection_.request(Json{{"op", "info"}}, options_.timeout_s);
+    if (info) displays_ = displays_from_info(info.value());
+    attributes_.clear();
+    commands_.clear();
+    devices_.clear();
+    if (auto list = connection_.request(Json{{"op", "list"}}, options_.timeout_s); list) {
+      for (const auto& d : list.value().value("devices", Json::array())) {
+        const std::string name = d.value("name", std::string());
+        devices_.push_back(name);
+        if (name != device_) continue;
+        for (const auto& a : d.value("attributes", Json::array())) attributes_.push_back(a.get<std::string>());
+        for (const auto& c : d.value("commands", Json::array())) commands_.push_back(c.get<std::string>());
+      }
+    }
+  }
+
+  std::string prompt() const { return fmt::format("{} {}> ", device_.empty() ? "hexapod" : device_, state_); }
+
+  std::vector<std::string> complete(const std::string& before, const std::string&) const {
+    const auto words = split_words(before);
+    if (words.empty()) return kVerbs;
+    const std::string verb = lower(words[0]);
+    if (verb == "move" || verb == "mvr" || verb == "check") {
+      std::vector<std::string> pairs;
+      for (const auto& axis : kPose) pairs.push_back(axis + "=");
+      return pairs;
+    }
+    if (verb == "read" || verb == "r" || verb == "watch") return attributes_;
+    if ((verb == "write" || verb == "w") && words.size() == 1) return attributes_;
+    if (verb == "info") {
+      std::vector<std::string> names = attributes_;
+      names.insert(names.end(), commands_.begin(), commands_.end());
+      return names;
+    }
+    if ((verb == "cmd" || verb == "command") && words.size() == 1) return commands_;
+    if (verb == "device" && words.size() == 1) return devices_;
+    return {};
+  }
+
+  void print_error(const Error& error) {
+    const std::string text = fmt::format("ERROR {}: {}", error.reason, error.desc);
+    if (interactive_) {
+      std::cout << text << "\n";
+    } else {
+      std::cerr << "hexapod-console: " << source_ << ":" << line_number_ << ": " << text << "\n";
+    }
+  }
+
+  // Events of the prompt's State subscription; others are a finished watch's.
+  void take_events() {
+    connection_.poll_input();
+    while (connection_.has_event()) {
+      auto event = connection_.next_event(0);
+      if (!event) break;
+      if (state_sub_ != 0 && event->value("sub", std::uint64_t{0}) == state_sub_ && event->value("attr", "") == "State" &&
+          event->contains("value") && (*event)["value"].is_string())
+        state_ = (*event)["value"].get<std::string>();
+    }
+  }
+
+  void subscribe_state() {
+    if (state_sub_ != 0) connection_.unsubscribe(state_sub_, options_.timeout_s);
+    state_sub_ = 0;
+    if (auto sub = connection_.subscribe({"State"}, std::nullopt, std::nullopt, options_.timeout_s); sub) state_sub_ = sub.value();
+  }
+
+  bool ensure_connected() {
+    if (connection_.connected()) return true;
+    std::cout << fmt::format("reconnecting to {}:{}\n", options_.host, options_.port);
+    if (!connection_.connect(options_.host, options_.port, options_.timeout_s)) return false;
+    load_device();
+    if (interactive_) subscribe_state();
+    return true;
+  }
+
+  Outcome execute(const std::string& line);
+  Outcome wait_for_motion(double timeout_s, bool quiet);
+  Outcome watch(const std::string& line);
+  bool is_motion(const protocol::Request& request) const {
+    if (request.op == protocol::Op::Command)
+      return request.name == "MoveTo" || request.name == "MoveRelative" || request.name == "Home";
+    if (request.op == protocol::Op::Write)
+      return request.attr == "position" || std::find(kPose.begin(), kPose.end(), request.attr) != kPose.end();
+    return false;
+  }
+
+  Options options_;
+  bool interactive_;
+  Connection connection_;
+  std::string device_;
+  std::string state_ = "UNKNOWN";
+  std::uint64_t state_sub_ = 0;
+  AttributeDisplays displays_;
+  std::vector<std::string> attributes_, commands_, devices_;
+  std::string source_ = "-";
+  int line_number_ = 0;
+};
+
+Outcome Console::wait_for_motion(double timeout_s, bool quiet) {
+  const auto start = Clock::now();
+  for (;;) {
+    auto state = connection_.state(options_.timeout_s);
+    if (!state) {
+      print_error(state.error());
+      return Outcome::failed;
+    }
+    state_ = state.value();
+    if (state_ != "MOVING") break;
+    if (seconds_since(start) > timeout_s) {
+      print_error(Error{client_reason::kTimeout, fmt::format("still MOVING after {} s", timeout_s)});
+      return Outcome::failed;
+    }
+    if (g_interrupted.exchange(false)) {
+      print_error(Error{"INTERRUPTED", "wait interrupted; the device is still MOVING"});
+      return Outcome::failed;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  if (!quiet) std::cout << state_ << "\n";
+  if (state_ == "FAULT" || state_ == "ALARM") {
+    auto status = connection_.request(Json{{"op", "status"}}, options_.timeout_s);
+    print_error(Error{"MOVE_FAILED", fmt::format("the device is {}: {}", state_,
+                                                 status ? status.value().value("status", std::string()) : std::string())});
+    return Outcome::failed;
+  }
+  return Outcome::ok;
+}
+
+Outcome Console::watch(const std::string& line) {
+  // `watch` alone, or with only a period: the pose, ten times a second.
+  auto words = split_words(line);
+  bool names_attribute = false;
+  for (std::size_t i = 1; i < words.size(); ++i) {
+    const std::string w = lower(words[i]);
+    const bool number = !w.empty() && (std::isdigit(static_cast<unsigned char>(w[0])) || w[0] == '.');
+    if (!number && w != "change" && w.rfind("abs=", 0) != 0 && w.rfind("rel=", 0) != 0) names_attribute = true;
+  }
+  std::string full = line;
+  if (!names_attribute) {
+    full = "watch x y z theta phi psi";
+    for (std::size_t i = 1; i < words.size(); ++i) full += " " + words[i];
+    if (words.size() == 1) full += " 0.1";
+  }
+  protocol::Decoded decoded = protocol::parse_text(full);
+  if (!decoded.ok()) {
+    print_error(*decoded.error);
+    return Outcome::failed;
+  }
+  protocol::Request request = decoded.request;
+  const std::vector<std::string> shown = request.attrs;
+  const bool with_state = std::find(shown.begin(), shown.end(), "State") == shown.end();
+  if (with_state) request.attrs.push_back("State");
+  auto answer = connection_.request(request_to_json(request), options_.timeout_s);
+  if (!answer) {
+    print_error(answer.error());
+    return Outcome::failed;
+  }
+  const std::uint64_t sub = answer.value().value("sub", std::uint64_t{0});
+  protocol::Request shown_request = decoded.request;
+  shown_request.watch = false;  // the console ends it, not the next line
+  std::cout << format_console_reply(shown_request, reply_from_json(shown_request, answer, displays_)) << "\n";
+
+  std::map<std::string, Json> latest;
+  std::string state = state_;
+  bool state_seen = false;
+  std::map<std::string, bool> seen;
+  const auto start = Clock::now();
+  auto is_ours = [&](const Json& event) { return event.value("sub", std::uint64_t{0}) == sub; };
+
+  if (interactive_) {
+    std::cout << "(press any key to return)\n";
+    std::cout.flush();
+    KeyMode keys;
+    const int columns = terminal_columns();
+    bool done = false;
+    while (!done) {
+      pollfd fds[2] = {{STDIN_FILENO, POLLIN, 0}, {connection_.fd(), POLLIN, 0}};
+      const int ready = ::poll(fds, connection_.fd() >= 0 ? 2 : 1, 200);
+      if (ready < 0 && errno != EINTR) break;
+      if (fds[0].revents & (POLLIN | POLLHUP)) {
+        char key[64];
+        (void)!::read(STDIN_FILENO, key, sizeof key);
+        done = true;
+      }
+      if (!connection_.poll_input()) {
+        done = true;
+        std::cout << "\n";
+        print_error(Error{client_reason::kConnection, "the daemon closed the connection"});
+        return Outcome::failed;
+      }
+      bool changed = false;
+      while (auto event = connection_.has_event() ? connection_.next_event(0) : std::nullopt) {
+        if (!is_ours(*event)) continue;
+        const std::string attr = event->value("attr", std::string());
+        if (attr == "State" && event->contains("value") && (*event)["value"].is_string()) state = (*event)["value"].get<std::string>();
+        latest[attr] = event->contains("value") ? (*event)["value"] : Json();
+        changed = true;
+      }
+      if (changed) {
+        // The daemon's formats when the line fits the terminal, else 0.1 um and 0.01 urad-ish ones.
+        auto render = [&](bool compact) {
+          std::string text;
+          for (const auto& attr : shown) {
+            std::string value = "?";
+            if (latest.contains(attr)) {
+              const Json& v = latest[attr];
+              const bool axis = std::find(kPose.begin(), kPose.end(), attr) != kPose.end();
+              value = compact && axis && v.is_number()
+                          ? fmt::format(fmt::runtime(attr == "x" || attr == "y" || attr == "z" ? "{:.4f}" : "{:.6f}"), v.get<double>())
+                          : format_attribute_value(v, attr, displays_);
+            }
+            text += fmt::format("{}{}={}", text.empty() ? "" : compact ? " " : "  ", attr, value);
+          }
+          if (with_state) text += (compact ? " [" : "  [") + state + "]";
+          return text;
+        };
+        std::string text = render(false);
+        if (static_cast<int>(text.size()) > columns - 1) text = render(true);
+        if (static_cast<int>(text.size()) > columns - 1) text.resize(static_cast<std::size_t>(std::max(columns - 1, 0)));
+        std::cout << "\r\033[K" << text;
+        std::cout.flush();
+      }
+    }
+    std::cout << "\n";
+  } else {
+    // A script: the lines as the daemon prints them, until the device is not MOVING.
+    for (;;) {
+      auto event = connection_.next_event(0.5);
+      if (!event) {
+        if (!connection_.connected()) {
+          print_error(Error{client_reason::kConnection, "the daemon closed the connection"});
+          return Outcome::failed;
+        }
+      } else if (is_ours(*event)) {
+        const std::string attr = event->value("attr", std::string());
+        seen[attr] = true;
+        if (attr == "State") {
+          state_seen = true;
+          if (event->contains("value") && (*event)["value"].is_string()) state = (*event)["value"].get<std::string>();
+        }
+        if (!(attr == "State" && with_state)) std::cout << format_console_event(*event, displays_) << "\n";
+      }
+      bool all_seen = state_seen;
+      for (const auto& attr : shown) all_seen = all_seen && seen.contains(attr);
+      if (all_seen && state != "MOVING") break;
+      if (seconds_since(start) > options_.wait_timeout_s) break;
+    }
+  }
+  state_ = state;
+  connection_.unsubscribe(sub, options_.timeout_s);
+  std::cout << "watch stopped\n";
+  return Outcome::ok;
+}
+
+Outcome Console::execute(const std::string& raw_line) {
+  std::string line = raw_line;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  const auto words = split_words(line);
+  if (words.empty() || words[0][0] == '#') return Outcome::ok;
+  if (!ensure_connected()) {
+    print_error(Error{client_reason::kConnection, fmt::format("not connected to {}:{}", options_.host, options_.port)});
+    return Outcome::failed;
+  }
+  const std::string verb = lower(words[0]);
+  if (verb == "quit" || verb == "exit" || verb == "bye") return Outcome::quit;
+  if (verb == "help" || verb == "?") {
+    std::cout << protocol::text_help() << "\n"
+              << "console only:\n"
+                 "  wait [TIMEOUT_S]          wait until the device is no longer MOVING; fails on FAULT or ALARM\n"
+                 "  sleep SECONDS             pause a script\n"
+                 "  watch                     the pose, live, until a key is pressed (in scripts: until not MOVING)\n"
+                 "  TAB completes commands and attribute names; history is kept between sessions\n";
+    return Outcome::ok;
+  }
+  if (verb == "wait") {
+    double timeout = options_.wait_timeout_s;
+    if (words.size() > 2) {
+      print_error(Error{hexapod::dev::reason::kBadRequest, "usage: wait [TIMEOUT_S]"});
+      return Outcome::failed;
+    }
+    if (words.size() == 2) {
+      char* end = nullptr;
+      timeout = std::strtod(words[1].c_str(), &end);
+      if (end == words[1].c_str() || *end != '\0' || !(timeout > 0) || !std::isfinite(timeout)) {
+        print_error(Error{hexapod::dev::reason::kBadRequest, "usage: wait [TIMEOUT_S] (a number of seconds > 0)"});
+        return Outcome::failed;
+      }
+    }
+    return wait_for_motion(timeout, false);
+  }
+  if (verb == "sleep") {
+    char* end = nullptr;
+    const double seconds = words.size() == 2 ? std::strtod(words[1].c_str(), &end) : -1;
+    if (words.size() != 2 || end == words[1].c_str() || *end != '\0' || !(seconds >= 0) || seconds > 86400) {
+      print_error(Error{hexapod::dev::reason::kBadRequest, "usage: sleep SECONDS (0 to 86400)"});
+      return Outcome::failed;
+    }
+    const auto start = Clock::now();
+    while (seconds_since(start) < seconds && !g_interrupted.load())
+      std::this_thread::sleep_for(std::chrono::duration<double>(std::min(0.05, seconds - seconds_since(start))));
+    return Outcome::ok;
+  }
+  if (verb == "watch") return watch(line);
+
+  protocol::Decoded decoded = protocol::parse_text(line);
+  if (!decoded.ok()) {
+    print_error(*decoded.error);
+    return Outcome::failed;
+  }
+  protocol::Request request = decoded.request;
+  if (request.op == protocol::Op::Select && request.device.empty()) {
+    std::cout << "device " << device_ << "\n";
+    return Outcome::ok;
+  }
+  auto answer = connection_.request(request_to_json(request), options_.timeout_s);
+  if (!answer) {
+    print_error(answer.error());
+    return Outcome::failed;
+  }
+  if (request.op == protocol::Op::Select) {
+    connection_.set_device(answer.value().value("device", request.device));
+    load_device();
+    if (interactive_) subscribe_state();
+  }
+  std::cout << format_console_reply(request, reply_from_json(request, answer, displays_)) << "\n";
+  if (options_.sync && is_motion(request)) return wait_for_motion(options_.wait_timeout_s, true);
+  return Outcome::ok;
+}
+
+int Console::run_commands(const std::vector<std::string>& lines) {
+  source_ = "-c";
+  int status = kExitOk;
+  for (const auto& line : lines) {
+    ++line_number_;
+    if (options_.echo) std::cout << "> " << line << "\n";
+    const Outcome outcome = execute(line);
+    std::cout.flush();
+    if (outcome == Outcome::quit) break;
+    if (outcome == Outcome::failed) {
+      status = kExitCommandFailed;
+      if (!options_.keep_going) break;
+    }
+  }
+  return status;
+}
+
+int Console::run_script(std::istream& in, const std::string& source) {
+  source_ = source;
+  int status = kExitOk;
+  std::string line;
+  while (std::getline(in, line)) {
+    ++line_number_;
+    const auto words = split_words(line);
+    if (words.empty() || words[0][0] == '#') continue;
+    if (options_.echo) std::cout << "> " << line << "\n";
+    const Outcome outcome = execute(line);
+    std::cout.flush();
+    if (outcome == Outcome::quit) break;
+    if (outcome == Outcome::failed) {
+      status = kExitCommandFailed;
+      if (!options_.keep_going) break;
+    }
+  }
+  return status;
+}
+
+int Console::run_interactive() {
+  struct sigaction action {};
+  action.sa_handler = on_sigint;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+
+  std::cout << fmt::format("connected to {} on {}:{} ({}); type help, TAB completes, Ctrl-D quits\n", device_,
+                           options_.host, options_.port, state_);
+  subscribe_state();
+  hexapod::console::LineEditor editor(options_.no_history ? std::string() : options_.history,
+                                      [this](const std::string& before, const std::string& word) { return complete(before, word); });
+  std::string shown_prompt = prompt();
+  editor.start(shown_prompt);
+  for (;;) {
+    pollfd fds[2] = {{STDIN_FILENO, POLLIN, 0}, {connection_.fd(), POLLIN, 0}};
+    const int ready = ::poll(fds, connection_.fd() >= 0 ? 2 : 1, 500);
+    if (g_interrupted.exchange(false)) {
+      // Ctrl-C at the prompt drops the line being typed, as in a shell.
+      editor.stop();
+      std::cout << "\n";
+      editor.start(shown_prompt);
+      continue;
+    }
+    if (ready < 0) continue;
+    if (connection_.fd() >= 0 && (fds[1].revents & (POLLIN | POLLHUP))) {
+      take_events();
+      if (!connection_.connected()) state_ = "DISCONNECTED";
+      if (prompt() != shown_prompt) {
+        shown_prompt = prompt();
+        editor.set_prompt(shown_prompt);
+      }
+    }
+    if (!(fds[0].revents & (POLLIN | POLLHUP))) continue;
+    std::string line;
+    const auto input = editor.feed(line);
+    if (input == hexapod::console::LineEditor::Input::pending) continue;
+    if (input == hexapod::console::LineEditor::Input::end) {
+      std::cout << "\n";
+      break;
+    }
+    editor.remember(line);
+    const Outcome outcome = execute(line);
+    std::cout.flush();
+    if (outcome == Outcome::quit) break;
+    if (connection_.connected()) {
+      if (auto state = connection_.state(options_.timeout_s); state) state_ = state.value();
+      take_events();
+    } else {
+      state_ = "DISCONNECTED";
+    }
+    shown_prompt = prompt();
+    editor.start(shown_prompt);
+  }
+  editor.stop();
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "hexapod-console: the text console of hexapodd.\n"
+      "Interactive on a terminal (line editing, history, TAB completion, the device state in the prompt);\n"
+      "otherwise runs the commands of SCRIPT, of -c, or of standard input, and exits non-zero on the first error."};
+  Options options;
+  if (const char* home = std::getenv("HOME"); home != nullptr && *home != '\0')
+    options.history = std::string(home) + "/.hexapod_console_history";
+  app.add_option("--host", options.host, "hexapodd host")->capture_default_str();
+  app.add_option("--port", options.port, "hexapodd port")->capture_default_str()->check(CLI::Range(1, 65535));
+  app.add_option("--device", options.device, "device name (default: the daemon's only device)");
+  app.add_option("script", options.script, "file of commands, one per line ('-': standard input)");
+  app.add_option("-c,--command", options.commands, "a command to run (repeatable); then exit")->allow_extra_args(false);
+  app.add_flag("-k,--keep-going", options.keep_going, "run every command even after one fails (the exit status still says so)");
+  app.add_flag("--echo", options.echo, "print each command, prefixed with '> ', before its output");
+  app.add_flag("--sync", options.sync, "after a move, home or position write, wait until the device is no longer MOVING");
+  app.add_option("--history", options.history, "history file of the interactive console")->capture_default_str();
+  app.add_flag("--no-history", options.no_history, "keep no history file");
+  app.add_option("--timeout", options.timeout_s, "s to wait for each reply")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--wait-timeout", options.wait_timeout_s, "s that wait, --sync and a script's watch wait at most")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  }
+  if (!options.script.empty() && !options.commands.empty()) {
+    std::cerr << "hexapod-console: give a SCRIPT or -c commands, not both\n";
+    return kExitUsage;
+  }
+  std::ifstream file;
+  if (!options.script.empty() && options.script != "-") {
+    file.open(options.script);
+    if (!file) {
+      std::cerr << "hexapod-console: cannot read " << options.script << "\n";
+      return kExitUsage;
+    }
+  }
+  const bool interactive = options.script.empty() && options.commands.empty() && ::isatty(STDIN_FILENO) == 1;
+  Console console(options, interactive);
+  if (!console.connect()) return kExitUsage;
+  if (!options.commands.empty()) return console.run_commands(options.commands);
+  if (!options.script.empty() && options.script != "-") return console.run_script(file, options.script);
+  if (!interactive) return console.run_script(std::cin, "-");
+  return console.run_interactive();
+}

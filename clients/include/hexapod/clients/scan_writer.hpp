@@ -1,0 +1,62 @@
+#pragma once
+// Scan data files, written as the points are measured: each point is appended,
+// flushed and synced before the next move, so a crash loses nothing measured.
+// The format follows the file's extension: .spec or .dat for the SPEC data-file
+// format (#F #E #D #C #O, then per scan #S #D #T #P #N #L, data lines, #C), .csv
+// for comma-separated values with a header row. An existing SPEC file is appended
+// to, its scan numbers continued; an existing CSV file must have the same columns.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hexapod/clients/connection.hpp"
+
+namespace hexapod::clients {
+
+enum class DataFormat { spec, csv };
+// From the extension: .spec/.dat -> spec, .csv -> csv; nothing for others.
+std::optional<DataFormat> data_format_of(const std::filesystem::path& file);
+
+struct ScanHeader {
+  int number = 1;                         // #S number (SPEC); the "scan" column (CSV)
+  std::string command;                    // "ascan  z -0.1 0.1 4 0.1"
+  double dwell_s = 0;                     // s, #T
+  double start_epoch = 0;                 // s since the Unix epoch, when the scan started
+  std::vector<std::string> motor_names;   // #O0: x y z theta phi psi
+  std::vector<double> motor_positions;    // #P0: where they were at the start (mm, deg)
+  std::vector<std::string> labels;        // #L: one per data column
+  std::vector<std::string> comments;      // #C lines after the header
+};
+
+class ScanWriter {
+ public:
+  virtual ~ScanWriter();
+  virtual Status begin(const ScanHeader& header) = 0;
+  // One line of values, in the order of header.labels; flushed and synced.
+  virtual Status point(const std::vector<double>& values) = 0;
+  virtual Status comment(const std::string& text) = 0;
+  const std::filesystem::path& path() const { return path_; }
+  // The number the next scan in this file gets (SPEC: one after the last #S).
+  virtual int next_scan_number() const = 0;
+
+ protected:
+  explicit ScanWriter(std::filesystem::path path) : path_(std::move(path)) {}
+  Status write_and_sync(const std::string& text);
+  std::FILE* file_ = nullptr;
+  std::filesystem::path path_;
+
+ public:
+  ScanWriter(const ScanWriter&) = delete;
+  ScanWriter& operator=(const ScanWriter&) = delete;
+};
+
+// Opens (creating or appending) a data file. `file_comment` goes into a new SPEC
+// file's header (#C), e.g. which device and daemon the data came from.
+Result<std::unique_ptr<ScanWriter>> open_scan_writer(const std::filesystem::path& file, const std::string& file_comment);
+
+// A number as data files hold it: the shortest text that reads back the same double.
+std::string data_number(double value);
+
+}  // namespace hexapod::clients

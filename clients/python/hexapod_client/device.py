@@ -1,0 +1,307 @@
+"""A hexapod as a device in the manner of bluesky/ophyd, without depending on them.
+
+``Hexapod`` moves all six axes together (``set({"z": 0.1, "x": 1})``); its axes
+``hexapod.x`` ... ``hexapod.psi`` are positioners of their own (``hexapod.z.set(0.1)``).
+``set()`` returns a ``MoveStatus`` that completes when the daemon reports the move
+complete (ON, inside the static thresholds), or fails with the daemon's reason.
+``read()``/``describe()`` follow ophyd's dictionaries ({name: {"value", "timestamp"}},
+{name: {"source", "dtype", "shape", "units", ...}}), so a RunEngine can use the
+hexapod in plans such as ``scan([det], hexapod.z, -0.1, 0.1, 11)``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import OrderedDict
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+
+from .client import AXES, Client, HexapodError, HexapodTimeout
+
+__all__ = ["Hexapod", "HexapodAxis", "MoveStatus"]
+
+_UNITS = {"x": "mm", "y": "mm", "z": "mm", "theta": "deg", "phi": "deg", "psi": "deg"}
+
+
+class MoveStatus:
+    """The outcome of a move, as ophyd's StatusBase: ``done``, ``success``,
+    ``wait(timeout)``, ``add_callback(fn)`` (fn(status) once done), ``exception()``."""
+
+    def __init__(self, target: Mapping[str, float], timeout: Optional[float] = None, settle_time: float = 0.0):
+        self.target = dict(target)
+        self.timeout = timeout
+        self.settle_time = settle_time
+        self.start_time = time.time()
+        self.finish_time: Optional[float] = None
+        self.result: Optional[str] = None  # the daemon's last-move result text
+        self._done = threading.Event()
+        self._success = False
+        self._exception: Optional[BaseException] = None
+        self._callbacks: List[Callable[["MoveStatus"], None]] = []
+        self._lock = threading.Lock()
+
+    @property
+    def done(self) -> bool:
+        return self._done.is_set()
+
+    @property
+    def success(self) -> bool:
+        return self._done.is_set() and self._success
+
+    @property
+    def elapsed(self) -> float:
+        return (self.finish_time or time.time()) - self.start_time
+
+    def exception(self, timeout: Optional[float] = None) -> Optional[BaseException]:
+        self._done.wait(timeout)
+        return self._exception
+
+    def wait(self, timeout: Optional[float] = None) -> None:
+        """Blocks until done; raises the failure's exception, or HexapodTimeout."""
+        if not self._done.wait(timeout):
+            raise HexapodTimeout(f"the move to {self.target} is not done after {timeout} s")
+        if self._exception is not None:
+            raise self._exception
+
+    def add_callback(self, callback: Callable[["MoveStatus"], None]) -> None:
+        with self._lock:
+            if not self._done.is_set():
+                self._callbacks.append(callback)
+                return
+        callback(self)
+
+    @property
+    def callbacks(self) -> List[Callable[["MoveStatus"], None]]:
+        return list(self._callbacks)
+
+    def _finish(self, success: bool, exception: Optional[BaseException] = None, result: Optional[str] = None) -> None:
+        with self._lock:
+            if self._done.is_set():
+                return
+            self._success = success
+            self._exception = exception
+            self.result = result
+            self.finish_time = time.time()
+            self._done.set()
+            callbacks, self._callbacks = self._callbacks, []
+        for callback in callbacks:
+            try:
+                callback(self)
+            except Exception:  # as ophyd: a callback's failure does not change the status
+                pass
+
+    def __repr__(self) -> str:
+        state = "done" if self.done else "moving"
+        return f"MoveStatus(target={self.target}, {state}, success={self.success})"
+
+
+class Hexapod:
+    """The six axes of a hexapodd device as one ophyd-like device.
+
+    ``Hexapod(client)`` or ``Hexapod(host="...", port=5025)``. ``name`` prefixes the
+    keys of read()/describe() ("hexapod_z"); ``settle_time`` s are waited after each
+    move before its status completes; ``timeout`` (s) fails a move that takes longer.
+    """
+
+    def __init__(self, client: Optional[Client] = None, *, name: str = "hexapod", host: str = "127.0.0.1",
+                 port: int = 5025, device: Optional[str] = None, settle_time: float = 0.0,
+                 timeout: Optional[float] = 600.0, poll_period: float = 0.01):
+        self.client = client if client is not None else Client(host, port, device=device)
+        self.name = name
+        self.parent = None
+        self.settle_time = settle_time
+        self.timeout = timeout
+        self.poll_period = poll_period
+        self._info: Optional[Dict[str, Any]] = None
+        self._active: Optional[MoveStatus] = None
+        for axis in AXES:
+            setattr(self, axis, HexapodAxis(self, axis))
+        self.component_names = AXES
+
+    # ---- ophyd's interface --------------------------------------------------------
+
+    @property
+    def connected(self) -> bool:
+        return self.client.connected
+
+    @property
+    def position(self) -> Dict[str, float]:
+        return self.client.position()
+
+    @property
+    def hints(self) -> Dict[str, List[str]]:
+        return {"fields": [f"{self.name}_{axis}" for axis in AXES]}
+
+    def set(self, value: Union[Mapping[str, float], Sequence[float]], **kwargs: Any) -> MoveStatus:
+        """Starts a move: a mapping of axes ({"z": 0.1}) or six numbers (x, y, z mm,
+        theta, phi, psi deg). A refusal raises HexapodError at once."""
+        if isinstance(value, Mapping):
+            target = {str(k): float(v) for k, v in value.items()}
+        else:
+            numbers = [float(v) for v in value]
+            if len(numbers) != 6:
+                raise ValueError("a position is six numbers: x, y, z (mm), theta, phi, psi (deg)")
+            target = dict(zip(AXES, numbers))
+        return self._move(target, kwargs.get("timeout", self.timeout))
+
+    def stop(self, *, success: bool = False) -> None:
+        """Stops motion (orderly). The active move's status fails unless ``success``."""
+        active = self._active
+        self.client.stop()
+        if active is not None and success:
+            active._finish(True, result="stopped")
+
+    def read(self) -> "OrderedDict[str, Dict[str, Any]]":
+        readings = self.client.read(*AXES)
+        return OrderedDict(
+            (f"{self.name}_{axis}", {"value": readings[axis].value, "timestamp": readings[axis].time}) for axis in AXES)
+
+    def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
+        return OrderedDict((f"{self.name}_{axis}", getattr(self, axis)._description()) for axis in AXES)
+
+    def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
+        readings = self.client.read("velocity", "acceleration", "pivot")
+        return OrderedDict((f"{self.name}_{attr}", {"value": r.value, "timestamp": r.time}) for attr, r in readings.items())
+
+    def describe_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
+        source = f"hexapodd://{self.client.host}:{self.client.port}/{self._device_name()}"
+        return OrderedDict([
+            (f"{self.name}_velocity", {"source": f"{source}/velocity", "dtype": "number", "shape": [], "units": "mm/s"}),
+            (f"{self.name}_acceleration",
+             {"source": f"{source}/acceleration", "dtype": "number", "shape": [], "units": "mm/s^2"}),
+            (f"{self.name}_pivot", {"source": f"{source}/pivot", "dtype": "array", "shape": [3], "units": "mm"}),
+        ])
+
+    def trigger(self) -> MoveStatus:
+        """Readings are always current: a status that is already done."""
+        status = MoveStatus({})
+        status._finish(True, result="triggered")
+        return status
+
+    def destroy(self) -> None:
+        self.client.close()
+
+    # ---- internals -----------------------------------------------------------------
+
+    def _device_name(self) -> str:
+        return self.client.device or self._attribute_info().get("device", "")
+
+    def _attribute_info(self) -> Dict[str, Any]:
+        if self._info is None:
+            self._info = self.client.info()
+        return self._info
+
+    def _axis_info(self, axis: str) -> Dict[str, Any]:
+        for entry in self._attribute_info().get("attributes", []):
+            if entry.get("name") == axis:
+                return entry
+        return {}
+
+    def _move(self, target: Dict[str, float], timeout: Optional[float]) -> MoveStatus:
+        status = MoveStatus(target, timeout, self.settle_time)
+        self.client.command("MoveTo", target)  # raises HexapodError when refused
+        self._active = status
+        threading.Thread(target=self._supervise, args=(status,), name="hexapod-move", daemon=True).start()
+        return status
+
+    def _supervise(self, status: MoveStatus) -> None:
+        deadline = None if status.timeout is None else time.monotonic() + status.timeout
+        try:
+            while True:
+                state = self.client.state()
+                if state != "MOVING":
+                    break
+                if deadline is not None and time.monotonic() > deadline:
+                    self.client.stop()
+                    raise HexapodTimeout(f"the move to {status.target} took longer than {status.timeout} s; Stop sent")
+                time.sleep(self.poll_period)
+            move = self.client.read_value("move") or {}
+            result = move.get("result", "") if isinstance(move, dict) else ""
+            if state == "ON" and result.startswith("move complete"):
+                if status.settle_time > 0:
+                    time.sleep(status.settle_time)
+                status._finish(True, result=result)
+            else:
+                status._finish(False, HexapodError("MOVE_FAILED", f"the device is {state}: {self.client.status()}"),
+                               result=result)
+        except HexapodError as e:
+            status._finish(False, e)
+        finally:
+            if self._active is status:
+                self._active = None
+
+
+class HexapodAxis:
+    """One axis of a Hexapod as an ophyd-like positioner: ``set(value)``,
+    ``position``, ``read()``, ``describe()``, ``stop()``, ``egu``, ``limits``."""
+
+    def __init__(self, parent: Hexapod, axis: str):
+        self.parent = parent
+        self.attr_name = axis
+        self.egu = _UNITS[axis]
+
+    @property
+    def name(self) -> str:
+        return f"{self.parent.name}_{self.attr_name}"
+
+    @property
+    def position(self) -> float:
+        return self.parent.client.read_value(self.attr_name)
+
+    @property
+    def setpoint(self) -> float:
+        return self.parent.client.read(self.attr_name)[self.attr_name].w_value
+
+    @property
+    def limits(self) -> tuple:
+        info = self.parent._axis_info(self.attr_name)
+        return (info.get("min_value", 0.0), info.get("max_value", 0.0))
+
+    @property
+    def hints(self) -> Dict[str, List[str]]:
+        return {"fields": [self.name]}
+
+    @property
+    def connected(self) -> bool:
+        return self.parent.connected
+
+    def set(self, value: float, **kwargs: Any) -> MoveStatus:
+        return self.parent._move({self.attr_name: float(value)}, kwargs.get("timeout", self.parent.timeout))
+
+    def move(self, value: float, wait: bool = True, timeout: Optional[float] = None) -> MoveStatus:
+        status = self.set(value)
+        if wait:
+            status.wait(timeout)
+        return status
+
+    def stop(self, *, success: bool = False) -> None:
+        self.parent.stop(success=success)
+
+    def read(self) -> "OrderedDict[str, Dict[str, Any]]":
+        r = self.parent.client.read(self.attr_name)[self.attr_name]
+        return OrderedDict([(self.name, {"value": r.value, "timestamp": r.time})])
+
+    def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
+        return OrderedDict([(self.name, self._description())])
+
+    def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
+        return OrderedDict()
+
+    def describe_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
+        return OrderedDict()
+
+    def trigger(self) -> MoveStatus:
+        return self.parent.trigger()
+
+    def _description(self) -> Dict[str, Any]:
+        info = self.parent._axis_info(self.attr_name)
+        return {
+            "source": f"hexapodd://{self.parent.client.host}:{self.parent.client.port}/"
+                      f"{self.parent._device_name()}/{self.attr_name}",
+            "dtype": "number",
+            "shape": [],
+            "units": info.get("unit", self.egu),
+            "precision": 7 if self.egu == "deg" else 6,
+            "lower_ctrl_limit": info.get("min_value"),
+            "upper_ctrl_limit": info.get("max_value"),
+        }

@@ -1,0 +1,193 @@
+#include "hexapod/clients/scan_writer.hpp"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <fmt/format.h>
+#include <fstream>
+
+namespace hexapod::clients {
+
+namespace {
+
+Error file_error(const std::filesystem::path& path, const std::string& what) {
+  return Error{"FILE", fmt::format("{}: {}: {}", path.string(), what, std::strerror(errno))};
+}
+
+// SPEC's #D form: "Mon Dec  8 12:00:01 2025" (local time, as asctime).
+std::string spec_date(double epoch) {
+  const auto seconds = static_cast<std::time_t>(epoch);
+  std::tm local{};
+  localtime_r(&seconds, &local);
+  char text[64];
+  std::strftime(text, sizeof text, "%a %b %e %H:%M:%S %Y", &local);
+  return text;
+}
+
+std::string join(const std::vector<std::string>& items, const char* separator) {
+  std::string out;
+  for (const auto& item : items) out += (out.empty() ? "" : separator) + item;
+  return out;
+}
+
+std::string join_numbers(const std::vector<double>& values, const char* separator) {
+  std::string out;
+  for (std::size_t i = 0; i < values.size(); ++i) out += (i ? separator : "") + data_number(values[i]);
+  return out;
+}
+
+bool has_content(const std::filesystem::path& file) {
+  std::error_code ec;
+  return std::filesystem::exists(file, ec) && std::filesystem::file_size(file, ec) > 0;
+}
+
+class SpecWriter final : public ScanWriter {
+ public:
+  explicit SpecWriter(std::filesystem::path path) : ScanWriter(std::move(path)) {}
+
+  Status open(const std::string& file_comment) {
+    const bool existing = has_content(path_);
+    if (existing) scan_existing();
+    file_ = std::fopen(path_.c_str(), "a");
+    if (!file_) return file_error(path_, "cannot open for appending");
+    if (existing) return dev::ok_status();
+    const double file_epoch = static_cast<double>(std::time(nullptr));
+    std::string header = fmt::format("#F {}\n#E {}\n#D {}\n", std::filesystem::absolute(path_).string(),
+                                     static_cast<long long>(file_epoch), spec_date(file_epoch));
+    if (!file_comment.empty()) header += "#C " + file_comment + "\n";
+    header += "#O0 x  y  z  theta  phi  psi\n";
+    return write_and_sync(header);
+  }
+
+  Status begin(const ScanHeader& h) override {
+    std::string text = fmt::format("\n#S {}  {}\n#D {}\n#T {}  (Seconds)\n", h.number, h.command, spec_date(h.start_epoch),
+                                   data_number(h.dwell_s));
+    if (!h.motor_positions.empty()) text += "#P0 " + join_numbers(h.motor_positions, " ") + "\n";
+    for (const auto& c : h.comments) text += "#C " + c + "\n";
+    // Labels may hold single spaces in SPEC: two separate them.
+    text += fmt::format("#N {}\n#L {}\n", h.labels.size(), join(h.labels, "  "));
+    last_scan_ = h.number;
+    return write_and_sync(text);
+  }
+
+  Status point(const std::vector<double>& values) override { return write_and_sync(join_numbers(values, " ") + "\n"); }
+
+  Status comment(const std::string& text) override { return write_and_sync("#C " + text + "\n"); }
+
+  int next_scan_number() const override { return last_scan_ + 1; }
+
+ private:
+  // An existing file: continue its scan numbers.
+  void scan_existing() {
+    std::ifstream in(path_);
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.rfind("#S ", 0) == 0) {
+        try {
+          last_scan_ = std::max(last_scan_, std::stoi(line.substr(3)));
+        } catch (const std::exception&) {
+        }
+      }
+    }
+  }
+
+  int last_scan_ = 0;
+};
+
+class CsvWriter final : public ScanWriter {
+ public:
+  explicit CsvWriter(std::filesystem::path path) : ScanWriter(std::move(path)) {}
+
+  Status open() {
+    if (has_content(path_)) {
+      std::ifstream in(path_);
+      std::getline(in, existing_header_);
+      std::string line;
+      while (std::getline(in, line)) {
+        try {
+          if (!line.empty() && std::isdigit(static_cast<unsigned char>(line[0])))
+            last_scan_ = std::max(last_scan_, std::stoi(line));
+        } catch (const std::exception&) {
+        }
+      }
+    }
+    file_ = std::fopen(path_.c_str(), "a");
+    if (!file_) return file_error(path_, "cannot open for appending");
+    return dev::ok_status();
+  }
+
+  Status begin(const ScanHeader& h) override {
+    scan_ = h.number;
+    point_ = 0;
+    const std::string header = "scan,point," + join(h.labels, ",");
+    if (!existing_header_.empty()) {
+      if (existing_header_ != header)
+        return Error{dev::reason::kBadRequest,
+                     fmt::format("{} already holds other columns ({}); choose another file", path_.string(), existing_header_)};
+      return dev::ok_status();
+    }
+    existing_header_ = header;
+    return write_and_sync(header + "\n");
+  }
+
+  Status point(const std::vector<double>& values) override {
+    return write_and_sync(fmt::format("{},{},{}\n", scan_, ++point_, join_numbers(values, ",")));
+  }
+
+  Status comment(const std::string&) override { return dev::ok_status(); }  // CSV has no comment lines
+
+  int next_scan_number() const override { return last_scan_ + 1; }
+
+ private:
+  std::string existing_header_;
+  int last_scan_ = 0;
+  int scan_ = 0;
+  int point_ = 0;
+};
+
+}  // namespace
+
+ScanWriter::~ScanWriter() {
+  if (file_) std::fclose(file_);
+}
+
+Status ScanWriter::write_and_sync(const std::string& text) {
+  if (!file_) return Error{"FILE", path_.string() + ": not open"};
+  if (std::fwrite(text.data(), 1, text.size(), file_) != text.size() || std::fflush(file_) != 0)
+    return file_error(path_, "cannot write");
+  ::fsync(::fileno(file_));
+  return dev::ok_status();
+}
+
+std::optional<DataFormat> data_format_of(const std::filesystem::path& file) {
+  const std::string ext = file.extension().string();
+  if (ext == ".spec" || ext == ".dat") return DataFormat::spec;
+  if (ext == ".csv") return DataFormat::csv;
+  return std::nullopt;
+}
+
+Result<std::unique_ptr<ScanWriter>> open_scan_writer(const std::filesystem::path& file, const std::string& file_comment) {
+  const auto format = data_format_of(file);
+  if (!format)
+    return Error{dev::reason::kBadRequest,
+                 fmt::format("{}: the data format follows the extension: .spec or .dat (SPEC), .csv", file.string())};
+  if (*format == DataFormat::spec) {
+    auto writer = std::make_unique<SpecWriter>(file);
+    if (auto opened = writer->open(file_comment); !opened) return opened.error();
+    return std::unique_ptr<ScanWriter>(std::move(writer));
+  }
+  auto writer = std::make_unique<CsvWriter>(file);
+  if (auto opened = writer->open(); !opened) return opened.error();
+  return std::unique_ptr<ScanWriter>(std::move(writer));
+}
+
+std::string data_number(double value) {
+  if (std::isnan(value)) return "nan";
+  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
+  return fmt::format("{}", value);
+}
+
+}  // namespace hexapod::clients
