@@ -13,7 +13,7 @@ add_library(hexapod_server
 target_include_directories(hexapod_server PUBLIC include)
 target_link_libraries(hexapod_server
   PUBLIC hexapod_protocol hexapod_devices Boost::boost Threads::Threads
-  PRIVATE fmt::fmt)
+  PRIVATE fmt::fmt spdlog::spdlog)
 target_compile_definitions(hexapod_server PUBLIC BOOST_ASIO_NO_DEPRECATED)
 
 file(GLOB server_parts ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)

@@ -10,6 +10,7 @@
 #include <boost/asio/write.hpp>
 #include <exception>
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -49,6 +50,7 @@ struct Server::Impl {
   void on_accept(const boost::system::error_code& ec) {
     if (stopping.load() || ec == asio::error::operation_aborted) return;
     if (ec) {
+      spdlog::warn("accept failed: {}", ec.message());
       // Out of descriptors or a connection reset before accept: try again shortly,
       // without spinning.
       retry_timer.expires_after(std::chrono::milliseconds(50));
@@ -77,6 +79,7 @@ struct Server::Impl {
 
   void refuse(tcp::socket socket) {
     ++refused;
+    spdlog::warn("connection refused: {} connections open (the maximum)", options.max_sessions);
     auto refused_socket = std::make_shared<tcp::socket>(std::move(socket));
     auto message = std::make_shared<std::string>(
         fmt::format("ERROR {}: this server takes at most {} connections; try again later\n", reason::kNotAllowed, options.max_sessions));

@@ -4,6 +4,7 @@
 #include <boost/asio/write.hpp>
 #include <cstring>
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "hexapod/protocol/json_codec.hpp"
 
@@ -49,6 +50,7 @@ Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint
 }
 
 void Session::start() {
+  spdlog::debug("connection {} from {}", id_, peer_);
   asio::post(socket_.get_executor(), [self = shared_from_this()] {
     self->last_input_ = Clock::now();
     self->arm_timer();
@@ -440,6 +442,7 @@ void Session::on_timer(const boost::system::error_code& ec) {
     return;
   }
   ++context_.idle_closed;
+  spdlog::info("connection {} from {}: idle for {} s, closing", id_, peer_, context_.options.idle_timeout);
   const std::string desc = fmt::format("no input for {} s; closing the connection", context_.options.idle_timeout);
   if (last_form_ == Form::Json) {
     OrderedJson farewell{{"event", "closing"}, {"error", {{"reason", reason::kTimeout}, {"desc", desc}}}};
@@ -453,6 +456,8 @@ void Session::on_timer(const boost::system::error_code& ec) {
 void Session::do_close() {
   if (closed_) return;
   closed_ = true;
+  spdlog::debug("connection {} from {} closed: {} requests ({} errors), {} events sent, {} dropped", id_, peer_,
+                requests_.load(), errors_.load(), events_sent_.load(), events_dropped_.load());
   context_.hub.unsubscribe_all(id_);
   timer_.cancel();
   boost::system::error_code ignored;

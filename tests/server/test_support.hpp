@@ -8,7 +8,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <deque>
 #include <fmt/format.h>
@@ -394,6 +396,8 @@ struct ServerFixture {
     }
     options.bind_address = "127.0.0.1";
     options.port = 0;
+    // HEXAPOD_TEST_IO_THREADS=2 runs the suite with two io threads (strands under load).
+    if (const char* threads = std::getenv("HEXAPOD_TEST_IO_THREADS")) options.io_threads = std::max(1, std::atoi(threads));
     server = std::make_unique<server::Server>(registry, options);
     auto started = server->start();
     if (!started) throw std::runtime_error(started.error().desc);
