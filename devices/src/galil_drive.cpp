@@ -261,7 +261,16 @@ DriveResult GalilDrive::read(LegReadings& out) {
 DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
   // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command descriptions).
   if (auto s = send("EAM"); !s.ok()) return s;
+  // The master's cycle is the table's span and each slave's change per cycle its
+  // travel, so that a master at the end of its cycle leaves the slaves at the end of
+  // the table (a slave cycle of 0 would send them back to ET[0]).
   if (auto s = send(fmt::format("EMM={}", cam.master.distance_counts)); !s.ok()) return s;
+  const auto& first = cam.motor_steps.front();
+  const auto& last = cam.motor_steps.back();
+  if (auto s = send(fmt::format("EM {},{},{},{},{},{}", last[0] - first[0], last[1] - first[1], last[2] - first[2],
+                                last[3] - first[3], last[4] - first[4], last[5] - first[5]));
+      !s.ok())
+    return s;
   if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
   for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
     const auto& p = cam.motor_steps[k];

@@ -132,14 +132,17 @@ void MoveSupervisor::restore_thresholds(const Json& j) {
 std::optional<double> MoveSupervisor::estimate_duration(const kin::Pose& from, const kin::Pose& to,
                                                         const kin::Vec3& pivot, double speed,
                                                         double acceleration) const {
-  auto p = plan::make(config_, {from, to, pivot, speed, acceleration, last_direction_, std::nullopt});
+  auto p = plan::make(config_, {.from = from, .to = to, .pivot = pivot, .speed = speed, .acceleration = acceleration,
+                                .last_direction = last_direction_, .band = band_, .motor_steps = std::nullopt});
   if (!p) return std::nullopt;
   return plan::duration(*p.value());
 }
 
 Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
   Active& a = *active_;
-  auto p = plan::make(config_, {now.pose, target, a.pivot, a.speed, a.acceleration, last_direction_, now.legs.motor_steps});
+  auto p = plan::make(config_, {.from = now.pose, .to = target, .pivot = a.pivot, .speed = a.speed,
+                                .acceleration = a.acceleration, .last_direction = last_direction_, .band = band_,
+                                .motor_steps = now.legs.motor_steps});
   if (!p) return p.error();
   // Moving away from an active limit switch is allowed; further into it is not.
   const auto dirs = plan::directions(*p.value());
@@ -160,9 +163,9 @@ Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& t
   if (std::isnan(a.command_time)) a.command_time = a.start_time;
   a.plan = p.value();
   for (int i = 0; i < 6; ++i) {
-    if (a.plan->end_directions[i] != 0) last_direction_[i] = a.plan->end_directions[i];
     a.switch_active_at_start[i] = now.legs.reverse_limit[i] || now.legs.forward_limit[i];
   }
+  note_plan(*a.plan);
   phase_ = Phase::executing;
   MoveStart start;
   start.plan = plan::to_json(*a.plan);
@@ -501,10 +504,35 @@ SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
 }
 
 void MoveSupervisor::note_directions(const LegVector& travel) {
-  // Travel below a microstep does not turn the screw round.
+  // A motor travel shorter than the lash leaves the motor inside the band: only a
+  // known place in the band can be moved on; an unknown one stays unknown until a
+  // travel crosses the whole band.
+  const LegVector& lash = config_.legs.backlash;
   const double tiny = 1.0 / config_.legs.motor_steps_per_mm;
-  for (int i = 0; i < 6; ++i)
-    if (std::abs(travel[i]) > tiny) last_direction_[i] = travel[i] > 0 ? 1 : -1;
+  for (int i = 0; i < 6; ++i) {
+    if (std::abs(travel[i]) <= tiny) continue;
+    if (std::isnan(band_[i])) {
+      if (std::abs(travel[i]) < lash[i]) continue;
+      band_[i] = travel[i] > 0 ? lash[i] : 0.0;
+    } else {
+      band_[i] = std::clamp(band_[i] + travel[i], 0.0, lash[i]);
+    }
+    if (band_[i] >= lash[i]) last_direction_[i] = 1;
+    else if (band_[i] <= 0) last_direction_[i] = -1;
+  }
+}
+
+void MoveSupervisor::note_plan(const motion::MovePlan& plan) {
+  // A plan's motor travel (take-up included) ends in its last direction of motion.
+  LegVector travel;
+  for (int i = 0; i < 6; ++i) {
+    const auto& leg = plan.legs[static_cast<std::size_t>(i)];
+    const double steps = static_cast<double>(leg.end_steps - leg.start_steps) / config_.legs.motor_steps_per_mm;
+    const double lash = config_.legs.backlash[i];
+    travel[i] = std::abs(steps) >= lash && leg.end_direction != 0 ? leg.end_direction * std::max(std::abs(steps), lash)
+                                                                   : steps;
+  }
+  note_directions(travel);
 }
 
 LegVector MoveSupervisor::leg_errors(const Estimate& e, const kin::Pose& set_pose, const kin::Vec3& pivot) const {

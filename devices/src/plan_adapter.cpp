@@ -8,6 +8,7 @@ Result<PlanPtr> make(const config::HexapodConfig& config, const Request& request
   r.max_leg_speed = request.speed;
   r.max_leg_acceleration = request.acceleration;
   r.backlash.last_direction = request.last_direction;
+  r.backlash.band_position = request.band;
   r.motor_start_steps = request.motor_steps;
   motion::PlanResult result = motion::plan_move(config, request.from, request.to, r);
   if (!result.ok()) {

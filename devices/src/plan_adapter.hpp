@@ -22,6 +22,7 @@ struct Request {
   double speed = 0;                      // mm/s, leg limit
   double acceleration = 0;               // mm/s^2, leg limit
   std::array<int, 6> last_direction{};   // backlash state per leg: +1, -1, 0 unknown
+  std::optional<kin::LegVector> band;    // mm, each motor's place within its lash, when known
   std::optional<std::array<std::int64_t, 6>> motor_steps;  // present motor positions (TD), microsteps
 };
 

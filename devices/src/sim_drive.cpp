@@ -110,16 +110,20 @@ void SimDrive::step_sequence() {
       for (int i = 0; i < 6; ++i) row[static_cast<std::size_t>(i)] = point[static_cast<std::size_t>(i)];
       table.points.push_back(row);
     }
+    const char* step = "DPM";
     sim::Status st = c.define_position(kAxisM, 0);
-    if (st.ok()) st = c.load_cam(table);
-    for (int i = 0; i < 6 && st.ok(); ++i) st = c.cam_engage(i, 0);
-    if (st.ok()) st = c.set_speed(kAxisM, static_cast<double>(cm.master.speed));
-    if (st.ok()) st = c.set_acceleration(kAxisM, static_cast<double>(cm.master.acceleration));
-    if (st.ok()) st = c.set_deceleration(kAxisM, static_cast<double>(cm.master.deceleration));
-    if (st.ok()) st = c.position_absolute(kAxisM, cm.master.distance_counts);
-    if (st.ok()) st = c.begin(sim::axis_bit(kAxisM));
+    if (st.ok()) st = (step = "load table", c.load_cam(table));
+    for (int i = 0; i < 6 && st.ok(); ++i) st = (step = "EG", c.cam_engage(i, 0));
+    if (st.ok()) st = (step = "SPM", c.set_speed(kAxisM, static_cast<double>(cm.master.speed)));
+    if (st.ok()) st = (step = "ACM", c.set_acceleration(kAxisM, static_cast<double>(cm.master.acceleration)));
+    if (st.ok()) st = (step = "DCM", c.set_deceleration(kAxisM, static_cast<double>(cm.master.deceleration)));
+    if (st.ok()) st = (step = "PAM", c.position_absolute(kAxisM, cm.master.distance_counts));
+    if (st.ok()) st = (step = "BGM", c.begin(sim::axis_bit(kAxisM)));
     if (!st.ok()) {
-      spdlog::error("simulator: cam move {} refused by the controller model: {} {}", k + 1, st.code(), st.text());
+      spdlog::error("simulator: cam move {} refused by the controller model at {}: {} {} (EP {}, master SP {} AC {} "
+                    "DC {} PA {})",
+                    k + 1, step, st.code(), st.text(), cm.interval_counts, cm.master.speed, cm.master.acceleration,
+                    cm.master.deceleration, cm.master.distance_counts);
       (void)c.abort_motion();
       sequence_.reset();
       return;

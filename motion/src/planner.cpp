@@ -361,7 +361,10 @@ void plan_take_up(const config::HexapodConfig& config, const LegLimits& limits, 
     const int last = backlash.last_direction[i];
     const int next = plan.legs[i].start_direction;
     t.steps[i] = 0;
-    if (last != 0 && next != 0 && last != next) {
+    if (backlash.band_position && std::isfinite((*backlash.band_position)[i]) && next != 0) {
+      const double band = std::clamp((*backlash.band_position)[i], 0.0, config.legs.backlash[i]);
+      t.steps[i] = round_to_int((next > 0 ? config.legs.backlash[i] - band : -band) * spm);
+    } else if (last != 0 && next != 0 && last != next) {
       t.steps[i] = next * round_to_int(config.legs.backlash[i] * spm);
     }
     t.profiles[i] = trapezoid_profile(double(std::abs(t.steps[i])), double(t.speed_steps_s),

@@ -7,6 +7,7 @@
 // runs the homing sequence. It decides; the device applies its decisions to the
 // state machine. All calls are made with the device's mutex held.
 #include <array>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -109,7 +110,8 @@ class MoveSupervisor {
   SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);
   std::optional<std::string> limit_problem(const Estimate& e) const;
   Result<MoveStart> launch(const Estimate& now, const kin::Pose& target);
-  void note_directions(const LegVector& travel);  // the backlash state after a leg-level move
+  void note_directions(const LegVector& travel);  // the backlash state after a motor travel (mm)
+  void note_plan(const motion::MovePlan& plan);   // ... after a planned move
 
   const config::HexapodConfig& config_;
   Drive& drive_;
@@ -118,6 +120,8 @@ class MoveSupervisor {
   HomingStep homing_step_ = HomingStep::none;
   std::unique_ptr<Active> active_;
   std::array<int, 6> last_direction_{};  // +1 / -1 / 0 per leg: the backlash state
+  // mm per leg: the motor's place within its lash (0 .. backlash), NaN until known.
+  LegVector band_ = LegVector::Constant(std::numeric_limits<double>::quiet_NaN());
   config::Thresholds static_;
   config::Thresholds dynamic_;
   SupervisorCounters counters_;

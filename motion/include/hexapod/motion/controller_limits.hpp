@@ -14,6 +14,8 @@ inline constexpr int kPvtMaxSegmentSamples = 2048;        // longest PV segment,
 inline constexpr std::int64_t kAccelerationResolution = 1024;  // AC/DC granularity, counts/s^2 (assumed)
 inline constexpr std::int64_t kMaxAcceleration = 1073740800;   // AC/DC maximum, counts/s^2
 inline constexpr std::int64_t kSpeedResolution = 2;            // SP granularity, counts/s (assumed)
-inline constexpr std::int64_t kMaxSpeed = 22000000;            // SP maximum, counts/s
+// SP maximum, counts/s. 22e6 is the servo figure; steppers and the virtual master of
+// a stepper cam are held to 3e6 here, as galil-sim does (assumed: sim/galil_assumptions.hpp).
+inline constexpr std::int64_t kMaxSpeed = 3000000;
 
 }  // namespace hexapod::motion::galil

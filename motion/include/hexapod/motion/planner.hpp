@@ -18,6 +18,11 @@ struct Tolerance {
 
 struct BacklashState {
   LegDirections last_direction{};  // per leg: +1 last moved lengthening, -1 shortening, 0 unknown (no take-up)
+  // Where each motor stands within its screw's lash, when known: 0 = against the
+  // shortening side, legs.backlash = against the lengthening side (mm). A small
+  // correction leaves a motor inside the band; the take-up is then only what is left.
+  // Overrides last_direction for the take-up, leg by leg; NaN: not known for that leg.
+  std::optional<kin::LegVector> band_position;
 };
 
 struct PlanRequest {
