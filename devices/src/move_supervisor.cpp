@@ -25,7 +25,10 @@ constexpr double kSwitchWireMargin = 0.5;  // mm
 
 std::string pose_text(const kin::Pose& p) {
   const auto v = kin::pose_to_mm_deg(p);
-  return fmt::format("({:.6g}, {:.6g}, {:.6g} mm, {:.6g}, {:.6g}, {:.6g} deg)", v[0], v[1], v[2], v[3], v[4], v[5]);
+  // Fixed decimals at the axes' resolutions (1 um, ~0.02 urad), so that -1e-20 reads 0.
+  auto clean = [](double x, int decimals) { return std::abs(x) < 0.5 * std::pow(10.0, -decimals) ? 0.0 : x; };
+  return fmt::format("({:.4f}, {:.4f}, {:.4f} mm, {:.6f}, {:.6f}, {:.6f} deg)", clean(v[0], 4), clean(v[1], 4),
+                     clean(v[2], 4), clean(v[3], 6), clean(v[4], 6), clean(v[5], 6));
 }
 
 double leg_worst(const LegVector& v) { return v.cwiseAbs().maxCoeff(); }

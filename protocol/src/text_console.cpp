@@ -389,6 +389,10 @@ std::string format_command_result(const Request& request, const OrderedJson& bod
     return out;
   }
   if (result.is_string()) return result.get<std::string>();
+  // A result that carries a sentence for people (MoveTo's "moving to ... in 2.4 s")
+  // shows that; programs read the rest of it through JSON.
+  if (result.is_object() && result.contains("message") && result["message"].is_string())
+    return "OK " + result["message"].get<std::string>();
   return dump_json(result);
 }
 

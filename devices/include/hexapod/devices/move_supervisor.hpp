@@ -35,7 +35,11 @@ struct SupervisorOutcome {
 struct MoveStart {
   std::string description;  // "moving to (x, y, z, theta, phi, psi) in 4.72 s"
   Json plan;                // duration_s, segments, limiting_leg, ...
-  Json to_json() const { return plan; }
+  Json to_json() const {
+    Json j = plan;
+    j["message"] = description;
+    return j;
+  }
 };
 
 enum class Phase {
