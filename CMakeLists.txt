@@ -8,9 +8,11 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
+# -O2 rather than CMake's -O3: as fast for this code, and much quicker to compile.
+set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "" FORCE)
 
 option(HEXAPOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(HEXAPOD_BUILD_BENCH "Build the benchmarks" ON)
+option(HEXAPOD_BUILD_BENCH "Build the benchmarks (make bench turns this on)" OFF)
 option(HEXAPOD_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
 add_compile_options(-Wall -Wextra)

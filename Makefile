@@ -13,11 +13,14 @@ all: build
 deps:
 	@scripts/install-deps.sh
 
+# Release at -O2 (benchmarks are measured here); the sanitizer build at -O1 -g1, which
+# compiles in half the time of -O2 and keeps stack traces readable.
 $(BUILD_DIR)/CMakeCache.txt: | deps
 	@cmake -S . -B $(BUILD_DIR) -DCMAKE_BUILD_TYPE=Release > /dev/null
 
 $(ASAN_DIR)/CMakeCache.txt: | deps
-	@cmake -S . -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DHEXAPOD_SANITIZE=ON -DHEXAPOD_BUILD_BENCH=OFF > /dev/null
+	@cmake -S . -B $(ASAN_DIR) -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g1" \
+	  -DHEXAPOD_SANITIZE=ON -DHEXAPOD_BUILD_BENCH=OFF > /dev/null
 
 build: deps $(BUILD_DIR)/CMakeCache.txt
 	@cmake --build $(BUILD_DIR) -j $(JOBS)
@@ -41,8 +44,13 @@ run: build
 	  $(BUILD_DIR)/tools/hexapod-kin --config $(CONFIG) ik 0 0 4 0 0 0; \
 	fi
 
-bench: build
-	@for b in $(BUILD_DIR)/bench/*_bench; do echo "== $$b"; $$b; done
+# Benchmarks are not part of run/test: they are configured in when asked for.
+bench: deps $(BUILD_DIR)/CMakeCache.txt
+	@cmake -S . -B $(BUILD_DIR) -DHEXAPOD_BUILD_BENCH=ON > /dev/null
+	@cmake --build $(BUILD_DIR) -j $(JOBS)
+	@for b in kinematics motion sim server; do echo "== $$b"; $(BUILD_DIR)/bench/$${b}_bench; done
+	@echo "== move (thesis move classes on the simulator)"; $(BUILD_DIR)/bench/move_bench
+	@echo "== daemon"; $(BUILD_DIR)/bench/daemon_bench
 
 clean:
 	rm -rf $(BUILD_DIR) $(ASAN_DIR)
