@@ -539,6 +539,13 @@ int Console::run_interactive() {
       }
     }
     if (!(fds[0].revents & (POLLIN | POLLHUP))) continue;
+    // Readable with nothing to read: the end of input (a Ctrl-D typed ahead of the
+    // prompt, or the terminal gone), which libedit would not report.
+    int available = 0;
+    if ((fds[0].revents & POLLHUP) || (::ioctl(STDIN_FILENO, FIONREAD, &available) == 0 && available == 0)) {
+      std::cout << "\n";
+      break;
+    }
     std::string line;
     const auto input = editor.feed(line);
     if (input == hexapod::console::LineEditor::Input::pending) continue;

@@ -81,7 +81,7 @@ struct Options {
   std::vector<std::string> scan_words;
 };
 
-// The data columns of one scan: requested positions, time, then the attributes.
+// The measured columns of one scan.
 struct Columns {
   std::vector<std::string> labels;
   std::vector<std::size_t> widths;  // per attribute: how many numbers it gives
@@ -215,11 +215,8 @@ class Scanner {
   }
 
   // Columns from one reading of the attributes (also checks their names).
-  hexapod::dev::Result<Columns> columns_for(const std::vector<std::string>& axes) {
+  hexapod::dev::Result<Columns> measured_columns() {
     Columns columns;
-    for (const auto& axis : axes) columns.labels.push_back(axis + "_set");
-    columns.labels.push_back("Time");
-    columns.labels.push_back("Seconds");
     auto values = c_.read(options_.attrs, options_.request_timeout_s);
     if (!values) return values.error();
     for (const auto& attr : options_.attrs) {
@@ -429,6 +426,11 @@ int Scanner::run(const ScanSpec& spec) {
     const Json& r = start.value()[axis];
     motor_positions.push_back(r["value"].is_number() ? r["value"].get<double>() : std::nan(""));
   }
+  std::vector<double> set_pose;
+  for (const auto& axis : kSixAxes) {
+    const Json& r = start.value()[axis];
+    set_pose.push_back(r["w_value"].is_number() ? r["w_value"].get<double>() : std::nan(""));
+  }
   std::vector<double> origin;
   for (const auto& axis : axes) {
     const Json& r = start.value()[axis];
@@ -472,7 +474,7 @@ int Scanner::run(const ScanSpec& spec) {
     }
   }
 
-  auto columns = columns_for(axes);
+  auto columns = measured_columns();
   if (!columns) {
     error(fmt::format("cannot read the attributes {}: {}: {}", fmt::join(options_.attrs, " "), columns.error().reason,
                       columns.error().desc));
@@ -484,7 +486,8 @@ int Scanner::run(const ScanSpec& spec) {
   header.start_epoch = wall_epoch();
   header.motor_names = kSixAxes;
   header.motor_positions = motor_positions;
-  header.labels = columns.value().labels;
+  header.scanned_axes = axes;
+  header.data_labels = columns.value().labels;
   header.comments.push_back(fmt::format("settle {} s, attributes {}", data_number(options_.settle_s), fmt::join(options_.attrs, " ")));
   header.number = 1;
   for (auto& w : writers_) header.number = std::max(header.number, w->next_scan_number());
@@ -542,10 +545,15 @@ int Scanner::run(const ScanSpec& spec) {
       status = kExitInterrupted;
       break;
     }
-    std::vector<double> row = points[i];
-    row.push_back(time);
-    row.push_back(counted);
-    row.insert(row.end(), means.value().begin(), means.value().end());
+    ScanPoint row;
+    row.requested = points[i];
+    row.set_pose = set_pose;
+    for (std::size_t a = 0; a < axes.size(); ++a)
+      for (std::size_t k = 0; k < kSixAxes.size(); ++k)
+        if (kSixAxes[k] == axes[a]) row.set_pose[k] = points[i][a];
+    row.time_s = time;
+    row.counted_s = counted;
+    row.data = means.value();
     for (auto& w : writers_) {
       if (auto written = w->point(row); !written) {
         error(written.error().desc);
@@ -556,9 +564,9 @@ int Scanner::run(const ScanSpec& spec) {
     ++measured;
     // The point's line: requested and measured positions of the scanned axes.
     std::string text = point_text(axes, points[i]);
-    for (std::size_t k = axes.size(); k < header.labels.size(); ++k)
+    for (std::size_t k = 0; k < header.data_labels.size(); ++k)
       for (const auto& axis : axes)
-        if (header.labels[k] == axis) text += fmt::format("  {} read {}", axis, shown(axis, row[k]));
+        if (header.data_labels[k] == axis) text += fmt::format("  {} read {}", axis, shown(axis, row.data[k]));
     progress_->point(measured, text);
   }
   progress_->finish();

@@ -68,12 +68,19 @@ class SpecWriter final : public ScanWriter {
     if (!h.motor_positions.empty()) text += "#P0 " + join_numbers(h.motor_positions, " ") + "\n";
     for (const auto& c : h.comments) text += "#C " + c + "\n";
     // Labels may hold single spaces in SPEC: two separate them.
-    text += fmt::format("#N {}\n#L {}\n", h.labels.size(), join(h.labels, "  "));
+    const auto labels = spec_labels(h);
+    text += fmt::format("#N {}\n#L {}\n", labels.size(), join(labels, "  "));
     last_scan_ = h.number;
     return write_and_sync(text);
   }
 
-  Status point(const std::vector<double>& values) override { return write_and_sync(join_numbers(values, " ") + "\n"); }
+  Status point(const ScanPoint& p) override {
+    std::vector<double> values = p.requested;
+    values.push_back(p.time_s);
+    values.push_back(p.counted_s);
+    values.insert(values.end(), p.data.begin(), p.data.end());
+    return write_and_sync(join_numbers(values, " ") + "\n");
+  }
 
   Status comment(const std::string& text) override { return write_and_sync("#C " + text + "\n"); }
 
@@ -122,7 +129,7 @@ class CsvWriter final : public ScanWriter {
   Status begin(const ScanHeader& h) override {
     scan_ = h.number;
     point_ = 0;
-    const std::string header = "scan,point," + join(h.labels, ",");
+    const std::string header = join(csv_labels(h), ",");
     if (!existing_header_.empty()) {
       if (existing_header_ != header)
         return Error{dev::reason::kBadRequest,
@@ -133,7 +140,11 @@ class CsvWriter final : public ScanWriter {
     return write_and_sync(header + "\n");
   }
 
-  Status point(const std::vector<double>& values) override {
+  Status point(const ScanPoint& p) override {
+    std::vector<double> values = p.set_pose;
+    values.push_back(p.time_s);
+    values.push_back(p.counted_s);
+    values.insert(values.end(), p.data.begin(), p.data.end());
     return write_and_sync(fmt::format("{},{},{}\n", scan_, ++point_, join_numbers(values, ",")));
   }
 
@@ -160,6 +171,21 @@ Status ScanWriter::write_and_sync(const std::string& text) {
     return file_error(path_, "cannot write");
   ::fsync(::fileno(file_));
   return dev::ok_status();
+}
+
+std::vector<std::string> spec_labels(const ScanHeader& header) {
+  std::vector<std::string> labels;
+  for (const auto& axis : header.scanned_axes) labels.push_back(axis + "_set");
+  labels.push_back("Time");
+  labels.push_back("Seconds");
+  labels.insert(labels.end(), header.data_labels.begin(), header.data_labels.end());
+  return labels;
+}
+
+std::vector<std::string> csv_labels(const ScanHeader& header) {
+  std::vector<std::string> labels = {"scan", "point", "x_set", "y_set", "z_set", "theta_set", "phi_set", "psi_set", "Time", "Seconds"};
+  labels.insert(labels.end(), header.data_labels.begin(), header.data_labels.end());
+  return labels;
 }
 
 std::optional<DataFormat> data_format_of(const std::filesystem::path& file) {

@@ -26,16 +26,33 @@ struct ScanHeader {
   double start_epoch = 0;                 // s since the Unix epoch, when the scan started
   std::vector<std::string> motor_names;   // #O0: x y z theta phi psi
   std::vector<double> motor_positions;    // #P0: where they were at the start (mm, deg)
-  std::vector<std::string> labels;        // #L: one per data column
+  std::vector<std::string> scanned_axes;  // the axes the scan moves, in its order
+  std::vector<std::string> data_labels;   // the measured columns ("x", "leg_lengths_1", ...)
   std::vector<std::string> comments;      // #C lines after the header
 };
+
+// One measured point.
+struct ScanPoint {
+  std::vector<double> requested;  // mm or deg, per scanned axis
+  std::vector<double> set_pose;   // mm, deg: the six axes' set positions at this point (x y z theta phi psi)
+  double time_s = 0;              // s from the scan's start to the start of the readings
+  double counted_s = 0;           // s the readings took (the dwell)
+  std::vector<double> data;       // per data label: the mean over the dwell
+};
+
+// The columns of each format. SPEC (#L): the scanned axes' requested positions
+// ("z_set"), "Time", "Seconds", the data. CSV: "scan", "point", the six set
+// positions ("x_set" ... "psi_set", the same for every scan so one file holds a
+// campaign), "Time", "Seconds", the data.
+std::vector<std::string> spec_labels(const ScanHeader& header);
+std::vector<std::string> csv_labels(const ScanHeader& header);
 
 class ScanWriter {
  public:
   virtual ~ScanWriter();
   virtual Status begin(const ScanHeader& header) = 0;
-  // One line of values, in the order of header.labels; flushed and synced.
-  virtual Status point(const std::vector<double>& values) = 0;
+  // One line of values; flushed and synced before it returns.
+  virtual Status point(const ScanPoint& point) = 0;
   virtual Status comment(const std::string& text) = 0;
   const std::filesystem::path& path() const { return path_; }
   // The number the next scan in this file gets (SPEC: one after the last #S).

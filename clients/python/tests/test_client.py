@@ -1,0 +1,322 @@
+"""hexapod_client against a real hexapodd on loopback.
+
+HEXAPODD names the daemon's executable and HEXAPOD_CONFIG its configuration
+(CTest sets both); HEXAPOD_TIME_SCALE (default 20) makes the simulated plant run
+faster than the wall clock. Every wait is bounded.
+"""
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from hexapod_client import (  # noqa: E402
+    AXES,
+    Client,
+    Hexapod,
+    HexapodConnectionError,
+    HexapodError,
+    HexapodTimeout,
+    MoveStatus,
+)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE = os.path.abspath(os.path.join(HERE, "..", "..", ".."))
+STATIC_LINEAR = 1e-3  # mm: the static threshold t1 of the thesis (spec/m3-hexapod.md)
+STATIC_ANGULAR = 1e-6 * 57.29577951308232  # deg: 1 urad
+WAIT = 60.0  # s, upper bound of any wait
+
+
+def start_daemon(state_dir):
+    program = os.environ.get("HEXAPODD", os.path.join(SOURCE, "build", "server", "hexapodd"))
+    config = os.environ.get("HEXAPOD_CONFIG", os.path.join(SOURCE, "config", "hexapodd.json"))
+    if not os.access(program, os.X_OK):
+        raise unittest.SkipTest(f"no hexapodd at {program} (set HEXAPODD)")
+    log = open(os.path.join(state_dir, "hexapodd.log"), "wb")
+    process = subprocess.Popen(
+        [program, "--config", config, "--port", "0", "--state-dir", state_dir,
+         "--time-scale", os.environ.get("HEXAPOD_TIME_SCALE", "20")],
+        stdout=subprocess.PIPE, stderr=log)
+    log.close()
+    deadline = time.monotonic() + 30
+    line = b""
+    while time.monotonic() < deadline and b"listening on" not in line:
+        line = process.stdout.readline()
+        if not line and process.poll() is not None:
+            break
+    if b"listening on" not in line:
+        process.kill()
+        raise RuntimeError(f"hexapodd did not start; see {state_dir}/hexapodd.log")
+    port = int(line.decode().rsplit(":", 1)[1])
+    return process, port
+
+
+def setUpModule():
+    global DAEMON, PORT, STATE_DIR
+    STATE_DIR = tempfile.mkdtemp(prefix="hexapod_client_test_")
+    DAEMON, PORT = start_daemon(STATE_DIR)
+
+
+def tearDownModule():
+    DAEMON.terminate()
+    try:
+        DAEMON.wait(timeout=15)
+    except subprocess.TimeoutExpired:
+        DAEMON.kill()
+        DAEMON.wait()
+    DAEMON.stdout.close()
+    shutil.rmtree(STATE_DIR, ignore_errors=True)
+
+
+class ClientTest(unittest.TestCase):
+    def setUp(self):
+        self.client = Client("127.0.0.1", PORT, timeout=10)
+        self.addCleanup(self.client.close)
+        self.client.wait_until_idle(WAIT)
+
+    def test_reads_the_home_pose_and_the_state(self):
+        self.client.move_to(wait=True, timeout=WAIT, x=0, y=0, z=0, theta=0, phi=0, psi=0)
+        readings = self.client.read("z", "leg_lengths", "State", "homed")
+        self.assertAlmostEqual(readings["z"].value, 0.0, delta=STATIC_LINEAR)
+        self.assertEqual(readings["z"].quality, "VALID")
+        self.assertEqual(readings["z"].w_value, 0.0)
+        self.assertGreater(readings["z"].time, 1.7e9)
+        # Home: every leg 754 mm long at zero motor position (spec: "leg length at zero").
+        self.assertEqual(len(readings["leg_lengths"].value), 6)
+        for length in readings["leg_lengths"].value:
+            self.assertAlmostEqual(length, 754.0, delta=2e-3)
+        self.assertEqual(readings["State"].value, "ON")
+        self.assertIs(readings["homed"].value, True)
+        self.assertEqual(self.client.state(), "ON")
+        everything = self.client.read()
+        for axis in AXES:
+            self.assertIn(axis, everything)
+
+    def test_moves_and_reads_back_within_the_static_thresholds(self):
+        plan = self.client.move_to(z=0.25, x=-0.1)
+        self.assertIsInstance(plan, dict)
+        self.assertIn(self.client.state(), ("MOVING", "ON"))
+        self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
+        position = self.client.position()
+        self.assertAlmostEqual(position["z"], 0.25, delta=STATIC_LINEAR)
+        self.assertAlmostEqual(position["x"], -0.1, delta=STATIC_LINEAR)
+        self.client.move_relative(wait=True, timeout=WAIT, z=-0.05)
+        self.assertAlmostEqual(self.client.read_value("z"), 0.20, delta=STATIC_LINEAR)
+        move = self.client.read_value("move")
+        self.assertTrue(move["result"].startswith("move complete"), move)
+        self.client.write("theta", 0.01)
+        self.client.wait_until_idle(WAIT)
+        self.assertAlmostEqual(self.client.read_value("theta"), 0.01, delta=STATIC_ANGULAR)
+
+    def test_refusals_carry_the_daemons_reason(self):
+        with self.assertRaises(HexapodError) as refused:
+            self.client.move_to(z=100)
+        self.assertEqual(refused.exception.reason, "OUT_OF_RANGE")
+        self.assertIn("40 mm", refused.exception.desc)
+        self.assertIn("OUT_OF_RANGE", str(refused.exception))
+        with self.assertRaises(HexapodError) as unknown:
+            self.client.read("no_such_attribute")
+        self.assertEqual(unknown.exception.reason, "UNKNOWN_ATTRIBUTE")
+        with self.assertRaises(HexapodError) as read_only:
+            self.client.write("leg_lengths", [1, 2, 3, 4, 5, 6])
+        self.assertEqual(read_only.exception.reason, "READ_ONLY")
+        with self.assertRaises(HexapodError) as bad:
+            self.client.command("NoSuchCommand")
+        self.assertEqual(bad.exception.reason, "UNKNOWN_COMMAND")
+        check = self.client.check_move(z=100)
+        self.assertFalse(check["reachable"])
+        self.assertTrue(any("z" in reason for reason in check["reasons"]))
+        check = self.client.check_move(z=0.1)
+        self.assertTrue(check["reachable"])
+        self.assertGreater(check["duration_s"], 0)
+        # The device is unchanged after all of that.
+        self.assertEqual(self.client.state(), "ON")
+
+    def test_a_move_while_moving_is_not_allowed(self):
+        self.client.move_to(wait=True, timeout=WAIT, z=0)
+        self.client.move_to(z=3.0)
+        try:
+            with self.assertRaises(HexapodError) as busy:
+                self.client.move_to(z=0.5)
+            self.assertEqual(busy.exception.reason, "NOT_ALLOWED")
+        finally:
+            self.client.stop()
+            self.client.wait_until_idle(WAIT)
+
+    def test_periodic_events_reach_a_callback(self):
+        events = []
+        arrived = threading.Event()
+
+        def on_event(event):
+            events.append(event)
+            if len(events) >= 3:
+                arrived.set()
+
+        sub = self.client.subscribe("z", "periodic", period=0.05, callback=on_event)
+        self.assertTrue(arrived.wait(WAIT))
+        sub.close()
+        self.assertTrue(sub.closed)
+        self.assertGreaterEqual(len(events), 3)
+        for event in events[:3]:
+            self.assertEqual(event.kind, "periodic")
+            self.assertEqual(event.attr, "z")
+            self.assertEqual(event.sub, sub.id)
+            self.assertIsInstance(event.value, float)
+            self.assertIsNone(event.error)
+        times = [event.time for event in events]
+        self.assertEqual(times, sorted(times))
+
+    def test_change_events_follow_a_move_through_an_iterator(self):
+        self.client.move_to(wait=True, timeout=WAIT, z=0)
+        values = []
+        qualities = set()
+        with self.client.subscribe(["z"], "change", abs_change=0.01) as sub:
+            first = sub.get(timeout=WAIT)  # the value when subscribing
+            self.assertAlmostEqual(first.value, 0.0, delta=STATIC_LINEAR)
+            self.client.move_to(z=0.5)
+            for event in sub:
+                values.append(event.value)
+                qualities.add(event.quality)
+                if event.quality == "VALID" and abs(event.value - 0.5) < STATIC_LINEAR:
+                    break
+        self.assertIn("CHANGING", qualities)
+        self.assertAlmostEqual(values[-1], 0.5, delta=STATIC_LINEAR)
+        # A straight-line move in z: the readback only goes up.
+        for earlier, later in zip(values, values[1:]):
+            self.assertGreaterEqual(later, earlier - STATIC_LINEAR)
+        self.client.wait_until_idle(WAIT)
+
+    def test_a_request_without_a_reply_times_out(self):
+        silent = socket.socket()
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        self.addCleanup(silent.close)
+        client = Client("127.0.0.1", silent.getsockname()[1], timeout=0.2)
+        self.addCleanup(client.close)
+        started = time.monotonic()
+        with self.assertRaises(HexapodTimeout) as timeout:
+            client.read("z")
+        self.assertEqual(timeout.exception.reason, "TIMEOUT")
+        self.assertIsInstance(timeout.exception, TimeoutError)
+        self.assertLess(time.monotonic() - started, WAIT)
+
+    def test_a_closed_port_is_a_connection_error(self):
+        closed = socket.socket()
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        closed.close()
+        with self.assertRaises(HexapodConnectionError) as refused:
+            Client("127.0.0.1", port, timeout=2)
+        self.assertEqual(refused.exception.reason, "CONNECTION")
+        self.assertIsInstance(refused.exception, ConnectionError)
+
+    def test_the_end_of_the_connection_fails_pending_subscriptions(self):
+        client = Client("127.0.0.1", PORT, timeout=5)
+        sub = client.subscribe("z", "periodic", period=1.0)
+        sub.get(timeout=WAIT)
+        client.request("quit")
+        with self.assertRaises(HexapodConnectionError):
+            while True:
+                sub.get(timeout=WAIT)
+        with self.assertRaises(HexapodConnectionError):
+            client.read("z")
+        client.close()
+
+
+class DeviceTest(unittest.TestCase):
+    """The ophyd-like device."""
+
+    def setUp(self):
+        self.client = Client("127.0.0.1", PORT, timeout=10)
+        self.addCleanup(self.client.close)
+        self.client.wait_until_idle(WAIT)
+        self.hexapod = Hexapod(self.client, name="m3")
+
+    def test_set_returns_a_status_that_completes_with_the_move(self):
+        status = self.hexapod.set({"z": 0.15, "y": 0.05})
+        self.assertIsInstance(status, MoveStatus)
+        done = []
+        status.add_callback(lambda s: done.append(s.success))
+        status.wait(WAIT)
+        self.assertTrue(status.done)
+        self.assertTrue(status.success)
+        self.assertIsNone(status.exception())
+        self.assertTrue(status.result.startswith("move complete"), status.result)
+        self.assertEqual(done, [True])
+        position = self.hexapod.position
+        self.assertAlmostEqual(position["z"], 0.15, delta=STATIC_LINEAR)
+        self.assertAlmostEqual(position["y"], 0.05, delta=STATIC_LINEAR)
+        # Six numbers set every axis.
+        self.hexapod.set([0, 0, 0.1, 0, 0, 0]).wait(WAIT)
+        self.assertAlmostEqual(self.hexapod.z.position, 0.1, delta=STATIC_LINEAR)
+        self.assertAlmostEqual(self.hexapod.y.position, 0.0, delta=STATIC_LINEAR)
+
+    def test_an_axis_is_a_positioner(self):
+        axis = self.hexapod.phi
+        self.assertEqual(axis.name, "m3_phi")
+        self.assertEqual(axis.egu, "deg")
+        self.assertEqual(axis.limits, (-2.0, 2.0))
+        axis.set(0.02).wait(WAIT)
+        self.assertAlmostEqual(axis.position, 0.02, delta=STATIC_ANGULAR)
+        self.assertEqual(axis.setpoint, 0.02)
+        reading = axis.read()
+        self.assertEqual(list(reading), ["m3_phi"])
+        self.assertAlmostEqual(reading["m3_phi"]["value"], 0.02, delta=STATIC_ANGULAR)
+        description = axis.describe()["m3_phi"]
+        self.assertEqual(description["units"], "deg")
+        self.assertEqual(description["dtype"], "number")
+        self.assertEqual(description["shape"], [])
+        self.assertTrue(description["source"].endswith("/phi"))
+        axis.move(0.0, timeout=WAIT)
+
+    def test_read_and_describe_agree(self):
+        reading = self.hexapod.read()
+        description = self.hexapod.describe()
+        self.assertEqual(list(reading), [f"m3_{axis}" for axis in AXES])
+        self.assertEqual(list(reading), list(description))
+        for key, value in reading.items():
+            self.assertIsInstance(value["value"], float)
+            self.assertGreater(value["timestamp"], 1.7e9)
+        self.assertEqual(description["m3_x"]["units"], "mm")
+        self.assertEqual(description["m3_psi"]["units"], "deg")
+        self.assertEqual(description["m3_z"]["lower_ctrl_limit"], -40.0)
+        configuration = self.hexapod.read_configuration()
+        self.assertEqual(list(configuration), list(self.hexapod.describe_configuration()))
+        self.assertGreater(configuration["m3_velocity"]["value"], 0)
+        self.assertEqual(self.hexapod.hints["fields"][2], "m3_z")
+        self.assertTrue(self.hexapod.trigger().done)
+
+    def test_stop_fails_the_active_status_and_leaves_the_platform_between(self):
+        self.hexapod.set({"z": 0.0}).wait(WAIT)
+        status = self.hexapod.z.set(3.0)
+        deadline = time.monotonic() + WAIT
+        while self.hexapod.z.position < 0.05 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        self.hexapod.stop()
+        with self.assertRaises(HexapodError) as stopped:
+            status.wait(WAIT)
+        self.assertEqual(stopped.exception.reason, "MOVE_FAILED")
+        self.assertIn("stopped", stopped.exception.desc)
+        self.assertFalse(status.success)
+        self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
+        z = self.hexapod.z.position
+        self.assertGreater(z, 0.05)
+        self.assertLess(z, 3.0 - STATIC_LINEAR)
+
+    def test_a_refused_set_raises_at_once(self):
+        with self.assertRaises(HexapodError) as refused:
+            self.hexapod.x.set(50)
+        self.assertEqual(refused.exception.reason, "OUT_OF_RANGE")
+        with self.assertRaises(ValueError):
+            self.hexapod.set([1, 2, 3])
+
+
+if __name__ == "__main__":
+    unittest.main()

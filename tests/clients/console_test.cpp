@@ -1,0 +1,257 @@
+// hexapod-console against a real hexapodd on loopback: scripted sessions (file,
+// -c, standard input), its output against the daemon's own text console, and an
+// interactive session through a pseudo-terminal.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <regex>
+
+#include "../integration/daemon_fixture.hpp"
+#include "client_support.hpp"
+
+namespace hexapod::test {
+namespace {
+
+constexpr double kStaticLinear = 1e-3;  // mm: the static threshold t1 (spec/m3-hexapod.md)
+const auto kLimit = std::chrono::milliseconds(60000);
+
+std::string console() { return client_path("hexapod-console"); }
+
+std::vector<std::string> base_args(const Daemon& d) { return {"--port", std::to_string(d.port), "--no-history"}; }
+
+// "z = 0.200001 mm VALID" -> 0.200001
+std::optional<double> value_line(const std::string& out, const std::string& attr) {
+  const std::regex pattern("(^|\\n)" + attr + " = (-?[0-9.e+-]+) ");
+  std::smatch m;
+  if (!std::regex_search(out, m, pattern)) return std::nullopt;
+  return std::stod(m[2].str());
+}
+
+TEST(Console, RunsAScriptFileAndWaitsForTheMove) {
+  Daemon d("console_script");
+  const std::string script = d.dir + "/session.txt";
+  write_text(script,
+             "# a beamline session\n"
+             "state\n"
+             "\n"
+             "move z=0.2 x=-0.1\n"
+             "wait\n"
+             "read z x\n"
+             "status\n"
+             "check z=100\n"
+             "mvr z=-0.05\n"
+             "wait 30\n"
+             "read z\n");
+  auto args = base_args(d);
+  args.push_back(script);
+  const ProgramRun run = run_program(console(), args, "", kLimit);
+  ASSERT_EQ(run.status, 0) << run.out << run.err;
+  EXPECT_EQ(run.err, "");
+  const auto lines = lines_of(run.out);
+  ASSERT_GE(lines.size(), 8u) << run.out;
+  EXPECT_EQ(lines[0], "ON");
+  EXPECT_EQ(lines[1].front(), '{');  // the plan, as the daemon's console prints it
+  EXPECT_EQ(lines[2], "ON");         // wait
+  EXPECT_TRUE(std::regex_match(lines[3], std::regex("z = 0\\.[0-9]{6} mm VALID"))) << lines[3];
+  EXPECT_NEAR(std::stod(lines[3].substr(4)), 0.2, kStaticLinear);
+  EXPECT_NEAR(std::stod(lines[4].substr(4)), -0.1, kStaticLinear);
+  EXPECT_EQ(lines[5].rfind("move complete", 0), 0u) << lines[5];
+  EXPECT_EQ(lines[6], "unreachable");
+  EXPECT_NE(lines[7].find("z = 100 mm is above the maximum 40 mm"), std::string::npos) << lines[7];
+  EXPECT_NEAR(value_line(run.out.substr(run.out.rfind("\nz = ")), "z").value_or(99), 0.15, kStaticLinear);
+  LineClient c = d.client();
+  EXPECT_NEAR(read_value(c, "z"), 0.15, kStaticLinear);
+}
+
+TEST(Console, StopsAtTheFirstErrorUnlessToldToKeepGoing) {
+  Daemon d("console_errors");
+  const std::string script = d.dir + "/errors.txt";
+  write_text(script, "read z\nmove z=100\nread x\nfrobnicate\nread y\n");
+  auto args = base_args(d);
+  args.push_back(script);
+  ProgramRun run = run_program(console(), args, "", kLimit);
+  EXPECT_EQ(run.status, 1);
+  EXPECT_TRUE(value_line(run.out, "z").has_value()) << run.out;
+  EXPECT_FALSE(value_line(run.out, "x").has_value()) << "the script went on after its error:\n" << run.out;
+  EXPECT_NE(run.err.find(script + ":2: ERROR OUT_OF_RANGE: z = 100 mm is above the maximum 40 mm"), std::string::npos)
+      << run.err;
+
+  args.insert(args.begin(), "--keep-going");
+  run = run_program(console(), args, "", kLimit);
+  EXPECT_EQ(run.status, 1);
+  EXPECT_TRUE(value_line(run.out, "x").has_value()) << run.out;
+  EXPECT_TRUE(value_line(run.out, "y").has_value()) << run.out;
+  EXPECT_NE(run.err.find(":2: ERROR OUT_OF_RANGE"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find(":4: ERROR BAD_REQUEST: unknown command 'frobnicate'"), std::string::npos) << run.err;
+}
+
+TEST(Console, ReadsStandardInputAndCommandOptions) {
+  Daemon d("console_stdin");
+  ProgramRun run = run_program(console(), base_args(d), "read z\nping\nquit\nread x\n", kLimit);
+  EXPECT_EQ(run.status, 0) << run.err;
+  EXPECT_TRUE(value_line(run.out, "z").has_value()) << run.out;
+  EXPECT_NE(run.out.find("\npong\n"), std::string::npos) << run.out;
+  EXPECT_FALSE(value_line(run.out, "x").has_value()) << "quit ends the script:\n" << run.out;
+
+  auto args = base_args(d);
+  for (const char* arg : {"--sync", "--echo", "-c", "move z=0.1", "-c", "read z", "-c", "state"}) args.push_back(arg);
+  run = run_program(console(), args, "", kLimit);
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto lines = lines_of(run.out);
+  ASSERT_EQ(lines.size(), 6u) << run.out;
+  EXPECT_EQ(lines[0], "> move z=0.1");
+  EXPECT_EQ(lines[2], "> read z");
+  EXPECT_NEAR(value_line(run.out, "z").value_or(99), 0.1, kStaticLinear);  // --sync waited for the move
+  EXPECT_EQ(lines[4], "> state");
+  EXPECT_EQ(lines[5], "ON");
+}
+
+// The same text, numbers allowed to differ by 1e-5 (a reading at rest may move by an encoder count).
+bool same_text(const std::string& a, const std::string& b) {
+  const std::regex number("-?[0-9]+\\.[0-9]+");
+  if (std::regex_replace(a, number, "#") != std::regex_replace(b, number, "#")) return false;
+  std::vector<double> x, y;
+  for (auto it = std::sregex_iterator(a.begin(), a.end(), number); it != std::sregex_iterator(); ++it) x.push_back(std::stod(it->str()));
+  for (auto it = std::sregex_iterator(b.begin(), b.end(), number); it != std::sregex_iterator(); ++it) y.push_back(std::stod(it->str()));
+  if (x.size() != y.size()) return false;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (std::abs(x[i] - y[i]) > 1e-5) return false;
+  return true;
+}
+
+TEST(Console, PrintsWhatTheDaemonsOwnConsolePrints) {
+  Daemon d("console_same_output");
+  LineClient c = d.client();
+  const std::vector<std::string> lines = {"read z x theta leg_lengths homed State", "state", "status", "check z=100",
+                                          "check z=0.5", "info z MoveTo", "list", "write velocity 0.5", "read velocity",
+                                          "ping", "read nothing", "move q=1", "device"};
+  for (const auto& line : lines) {
+    auto args = base_args(d);
+    args.push_back("-c");
+    args.push_back(line);
+    const ProgramRun run = run_program(console(), args, "", kLimit);
+    // The daemon's text console, straight over TCP.
+    ASSERT_TRUE(c.send_line(line));
+    std::string daemon_text;
+    while (auto reply = c.read_line(std::chrono::milliseconds(300))) daemon_text += *reply + "\n";
+    if (run.status == 0) {
+      EXPECT_TRUE(same_text(run.out, daemon_text)) << line << "\nconsole:\n" << run.out << "daemon:\n" << daemon_text;
+    } else {
+      EXPECT_EQ(run.status, 1) << line;
+      EXPECT_EQ(run.out, "") << line;
+      EXPECT_NE(run.err.find(daemon_text.substr(0, daemon_text.size() - 1)), std::string::npos)
+          << line << "\nconsole: " << run.err << "daemon: " << daemon_text;
+    }
+  }
+}
+
+TEST(Console, ScriptedWatchEndsWhenTheMoveIsDone) {
+  Daemon d("console_watch_script");
+  auto args = base_args(d);
+  for (const char* arg : {"-c", "move z=3", "-c", "watch z 0.02", "-c", "read z"}) args.push_back(arg);
+  const ProgramRun run = run_program(console(), args, "", kLimit);
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.out.find("watching z every 0.02 s (sub "), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find(" z = "), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("CHANGING"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("watch stopped\n"), std::string::npos) << run.out;
+  EXPECT_NEAR(value_line(run.out.substr(run.out.find("watch stopped")), "z").value_or(99), 3.0, kStaticLinear) << run.out;
+}
+
+TEST(Console, ReportsAnUnreachableDaemon) {
+  Daemon d("console_unreachable");
+  const int port = d.port;
+  d.process->signal(SIGTERM);
+  ASSERT_TRUE(d.process->wait(std::chrono::milliseconds(15000)).has_value());
+  const ProgramRun run = run_program(console(), {"--port", std::to_string(port), "-c", "read z"}, "", kLimit);
+  EXPECT_EQ(run.status, 2);
+  EXPECT_NE(run.err.find("cannot connect to 127.0.0.1:" + std::to_string(port)), std::string::npos) << run.err;
+}
+
+TEST(Console, InteractiveSessionOnAPseudoTerminal) {
+  Daemon d("console_pty", {}, 5.0);  // slower plant: the prompt has time to show MOVING
+  const std::string history = d.dir + "/history";
+  const std::vector<std::string> args = {"--port", std::to_string(d.port), "--history", history};
+  {
+    PtyProgram pty(console(), args, d.dir);
+    ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+
+    // A command and its answer, as the daemon prints it.
+    pty.mark();
+    pty.send("read z\r");
+    ASSERT_TRUE(pty.expect("z = ")) << pty.since_mark();
+    ASSERT_TRUE(pty.expect("mm VALID\r\nsim/hexapod/m3 ON> ")) << pty.since_mark();
+
+    // TAB completes a command, then an axis (with its '=' and no space).
+    pty.mark();
+    pty.send("mv\t");
+    ASSERT_TRUE(pty.expect("r ")) << pty.since_mark();
+    pty.send("z\t");
+    ASSERT_TRUE(pty.expect("=")) << pty.since_mark();
+    // The prompt follows the state: MOVING while the platform moves, ON when it is done.
+    pty.mark();
+    pty.send("2\r");
+    ASSERT_TRUE(pty.expect("sim/hexapod/m3 MOVING> ")) << pty.since_mark();
+    pty.mark();
+    ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ", std::chrono::milliseconds(30000))) << pty.since_mark();
+    LineClient c = d.client();
+    EXPECT_NEAR(read_value(c, "z"), 2.0, kStaticLinear);
+
+    // TAB completes attribute names from the daemon's list.
+    pty.mark();
+    pty.send("read leg_l\t");
+    ASSERT_TRUE(pty.expect("engths ")) << pty.since_mark();  // libedit writes only what it adds
+    pty.send("\r");
+    ASSERT_TRUE(pty.expect("leg_lengths = [")) << pty.since_mark();
+
+    // watch: a live pose until a key is pressed.
+    pty.mark();
+    pty.send("mvr z=-1\r");
+    ASSERT_TRUE(pty.expect("> ")) << pty.since_mark();
+    pty.mark();
+    pty.send("watch\r");
+    ASSERT_TRUE(pty.expect("(press any key to return)")) << pty.since_mark();
+    ASSERT_TRUE(pty.expect("z=")) << pty.since_mark();
+    ASSERT_TRUE(pty.expect("psi=")) << pty.since_mark();
+    pty.drain(std::chrono::milliseconds(300));
+    const std::size_t redraws = [&] {
+      std::size_t n = 0;
+      for (auto at = pty.since_mark().find("\r\033[K"); at != std::string::npos; at = pty.since_mark().find("\r\033[K", at + 1)) ++n;
+      return n;
+    }();
+    EXPECT_GE(redraws, 2u) << "the pose line is redrawn in place";
+    pty.mark();
+    pty.send("q");
+    ASSERT_TRUE(pty.expect("watch stopped")) << pty.since_mark();
+    ASSERT_TRUE(pty.expect("> ")) << pty.since_mark();
+
+    // Ctrl-C drops the line being typed; errors are clear.
+    pty.mark();
+    pty.send("move z=");
+    pty.drain(std::chrono::milliseconds(100));
+    pty.send("\x03");
+    ASSERT_TRUE(pty.expect("sim/hexapod/m3 ")) << pty.since_mark();
+    pty.mark();
+    pty.send("move z=100\r");
+    ASSERT_TRUE(pty.expect("ERROR OUT_OF_RANGE: z = 100 mm is above the maximum 40 mm")) << pty.since_mark();
+    ASSERT_TRUE(pty.expect("47.3 mm\r\nsim/hexapod/m3 ON> ")) << pty.since_mark();
+
+    // Ctrl-D at an empty prompt ends the session.
+    pty.send("\x04");
+    EXPECT_EQ(pty.wait(std::chrono::milliseconds(15000)), std::optional<int>(0)) << pty.output();
+  }
+  // The history outlives the session: the up arrow brings back the last line.
+  const std::string saved = read_text(history);
+  EXPECT_NE(saved.find("read"), std::string::npos) << saved;
+  EXPECT_NE(saved.find("watch"), std::string::npos) << saved;
+  PtyProgram again(console(), args, d.dir);
+  ASSERT_TRUE(again.expect("ON> ")) << again.output();
+  again.mark();
+  again.send("\033[A");
+  ASSERT_TRUE(again.expect("move z=100")) << again.since_mark();
+  again.send("\025quit\r");
+  EXPECT_EQ(again.wait(std::chrono::milliseconds(15000)), std::optional<int>(0)) << again.output();
+}
+
+}  // namespace
+}  // namespace hexapod::test
