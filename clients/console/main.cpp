@@ -36,6 +36,7 @@ using Clock = std::chrono::steady_clock;
 constexpr int kExitOk = 0;
 constexpr int kExitCommandFailed = 1;
 constexpr int kExitUsage = 2;
+constexpr double kKeepAliveS = 5;  // s between pings of an idle interactive session
 
 const std::vector<std::string> kPose = {"x", "y", "z", "theta", "phi", "psi"};
 const std::vector<std::string> kVerbs = {"help",  "read", "write", "move",  "mvr",     "check", "stop",   "abort",
@@ -519,9 +520,16 @@ int Console::run_interactive() {
                                       [this](const std::string& before, const std::string& word) { return complete(before, word); });
   std::string shown_prompt = prompt();
   editor.start(shown_prompt);
+  auto last_request = Clock::now();
   for (;;) {
     pollfd fds[2] = {{STDIN_FILENO, POLLIN, 0}, {connection_.fd(), POLLIN, 0}};
     const int ready = ::poll(fds, connection_.fd() >= 0 ? 2 : 1, 500);
+    // A person reading the screen is not an idle client: keep the daemon's idle timeout away.
+    if (connection_.connected() && seconds_since(last_request) > kKeepAliveS) {
+      connection_.request(Json{{"op", "ping"}}, options_.timeout_s);
+      last_request = Clock::now();
+      take_events();
+    }
     if (g_interrupted.exchange(false)) {
       // Ctrl-C at the prompt drops the line being typed, as in a shell.
       editor.stop();
@@ -555,6 +563,7 @@ int Console::run_interactive() {
     }
     editor.remember(line);
     const Outcome outcome = execute(line);
+    last_request = Clock::now();
     std::cout.flush();
     if (outcome == Outcome::quit) break;
     if (connection_.connected()) {
