@@ -1,0 +1,112 @@
+// Fuzz target: the JSON request decoder (protocol/json_codec.hpp), fed what a client
+// may send on a connection. The bytes are split into lines as the server does, and
+// each line is decoded and answered the way a session answers it.
+//
+// Invariants beyond "no crash, no leak, no undefined behaviour":
+// - a decoded request satisfies what the dispatcher relies on (op and verb agree,
+//   required fields present, subscription parameters inside their ranges);
+// - a refusal is BAD_REQUEST or INVALID_VALUE with a description;
+// - the reply is one line of valid JSON that echoes the request's id and says
+//   ok exactly when decoding succeeded;
+// - decode_line (the server's entry point) agrees with decode_json on JSON lines.
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "fuzz_check.hpp"
+#include "hexapod/protocol/json_codec.hpp"
+#include "hexapod/protocol/request.hpp"
+
+namespace {
+
+using hexapod::protocol::Decoded;
+using hexapod::protocol::EventKind;
+using hexapod::protocol::Json;
+using hexapod::protocol::Op;
+using hexapod::protocol::Request;
+namespace reason = hexapod::dev::reason;
+
+bool finite_non_negative(const std::optional<double>& value) {
+  return !value || (std::isfinite(*value) && *value >= 0);
+}
+
+void check_request(const Request& r) {
+  FUZZ_CHECK(r.form == hexapod::protocol::Form::Json, "a JSON line decoded into a text request");
+  const auto op = hexapod::protocol::op_from_string(r.verb);
+  FUZZ_CHECK(op && *op == r.op, "verb '" + r.verb + "' does not name op " + hexapod::protocol::to_string(r.op));
+  for (const auto& name : r.attrs) FUZZ_CHECK(!name.empty(), "an empty attribute name was accepted");
+  switch (r.op) {
+    case Op::Write:
+      FUZZ_CHECK(!r.attr.empty(), "write without an attribute name");
+      break;
+    case Op::Command:
+      FUZZ_CHECK(!r.name.empty(), "command without a name");
+      break;
+    case Op::Subscribe:
+      FUZZ_CHECK(!r.attrs.empty(), "subscribe without attributes");
+      FUZZ_CHECK(r.subscription.period >= 0.001 && r.subscription.period <= 3600,
+                 "period " + std::to_string(r.subscription.period) + " outside [0.001, 3600]");
+      FUZZ_CHECK(finite_non_negative(r.subscription.abs_change), "abs_change not finite or negative");
+      FUZZ_CHECK(finite_non_negative(r.subscription.rel_change), "rel_change not finite or negative");
+      FUZZ_CHECK(r.subscription.kind == EventKind::Change || r.subscription.kind == EventKind::Periodic,
+                 "unknown event kind");
+      break;
+    case Op::Unsubscribe:
+      FUZZ_CHECK(r.all || r.sub > 0, "unsubscribe with neither all nor a subscription id");
+      break;
+    case Op::Select:
+      FUZZ_CHECK(!r.device.empty(), "select without a device");
+      break;
+    default:
+      break;
+  }
+}
+
+void check_line(std::string_view line) {
+  const Decoded decoded = hexapod::protocol::decode_json(line);
+  if (decoded.ok()) {
+    check_request(decoded.request);
+  } else {
+    const auto& error = *decoded.error;
+    FUZZ_CHECK(error.reason == reason::kBadRequest || error.reason == reason::kInvalidValue,
+               "unexpected reason " + error.reason);
+    FUZZ_CHECK(!error.desc.empty(), "a refusal without a description");
+  }
+
+  // The reply a session sends back: one line, valid JSON, the id echoed.
+  const auto reply = decoded.ok() ? hexapod::protocol::ok_reply(decoded.request)
+                                  : hexapod::protocol::error_reply(decoded.request, *decoded.error);
+  const std::string bytes = hexapod::protocol::encode_reply(decoded.request, reply);
+  FUZZ_CHECK(!bytes.empty() && bytes.back() == '\n', "the reply does not end its line");
+  FUZZ_CHECK(hexapod::fuzz::count_char(bytes, '\n') == 1, "the reply spans several lines: " + bytes);
+  const Json parsed = Json::parse(bytes.begin(), bytes.end() - 1, nullptr, false);
+  FUZZ_CHECK(!parsed.is_discarded() && parsed.is_object(), "the reply is not a JSON object: " + bytes);
+  FUZZ_CHECK(parsed.contains("id") && parsed["id"] == decoded.request.id, "the reply does not echo the id: " + bytes);
+  FUZZ_CHECK(parsed.contains("ok") && parsed["ok"] == decoded.ok(), "the reply's ok is wrong: " + bytes);
+  if (!decoded.ok()) {
+    FUZZ_CHECK(parsed.contains("error") && parsed["error"].is_object() &&
+                   parsed["error"].value("reason", std::string()) == decoded.error->reason &&
+                   !parsed["error"].value("desc", std::string()).empty(),
+               "the error reply lost its reason or description: " + bytes);
+  }
+
+  // The server's entry point routes a line that starts with '{' to the same decoder.
+  std::string_view trimmed = line;
+  if (!trimmed.empty() && trimmed.back() == '\r') trimmed.remove_suffix(1);
+  const auto first = trimmed.find_first_not_of(" \t");
+  if (first != std::string_view::npos && trimmed[first] == '{') {
+    const Decoded routed = hexapod::protocol::decode_line(line);
+    const Decoded direct = hexapod::protocol::decode_json(trimmed);
+    FUZZ_CHECK(routed.ok() == direct.ok() && routed.request.op == direct.request.op &&
+                   (routed.ok() || routed.error->reason == direct.error->reason),
+               "decode_line and decode_json disagree");
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  for (std::string_view line : hexapod::fuzz::split_lines(hexapod::fuzz::as_text(data, size))) check_line(line);
+  return 0;
+}
