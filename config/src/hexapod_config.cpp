@@ -165,9 +165,10 @@ LoadResult parse_hexapod_config_text(const std::string& text) {
   json document;
   try {
     document = json::parse(text);
-  } catch (const json::parse_error& e) {
-    // nlohmann's message reads "[json.exception.parse_error.101] parse error at line
-    // 3, column 1: ..."; keep the part after the bracketed id.
+  } catch (const json::exception& e) {
+    // Not only parse_error: a number beyond the double range ("1e999") throws
+    // out_of_range.406. nlohmann's message reads "[json.exception.parse_error.101]
+    // parse error at line 3, column 1: ..."; keep the part after the bracketed id.
     std::string message = e.what();
     if (const auto end = message.find("] "); message.starts_with("[json.exception") && end != std::string::npos)
       message.erase(0, end + 2);
