@@ -40,8 +40,11 @@ Estimate Estimator::update(const LegReadings& legs, double wall_time) {
   constexpr double kSmoothing = 0.01;
   stats_.mean_solve_seconds += kSmoothing * (seconds - stats_.mean_solve_seconds);
   if (last_wall_time_ > 0 && wall_time > last_wall_time_) {
-    const double rate = 1.0 / (wall_time - last_wall_time_);
-    stats_.rate_hz = stats_.rate_hz == 0 ? rate : stats_.rate_hz + kSmoothing * (rate - stats_.rate_hz);
+    // The mean of the periods, not of their reciprocals (which a late sample or two
+    // would not pull down, and an early one would inflate).
+    const double period = wall_time - last_wall_time_;
+    mean_period_ = mean_period_ == 0 ? period : mean_period_ + kSmoothing * (period - mean_period_);
+    stats_.rate_hz = 1.0 / mean_period_;
   }
   last_wall_time_ = wall_time;
   return e;

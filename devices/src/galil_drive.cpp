@@ -259,8 +259,13 @@ DriveResult GalilDrive::read(LegReadings& out) {
 }
 
 DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
-  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command descriptions).
+  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command
+  // descriptions), with EP ahead of the master's EM for TC 103.
   if (auto s = send("EAM"); !s.ok()) return s;
+  // EM of the master may not exceed 256 x EP (TC 103), whichever of the two is set
+  // first: clear the previous cam's cycle, set the interval, then the new cycle.
+  if (auto s = send("EMM=0"); !s.ok()) return s;
+  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
   // The master's cycle is the table's span and each slave's change per cycle its
   // travel, so that a master at the end of its cycle leaves the slaves at the end of
   // the table (a slave cycle of 0 would send them back to ET[0]).
@@ -271,7 +276,6 @@ DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
                                 last[3] - first[3], last[4] - first[4], last[5] - first[5]));
       !s.ok())
     return s;
-  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
   for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
     const auto& p = cam.motor_steps[k];
     if (auto s = send(fmt::format("ET[{}]={},{},{},{},{},{}", k, p[0], p[1], p[2], p[3], p[4], p[5])); !s.ok()) return s;

@@ -44,6 +44,7 @@ class Estimator {
   kin::Pose seed_;
   EstimatorStats stats_;
   double last_wall_time_ = 0;
+  double mean_period_ = 0;  // s, exponential mean of the sampling period
 };
 
 }  // namespace hexapod::dev
