@@ -272,64 +272,56 @@ DriveResult SimDrive::execute(const motion::MovePlan& plan) {
   return drive_ok();
 }
 
-DriveResult SimDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
+DriveResult SimDrive::begin_legs(const char* what,
+                                 const std::function<std::optional<sim::Status>(sim::Controller&, int)>& setup) {
   std::lock_guard lock(mutex_);
   catch_up();
   sim::Controller& c = *controller_;
   if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
-  const double steps_per_mm = config_.legs.motor_steps_per_mm;
   sim::AxisMask axes = 0;
   for (int i = 0; i < 6; ++i) {
+    const std::optional<sim::Status> s = setup(c, i);
+    if (!s) continue;
+    if (!s->ok()) return status(*s, what);
+    axes |= sim::axis_bit(i);
+  }
+  return axes == 0 ? drive_ok() : status(c.begin(axes), what);
+}
+
+DriveResult SimDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
+  const double steps_per_mm = config_.legs.motor_steps_per_mm;
+  return begin_legs("leg move", [&](sim::Controller& c, int i) -> std::optional<sim::Status> {
     const double encoder_mm = static_cast<double>(c.axis(i).encoder_counts) / config_.legs.encoder_counts_per_mm;
     // Closed on the encoder: the motor travels what the leg still lacks.
     const std::int64_t steps = round_steps((target_deltas[i] - encoder_mm) * steps_per_mm);
-    if (steps == 0) continue;
+    if (steps == 0) return std::nullopt;
     sim::Status s = c.set_speed(i, speed * steps_per_mm);
     if (s.ok()) s = c.set_acceleration(i, acceleration * steps_per_mm);
     if (s.ok()) s = c.set_deceleration(i, acceleration * steps_per_mm);
     if (s.ok()) s = c.position_relative(i, steps);
-    if (!s.ok()) return status(s, "leg move");
-    axes |= sim::axis_bit(i);
-  }
-  if (axes == 0) return drive_ok();
-  return status(c.begin(axes), "leg move");
+    return s;
+  });
 }
 
 DriveResult SimDrive::jog(const LegVector& speeds) {
-  std::lock_guard lock(mutex_);
-  catch_up();
-  sim::Controller& c = *controller_;
-  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
-  sim::AxisMask axes = 0;
-  for (int i = 0; i < 6; ++i) {
-    if (speeds[i] == 0) continue;
+  return begin_legs("jog", [&](sim::Controller& c, int i) -> std::optional<sim::Status> {
+    if (speeds[i] == 0) return std::nullopt;
     sim::Status s = c.set_acceleration(i, config_.legs.max_acceleration * steps_per_mm);
     if (s.ok()) s = c.set_deceleration(i, config_.legs.max_acceleration * steps_per_mm);
     if (s.ok()) s = c.jog(i, speeds[i] * steps_per_mm);
-    if (!s.ok()) return status(s, "jog");
-    axes |= sim::axis_bit(i);
-  }
-  if (axes == 0) return drive_ok();
-  return status(c.begin(axes), "jog");
+    return s;
+  });
 }
 
 DriveResult SimDrive::find_index(const std::array<bool, 6>& legs, double speed) {
-  std::lock_guard lock(mutex_);
-  catch_up();
-  sim::Controller& c = *controller_;
-  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
-  sim::AxisMask axes = 0;
-  for (int i = 0; i < 6; ++i) {
-    if (!legs[static_cast<std::size_t>(i)]) continue;
+  return begin_legs("find index", [&](sim::Controller& c, int i) -> std::optional<sim::Status> {
+    if (!legs[static_cast<std::size_t>(i)]) return std::nullopt;
     sim::Status s = c.set_jog_speed(i, speed * steps_per_mm);
     if (s.ok()) s = c.find_index(i);
-    if (!s.ok()) return status(s, "find index");
-    axes |= sim::axis_bit(i);
-  }
-  if (axes == 0) return drive_ok();
-  return status(c.begin(axes), "find index");
+    return s;
+  });
 }
 
 DriveResult SimDrive::define_position(const LegVector& deltas) {

@@ -52,6 +52,10 @@ class SimDrive final : public Drive {
   void catch_up();  // advance the controller to the clock, stepping any running sequence
   void step_sequence();
   DriveResult status(sim::Status s, const char* what) const;
+  // The shape of every independent leg motion: `setup` prepares leg i (nothing: the
+  // leg stays), then the prepared legs begin together.
+  DriveResult begin_legs(const char* what,
+                         const std::function<std::optional<sim::Status>(sim::Controller&, int)>& setup);
 
   const config::HexapodConfig& config_;
   SimDriveSpec spec_;
