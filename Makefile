@@ -6,7 +6,7 @@ JOBS ?= $(shell nproc)
 CONFIG ?= config/m3.json
 ARGS ?=
 
-.PHONY: all deps configure build asan test test-fast test-asan run bench clean
+.PHONY: all deps configure build asan test test-fast test-fuzz run bench clean
 
 all: build
 
@@ -28,11 +28,17 @@ build: deps $(BUILD_DIR)/CMakeCache.txt
 asan: deps $(ASAN_DIR)/CMakeCache.txt
 	@cmake --build $(ASAN_DIR) -j $(JOBS)
 
-# Every test twice: the release build, then the address+undefined sanitizer build.
+# Every test twice: the release build, then the address+undefined sanitizer build;
+# then each libFuzzer target for a bounded time (clang, fuzz/run-bounded.sh).
+FUZZ_SECONDS ?= 10
 test: build asan
 	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS) --timeout 600
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(ASAN_DIR) --output-on-failure -j $(JOBS) --timeout 900
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_JOBS=$(JOBS) fuzz/run-bounded.sh
+
+test-fuzz: deps
+	@FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_JOBS=$(JOBS) fuzz/run-bounded.sh
 
 test-fast: build
 	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS)
@@ -53,4 +59,4 @@ bench: deps $(BUILD_DIR)/CMakeCache.txt
 	@echo "== daemon"; $(BUILD_DIR)/bench/daemon_bench
 
 clean:
-	rm -rf $(BUILD_DIR) $(ASAN_DIR)
+	rm -rf $(BUILD_DIR) $(ASAN_DIR) build-fuzz
