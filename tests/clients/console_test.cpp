@@ -4,7 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
-#include <regex>
+#include <cctype>
+#include <cmath>
 
 #include "../integration/daemon_fixture.hpp"
 #include "client_support.hpp"
@@ -19,12 +20,34 @@ std::string console() { return client_path("hexapod-console"); }
 
 std::vector<std::string> base_args(const Daemon& d) { return {"--port", std::to_string(d.port), "--no-history"}; }
 
-// "z = 0.200001 mm VALID" -> 0.200001
+// "z = 0.200001 mm VALID" -> 0.200001, from the first line that starts with "z = ".
 std::optional<double> value_line(const std::string& out, const std::string& attr) {
-  const std::regex pattern("(^|\\n)" + attr + " = (-?[0-9.e+-]+) ");
-  std::smatch m;
-  if (!std::regex_search(out, m, pattern)) return std::nullopt;
-  return std::stod(m[2].str());
+  const std::string key = attr + " = ";
+  for (std::size_t at = 0; (at = out.find(key, at)) != std::string::npos; at += key.size()) {
+    if (at != 0 && out[at - 1] != '\n') continue;
+    return std::strtod(out.c_str() + at + key.size(), nullptr);
+  }
+  return std::nullopt;
+}
+
+// Text with every decimal number replaced by '#', and the numbers apart.
+std::string without_numbers(const std::string& text, std::vector<double>& numbers) {
+  std::string shape;
+  for (std::size_t i = 0; i < text.size();) {
+    std::size_t j = i + (text[i] == '-' ? 1 : 0);
+    std::size_t k = j;
+    while (k < text.size() && std::isdigit(static_cast<unsigned char>(text[k]))) ++k;
+    if (k > j && k + 1 < text.size() && text[k] == '.' && std::isdigit(static_cast<unsigned char>(text[k + 1]))) {
+      ++k;
+      while (k < text.size() && std::isdigit(static_cast<unsigned char>(text[k]))) ++k;
+      numbers.push_back(std::strtod(text.c_str() + i, nullptr));
+      shape += '#';
+      i = k;
+    } else {
+      shape += text[i++];
+    }
+  }
+  return shape;
 }
 
 TEST(Console, RunsAScriptFileAndWaitsForTheMove) {
@@ -50,9 +73,11 @@ TEST(Console, RunsAScriptFileAndWaitsForTheMove) {
   const auto lines = lines_of(run.out);
   ASSERT_GE(lines.size(), 8u) << run.out;
   EXPECT_EQ(lines[0], "ON");
-  EXPECT_EQ(lines[1].front(), '{');  // the plan, as the daemon's console prints it
+  EXPECT_EQ(lines[1].rfind("OK moving to (", 0), 0u) << lines[1];  // the plan's sentence, as the console prints it
   EXPECT_EQ(lines[2], "ON");         // wait
-  EXPECT_TRUE(std::regex_match(lines[3], std::regex("z = 0\\.[0-9]{6} mm VALID"))) << lines[3];
+  EXPECT_EQ(lines[3].size(), std::string("z = 0.200000 mm VALID").size()) << lines[3];
+  EXPECT_EQ(lines[3].rfind("z = 0.", 0), 0u) << lines[3];
+  EXPECT_EQ(lines[3].substr(lines[3].size() - 9), " mm VALID") << lines[3];
   EXPECT_NEAR(std::stod(lines[3].substr(4)), 0.2, kStaticLinear);
   EXPECT_NEAR(std::stod(lines[4].substr(4)), -0.1, kStaticLinear);
   EXPECT_EQ(lines[5].rfind("move complete", 0), 0u) << lines[5];
@@ -108,12 +133,8 @@ TEST(Console, ReadsStandardInputAndCommandOptions) {
 
 // The same text, numbers allowed to differ by 1e-5 (a reading at rest may move by an encoder count).
 bool same_text(const std::string& a, const std::string& b) {
-  const std::regex number("-?[0-9]+\\.[0-9]+");
-  if (std::regex_replace(a, number, "#") != std::regex_replace(b, number, "#")) return false;
   std::vector<double> x, y;
-  for (auto it = std::sregex_iterator(a.begin(), a.end(), number); it != std::sregex_iterator(); ++it) x.push_back(std::stod(it->str()));
-  for (auto it = std::sregex_iterator(b.begin(), b.end(), number); it != std::sregex_iterator(); ++it) y.push_back(std::stod(it->str()));
-  if (x.size() != y.size()) return false;
+  if (without_numbers(a, x) != without_numbers(b, y) || x.size() != y.size()) return false;
   for (std::size_t i = 0; i < x.size(); ++i)
     if (std::abs(x[i] - y[i]) > 1e-5) return false;
   return true;
