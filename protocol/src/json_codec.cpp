@@ -155,10 +155,33 @@ OrderedJson error_json(const Error& error) { return OrderedJson{{"reason", error
 std::string dump_json(const OrderedJson& value) { return value.dump(-1, ' ', false, OrderedJson::error_handler_t::replace); }
 std::string dump_json(const Json& value) { return value.dump(-1, ' ', false, Json::error_handler_t::replace); }
 
+bool json_nesting_exceeds(std::string_view text, int max_depth) {
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') ++i;  // the escaped character cannot end the string
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > max_depth) return true;
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return false;
+}
+
 Decoded decode_json(std::string_view line) {
   Decoded decoded;
   Request& request = decoded.request;
   request.form = Form::Json;
+  if (json_nesting_exceeds(line)) {
+    decoded.error = bad(fmt::format("JSON nested deeper than {} levels", kMaxJsonDepth));
+    return decoded;
+  }
   Json root;
   try {
     root = Json::parse(line.begin(), line.end());

@@ -139,6 +139,8 @@ dev::Result<Json> parse_text_value(std::string_view text) {
   if (text.empty()) return Error{reason::kBadRequest, "a value is missing"};
   if (is_non_finite_word(text))
     return Error{reason::kInvalidValue, fmt::format("'{}' is not a finite number", text)};
+  if (json_nesting_exceeds(text))
+    return Error{reason::kInvalidValue, fmt::format("the value is nested deeper than {} levels", kMaxJsonDepth)};
   double number = 0;
   switch (parse_number(text, number)) {
     case NumberParse::Finite: {

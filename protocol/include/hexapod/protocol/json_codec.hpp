@@ -12,6 +12,15 @@
 
 namespace hexapod::protocol {
 
+// Arrays and objects nested deeper than this are refused before parsing: nlohmann
+// copies and serializes recursively, so one line of 100000 '[' overflowed the stack
+// (found by fuzz/json_request_fuzz.cpp). Requests need a few levels.
+inline constexpr int kMaxJsonDepth = 100;
+
+// True when `text` nests arrays and objects deeper than `max_depth` (brackets inside
+// strings do not count). Linear, allocates nothing.
+bool json_nesting_exceeds(std::string_view text, int max_depth = kMaxJsonDepth);
+
 // Decodes one JSON request line. Malformed JSON, a missing or unknown op and
 // fields of the wrong type give a BAD_REQUEST error whose desc names the field.
 // Unknown fields are ignored so that clients may send newer requests.
