@@ -8,7 +8,9 @@
 // - a refusal is BAD_REQUEST or INVALID_VALUE with a description;
 // - the reply is one line of valid JSON that echoes the request's id and says
 //   ok exactly when decoding succeeded;
-// - decode_line (the server's entry point) agrees with decode_json on JSON lines.
+// - decode_line (the server's entry point) agrees with decode_json on JSON lines;
+// - a line nested deeper than kMaxJsonDepth is refused (deeper ones overflowed the
+//   stack in nlohmann's recursive copy and dump).
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -65,6 +67,8 @@ void check_request(const Request& r) {
 
 void check_line(std::string_view line) {
   const Decoded decoded = hexapod::protocol::decode_json(line);
+  if (hexapod::protocol::json_nesting_exceeds(line))
+    FUZZ_CHECK(!decoded.ok(), "a line nested deeper than kMaxJsonDepth was accepted");
   if (decoded.ok()) {
     check_request(decoded.request);
   } else {
