@@ -371,9 +371,17 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
                                 a.corrections, leg_worst(leg_error) * 1e3, axis_error_text(axis, pose_error[axis])));
       if (e.legs.time - a.settle_start > options_.settle_timeout_s)
         return fail(fmt::format("not inside the static thresholds {:.1f} s after the plan ended", options_.settle_timeout_s));
-      const DriveResult r = drive_.move_legs(target_legs, a.speed, a.acceleration);
+      // A correction that turns a leg round first crosses what is left of its lash,
+      // or the nut would not move at all.
+      LegVector command = target_legs;
+      for (int i = 0; i < 6; ++i) {
+        const double d = target_legs[i] - e.legs.encoder[i];
+        if (std::isnan(band_[i]) || std::abs(d) < 0.5 / config_.legs.encoder_counts_per_mm) continue;
+        command[i] += d > 0 ? config_.legs.backlash[i] - band_[i] : -band_[i];
+      }
+      const DriveResult r = drive_.move_legs(command, a.speed, a.acceleration);
       if (!r.ok()) return fail("a correction move was refused: " + r.message);
-      note_directions(target_legs - e.legs.encoder);
+      note_directions(command - e.legs.encoder);
       ++a.corrections;
       ++counters_.corrections;
       spdlog::debug("{}: correction {}: leg error {:.3f} um", options_.name, a.corrections, leg_worst(leg_error) * 1e3);

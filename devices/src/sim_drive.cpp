@@ -205,7 +205,17 @@ DriveResult SimDrive::configure(const config::HexapodConfig&) {
 DriveResult SimDrive::activate() {
   std::lock_guard lock(mutex_);
   catch_up();
-  return status(controller_->servo_here(kLegAxes), "motors on");
+  sim::Controller& c = *controller_;
+  // A motor that off-on-error turned off (a stall) would trip again at once: its
+  // step reference goes back to where the encoder says the leg is first.
+  for (int i = 0; i < 6; ++i) {
+    const sim::AxisStatus a = c.axis(i);
+    if (!a.motor_off) continue;
+    const double mm = static_cast<double>(a.encoder_counts) / config_.legs.encoder_counts_per_mm;
+    if (auto s = c.define_position(i, round_steps(mm * config_.legs.motor_steps_per_mm)); !s.ok())
+      return status(s, "motors on");
+  }
+  return status(c.servo_here(kLegAxes), "motors on");
 }
 
 DriveResult SimDrive::deactivate() {
