@@ -143,7 +143,15 @@ std::optional<double> MoveSupervisor::estimate_duration(const kin::Pose& from, c
 
 Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
   Active& a = *active_;
-  auto p = plan::make(config_, {.from = now.pose, .to = target, .pivot = a.pivot, .speed = a.speed,
+  // A platform that ended a hair past an axis limit (inside the static threshold) must
+  // not be stuck there: the plan starts from the limit, the closed loop absorbs the rest.
+  kin::PoseVector start = now.pose.vector();
+  for (int ax = 0; ax < 6; ++ax) {
+    const auto& range = config_.workspace.axes[ax];
+    if (start[ax] > range.max && start[ax] - range.max <= static_.pose[ax]) start[ax] = range.max;
+    if (start[ax] < range.min && range.min - start[ax] <= static_.pose[ax]) start[ax] = range.min;
+  }
+  auto p = plan::make(config_, {.from = kin::Pose::from_vector(start), .to = target, .pivot = a.pivot, .speed = a.speed,
                                 .acceleration = a.acceleration, .last_direction = last_direction_, .band = band_,
                                 .motor_steps = now.legs.motor_steps});
   if (!p) return p.error();
