@@ -145,13 +145,13 @@ Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& t
   Active& a = *active_;
   // A platform that ended a hair past an axis limit (inside the static threshold) must
   // not be stuck there: the plan starts from the limit, the closed loop absorbs the rest.
-  kin::PoseVector start = now.pose.vector();
+  kin::PoseVector from = now.pose.vector();
   for (int ax = 0; ax < 6; ++ax) {
     const auto& range = config_.workspace.axes[ax];
-    if (start[ax] > range.max && start[ax] - range.max <= static_.pose[ax]) start[ax] = range.max;
-    if (start[ax] < range.min && range.min - start[ax] <= static_.pose[ax]) start[ax] = range.min;
+    if (from[ax] > range.max && from[ax] - range.max <= static_.pose[ax]) from[ax] = range.max;
+    if (from[ax] < range.min && range.min - from[ax] <= static_.pose[ax]) from[ax] = range.min;
   }
-  auto p = plan::make(config_, {.from = kin::Pose::from_vector(start), .to = target, .pivot = a.pivot, .speed = a.speed,
+  auto p = plan::make(config_, {.from = kin::Pose::from_vector(from), .to = target, .pivot = a.pivot, .speed = a.speed,
                                 .acceleration = a.acceleration, .last_direction = last_direction_, .band = band_,
                                 .motor_steps = now.legs.motor_steps});
   if (!p) return p.error();
