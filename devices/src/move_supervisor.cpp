@@ -298,6 +298,10 @@ SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
   return {};
 }
 
+double MoveSupervisor::plan_clock(const Estimate& e) const {
+  return e.legs.plan_time ? *e.legs.plan_time : e.legs.time - active_->start_time;
+}
+
 SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
   Active& a = *active_;
   if (phase_ == Phase::stopping) {
@@ -318,7 +322,7 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
     return fail(std::string("forward kinematics failed during the move (") + std::string(kin::to_string(e.status)) +
                 "): the pose is unknown, motion stopped. Check the encoders, then Init");
   }
-  const double t = e.legs.plan_time ? *e.legs.plan_time : e.legs.time - a.start_time;
+  const double t = plan_clock(e);
   switch (phase_) {
     case Phase::executing: {
       const LegVector leg_error = e.legs.encoder - plan::reference_legs(*a.plan, t);
@@ -508,8 +512,7 @@ SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
       return {};
     }
     case HomingStep::move_home: {
-      const double t = e.legs.time - a.start_time;
-      if (t < plan::duration(*a.plan) || e.legs.any_moving()) return {};
+      if (plan_clock(e) < plan::duration(*a.plan) || e.legs.any_moving()) return {};
       // Hand over to the ordinary settling so that home ends inside the static thresholds.
       phase_ = Phase::settling;
       homing_step_ = HomingStep::none;
@@ -556,7 +559,7 @@ void MoveSupervisor::note_plan(const motion::MovePlan& plan) {
 
 LegVector MoveSupervisor::leg_errors(const Estimate& e, const kin::Pose& set_pose, const kin::Vec3& pivot) const {
   if (active_ && active_->plan && phase_ == Phase::executing)
-    return e.legs.encoder - plan::reference_legs(*active_->plan, e.legs.time - active_->start_time);
+    return e.legs.encoder - plan::reference_legs(*active_->plan, plan_clock(e));
   return e.legs.encoder - kin::leg_deltas(config_.geometry, set_pose, pivot);
 }
 

@@ -130,6 +130,7 @@ void SimDrive::step_sequence() {
     }
     s.stage = Sequence::Stage::cam;
     s.cam_index = k;
+    plan_clock_ = PlanClock{c.time(), cm.start_time_s};
   };
   auto end_cam = [&] {
     // EQ takes effect when the master reaches the given position: where it stands now.
@@ -155,6 +156,7 @@ void SimDrive::step_sequence() {
       top_up_pvt();
       (void)c.pvt_begin(kLegAxes);
       s.stage = Sequence::Stage::pvt;
+      plan_clock_ = PlanClock{c.time(), s.plan.pvt.start_time_s};
     } else if (!s.plan.cam_moves.empty()) {
       start_cam(0);
     } else {
@@ -222,6 +224,7 @@ DriveResult SimDrive::deactivate() {
   std::lock_guard lock(mutex_);
   catch_up();
   sequence_.reset();
+  plan_clock_.reset();
   return status(controller_->motor_off(kLegAxes), "motors off");
 }
 
@@ -230,6 +233,8 @@ DriveResult SimDrive::read(LegReadings& out) {
   catch_up();
   const sim::Controller& c = *controller_;
   out.time = c.time();
+  out.plan_time.reset();
+  if (plan_clock_) out.plan_time = plan_clock_->stage_plan_time + (c.time() - plan_clock_->stage_started);
   for (int i = 0; i < 6; ++i) {
     const sim::AxisStatus a = c.axis(i);
     const auto k = static_cast<std::size_t>(i);
@@ -252,9 +257,11 @@ DriveResult SimDrive::execute(const motion::MovePlan& plan) {
   catch_up();
   sim::Controller& c = *controller_;
   if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  plan_clock_.reset();
   if (plan.null_move()) return drive_ok();
   sequence_ = std::make_unique<Sequence>();
   sequence_->plan = plan;
+  plan_clock_ = PlanClock{c.time(), 0.0};
   const motion::TakeUp& t = plan.take_up;
   sim::AxisMask take_up_axes = 0;
   for (int i = 0; i < 6; ++i) {
@@ -288,6 +295,7 @@ DriveResult SimDrive::begin_legs(const char* what,
   catch_up();
   sim::Controller& c = *controller_;
   if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  plan_clock_.reset();
   sim::AxisMask axes = 0;
   for (int i = 0; i < 6; ++i) {
     const std::optional<sim::Status> s = setup(c, i);

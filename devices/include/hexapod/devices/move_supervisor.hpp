@@ -109,6 +109,8 @@ class MoveSupervisor {
  private:
   struct Active;
   SupervisorOutcome step_motion(const Estimate& e);
+  // Time into the running plan (s): the drive's own account when it gives one.
+  double plan_clock(const Estimate& e) const;
   SupervisorOutcome step_homing(const Estimate& e);
   SupervisorOutcome fail(const std::string& why);
   SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);

@@ -63,6 +63,14 @@ class SimDrive final : public Drive {
   mutable std::mutex mutex_;
   std::unique_ptr<sim::Controller> controller_;
   std::unique_ptr<Sequence> sequence_;
+  // The last planned move's own clock (LegReadings::plan_time): the plan time at
+  // which its present stage began, and the simulated time it began at. Kept after
+  // the move ends, so that the plan is seen to finish when the legs do.
+  struct PlanClock {
+    double stage_started = 0;    // s, simulated time
+    double stage_plan_time = 0;  // s, from the start of the plan
+  };
+  std::optional<PlanClock> plan_clock_;
   bool positions_known_ = false;
 };
 
