@@ -14,6 +14,11 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "" FORCE)
 option(HEXAPOD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(HEXAPOD_BUILD_BENCH "Build the benchmarks (make bench turns this on)" OFF)
 option(HEXAPOD_BUILD_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+# Each target's sources compiled as one translation unit: the heavy headers (Eigen,
+# nlohmann/json, Asio, spdlog, CLI11) are parsed once per target, which halves a
+# clean build. Turn it off to check that every file includes what it uses.
+option(HEXAPOD_UNITY_BUILD "Compile each target's sources together (faster clean builds)" ON)
+set(CMAKE_UNITY_BUILD ${HEXAPOD_UNITY_BUILD})
 
 add_compile_options(-Wall -Wextra)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)

@@ -1,4 +1,5 @@
 #include "hexapod/protocol/json_codec.hpp"
+#include "bad_request.hpp"
 
 #include <cmath>
 #include <fmt/format.h>
@@ -26,8 +27,6 @@ const char* type_name(const Json& value) {
   }
 }
 
-Error bad(std::string desc) { return Error{reason::kBadRequest, std::move(desc)}; }
-
 // nlohmann's messages start with "[json.exception.parse_error.101] "; people need the rest.
 std::string without_exception_tag(const std::string& what) {
   const auto close = what.find("] ");
@@ -38,12 +37,12 @@ std::string without_exception_tag(const std::string& what) {
 std::optional<Error> read_string(const Json& root, const char* key, std::string& out, bool required) {
   const auto it = root.find(key);
   if (it == root.end() || (it->is_null() && !required)) {
-    if (required) return bad(fmt::format("\"{}\" is required", key));
+    if (required) return bad_request(fmt::format("\"{}\" is required", key));
     return std::nullopt;
   }
-  if (!it->is_string()) return bad(fmt::format("\"{}\" must be a string (got {})", key, type_name(*it)));
+  if (!it->is_string()) return bad_request(fmt::format("\"{}\" must be a string (got {})", key, type_name(*it)));
   out = it->get<std::string>();
-  if (required && out.empty()) return bad(fmt::format("\"{}\" must not be empty", key));
+  if (required && out.empty()) return bad_request(fmt::format("\"{}\" must not be empty", key));
   return std::nullopt;
 }
 
@@ -51,27 +50,27 @@ std::optional<Error> read_names(const Json& root, std::vector<std::string>& out)
   const auto single = root.find("attr");
   const auto list = root.find("attrs");
   if (single != root.end() && !single->is_null()) {
-    if (!single->is_string()) return bad(fmt::format("\"attr\" must be a string (got {})", type_name(*single)));
+    if (!single->is_string()) return bad_request(fmt::format("\"attr\" must be a string (got {})", type_name(*single)));
     out.push_back(single->get<std::string>());
   }
   if (list != root.end() && !list->is_null()) {
-    if (!list->is_array()) return bad(fmt::format("\"attrs\" must be an array of strings (got {})", type_name(*list)));
+    if (!list->is_array()) return bad_request(fmt::format("\"attrs\" must be an array of strings (got {})", type_name(*list)));
     for (std::size_t i = 0; i < list->size(); ++i) {
       const Json& item = (*list)[i];
       if (!item.is_string())
-        return bad(fmt::format("\"attrs\"[{}] must be a string (got {})", i, type_name(item)));
+        return bad_request(fmt::format("\"attrs\"[{}] must be a string (got {})", i, type_name(item)));
       out.push_back(item.get<std::string>());
     }
   }
   for (const auto& name : out)
-    if (name.empty()) return bad("attribute names must not be empty");
+    if (name.empty()) return bad_request("attribute names must not be empty");
   return std::nullopt;
 }
 
 std::optional<Error> read_number(const Json& root, const char* key, std::optional<double>& out) {
   const auto it = root.find(key);
   if (it == root.end() || it->is_null()) return std::nullopt;
-  if (!it->is_number()) return bad(fmt::format("\"{}\" must be a number (got {})", key, type_name(*it)));
+  if (!it->is_number()) return bad_request(fmt::format("\"{}\" must be a number (got {})", key, type_name(*it)));
   const double value = it->get<double>();
   if (!std::isfinite(value) || value < 0)
     return Error{reason::kInvalidValue, fmt::format("\"{}\" = {} must be a finite number >= 0", key, value)};
@@ -81,7 +80,7 @@ std::optional<Error> read_number(const Json& root, const char* key, std::optiona
 
 std::optional<Error> decode_subscription(const Json& root, Request& request) {
   if (auto error = read_names(root, request.attrs)) return error;
-  if (request.attrs.empty()) return bad("subscribe needs \"attr\" or \"attrs\"");
+  if (request.attrs.empty()) return bad_request("subscribe needs \"attr\" or \"attrs\"");
   SubscriptionParams& params = request.subscription;
   const bool has_period = root.contains("period") && !root["period"].is_null();
   params.kind = has_period ? EventKind::Periodic : EventKind::Change;
@@ -92,7 +91,7 @@ std::optional<Error> decode_subscription(const Json& root, Request& request) {
   } else if (kind == "periodic") {
     params.kind = EventKind::Periodic;
   } else if (!kind.empty()) {
-    return bad(fmt::format("\"event\" must be \"change\" or \"periodic\" (got \"{}\")", kind));
+    return bad_request(fmt::format("\"event\" must be \"change\" or \"periodic\" (got \"{}\")", kind));
   }
   if (auto error = read_number(root, "abs_change", params.abs_change)) return error;
   if (auto error = read_number(root, "rel_change", params.rel_change)) return error;
@@ -114,7 +113,7 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
       return read_names(root, request.attrs);
     case Op::Write:
       if (auto error = read_string(root, "attr", request.attr, true)) return error;
-      if (!root.contains("value")) return bad("write needs \"value\"");
+      if (!root.contains("value")) return bad_request("write needs \"value\"");
       request.value = root["value"];
       return std::nullopt;
     case Op::Command: {
@@ -128,20 +127,20 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
     case Op::Unsubscribe: {
       const auto all = root.find("all");
       if (all != root.end() && !all->is_null()) {
-        if (!all->is_boolean()) return bad(fmt::format("\"all\" must be a boolean (got {})", type_name(*all)));
+        if (!all->is_boolean()) return bad_request(fmt::format("\"all\" must be a boolean (got {})", type_name(*all)));
         request.all = all->get<bool>();
       }
       const auto sub = root.find("sub");
       if (sub != root.end() && !sub->is_null()) {
         if (!sub->is_number_integer() || sub->get<std::int64_t>() <= 0)
-          return bad(fmt::format("\"sub\" must be a positive integer (got {})", dump_json(*sub)));
+          return bad_request(fmt::format("\"sub\" must be a positive integer (got {})", dump_json(*sub)));
         request.sub = sub->get<std::uint64_t>();
       }
-      if (!request.all && request.sub == 0) return bad("unsubscribe needs \"sub\" or \"all\":true");
+      if (!request.all && request.sub == 0) return bad_request("unsubscribe needs \"sub\" or \"all\":true");
       return std::nullopt;
     }
     case Op::Select:
-      if (request.device.empty()) return bad("select needs \"device\"");
+      if (request.device.empty()) return bad_request("select needs \"device\"");
       return std::nullopt;
     default:
       return std::nullopt;
@@ -179,18 +178,18 @@ Decoded decode_json(std::string_view line) {
   Request& request = decoded.request;
   request.form = Form::Json;
   if (json_nesting_exceeds(line)) {
-    decoded.error = bad(fmt::format("JSON nested deeper than {} levels", kMaxJsonDepth));
+    decoded.error = bad_request(fmt::format("JSON nested deeper than {} levels", kMaxJsonDepth));
     return decoded;
   }
   Json root;
   try {
     root = Json::parse(line.begin(), line.end());
   } catch (const Json::exception& e) {
-    decoded.error = bad("bad JSON: " + without_exception_tag(e.what()));
+    decoded.error = bad_request("bad JSON: " + without_exception_tag(e.what()));
     return decoded;
   }
   if (!root.is_object()) {
-    decoded.error = bad(fmt::format("a request must be a JSON object (got {})", type_name(root)));
+    decoded.error = bad_request(fmt::format("a request must be a JSON object (got {})", type_name(root)));
     return decoded;
   }
   if (const auto id = root.find("id"); id != root.end()) request.id = *id;
@@ -203,7 +202,7 @@ Decoded decode_json(std::string_view line) {
   if (!parsed) {
     std::string known;
     for (const auto& name : op_names()) known += (known.empty() ? "" : ", ") + name;
-    decoded.error = bad(fmt::format("unknown op \"{}\" (ops: {})", op, known));
+    decoded.error = bad_request(fmt::format("unknown op \"{}\" (ops: {})", op, known));
     return decoded;
   }
   request.op = *parsed;
@@ -212,7 +211,7 @@ Decoded decode_json(std::string_view line) {
     decoded.error = decode_fields(root, request);
   } catch (const Json::exception& e) {
     // The checks above come before every conversion; this is the last line of defence.
-    decoded.error = bad(without_exception_tag(e.what()));
+    decoded.error = bad_request(without_exception_tag(e.what()));
   }
   return decoded;
 }

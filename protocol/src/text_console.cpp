@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "hexapod/protocol/json_codec.hpp"
+#include "bad_request.hpp"
 
 namespace hexapod::protocol {
 
@@ -65,8 +66,6 @@ NumberParse parse_number(std::string_view text, double& out) {
   if (ec != std::errc()) return NumberParse::NotANumber;
   return std::isfinite(out) ? NumberParse::Finite : NumberParse::OutOfRange;
 }
-
-Error bad(std::string desc) { return Error{reason::kBadRequest, std::move(desc)}; }
 
 Decoded fail(Decoded decoded, Error error) {
   decoded.error = std::move(error);
@@ -128,7 +127,7 @@ Decoded parse_watch(Decoded decoded, std::string_view rest) {
       request.attrs.emplace_back(word);
     }
   }
-  if (request.attrs.empty()) return fail(std::move(decoded), bad(fmt::format("usage: {}", usage)));
+  if (request.attrs.empty()) return fail(std::move(decoded), bad_request(fmt::format("usage: {}", usage)));
   return decoded;
 }
 
@@ -186,12 +185,12 @@ Decoded parse_text(std::string_view line) {
     request.op = Op::Command;
     request.name = command.command;
     if (!command.takes_pairs) {
-      if (!rest.empty()) return fail(std::move(decoded), bad(fmt::format("{} takes no arguments", verb)));
+      if (!rest.empty()) return fail(std::move(decoded), bad_request(fmt::format("{} takes no arguments", verb)));
       return decoded;
     }
     const std::string usage = fmt::format("{} AXIS=VALUE... (axes x y z theta phi psi)", verb);
     const auto tokens = words(rest);
-    if (tokens.empty() && verb != "check") return fail(std::move(decoded), bad("usage: " + usage));
+    if (tokens.empty() && verb != "check") return fail(std::move(decoded), bad_request("usage: " + usage));
     auto arg = parse_pairs(tokens, usage);
     if (!arg) return fail(std::move(decoded), arg.error());
     request.arg = std::move(arg.value());
@@ -206,14 +205,14 @@ Decoded parse_text(std::string_view line) {
   } else if (verb == "write" || verb == "w") {
     request.op = Op::Write;
     request.attr = std::string(next_word(rest));
-    if (request.attr.empty() || rest.empty()) return fail(std::move(decoded), bad("usage: write ATTR VALUE"));
+    if (request.attr.empty() || rest.empty()) return fail(std::move(decoded), bad_request("usage: write ATTR VALUE"));
     auto value = parse_text_value(rest);
     if (!value) return fail(std::move(decoded), Error{value.error().reason, request.attr + " = " + value.error().desc});
     request.value = std::move(value.value());
   } else if (verb == "cmd" || verb == "command") {
     request.op = Op::Command;
     request.name = std::string(next_word(rest));
-    if (request.name.empty()) return fail(std::move(decoded), bad("usage: cmd NAME [ARG]   (ARG: JSON, a value or NAME=VALUE...)"));
+    if (request.name.empty()) return fail(std::move(decoded), bad_request("usage: cmd NAME [ARG]   (ARG: JSON, a value or NAME=VALUE...)"));
     if (!rest.empty()) {
       const auto tokens = words(rest);
       const bool pairs = rest.front() != '{' && rest.front() != '[' && rest.front() != '"' &&
@@ -240,7 +239,7 @@ Decoded parse_text(std::string_view line) {
   } else if (verb == "device") {
     request.op = Op::Select;
     request.device = std::string(next_word(rest));
-    if (!rest.empty()) return fail(std::move(decoded), bad("usage: device [NAME]"));
+    if (!rest.empty()) return fail(std::move(decoded), bad_request("usage: device [NAME]"));
   } else if (verb == "ping") {
     request.op = Op::Ping;
   } else if (verb == "stats") {
@@ -248,7 +247,7 @@ Decoded parse_text(std::string_view line) {
   } else if (verb == "quit" || verb == "exit" || verb == "bye") {
     request.op = Op::Quit;
   } else {
-    return fail(std::move(decoded), bad(fmt::format("unknown command '{}'; type help", verb)));
+    return fail(std::move(decoded), bad_request(fmt::format("unknown command '{}'; type help", verb)));
   }
   return decoded;
 }

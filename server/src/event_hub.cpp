@@ -19,13 +19,6 @@ namespace reason = dev::reason;
 
 namespace {
 
-struct LastSent {
-  bool sent = false;
-  bool failed = false;
-  Json value;
-  dev::Quality quality = dev::Quality::VALID;
-};
-
 bool number_changed(double last, double now, const protocol::SubscriptionParams& params) {
   if (std::isnan(last) || std::isnan(now)) return std::isnan(last) != std::isnan(now);
   const double delta = std::fabs(now - last);
@@ -79,6 +72,14 @@ struct EventHub::Channel {
 
 struct EventHub::Subscription {
   Subscription(asio::io_context& io) : timer(asio::make_strand(io)) {}
+
+  // What this subscription last sent of one attribute.
+  struct LastSent {
+    bool sent = false;
+    bool failed = false;
+    Json value;
+    dev::Quality quality = dev::Quality::VALID;
+  };
 
   std::uint64_t id = 0;
   std::uint64_t session = 0;

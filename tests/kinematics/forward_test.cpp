@@ -16,9 +16,9 @@
 namespace hexapod::kin {
 namespace {
 
-const Geometry& m3() { return test::m3().geometry; }
+const Geometry& m3_geometry() { return test::m3().geometry; }
 
-LegVector home_lengths() { return leg_lengths(m3(), Pose{}); }
+LegVector home_lengths() { return leg_lengths(m3_geometry(), Pose{}); }
 
 double distance(const Vec3& a, const Vec3& b) { return (a - b).norm(); }
 
@@ -31,7 +31,7 @@ void expect_failure(const ForwardResult& r) {
 TEST(Forward, LegsTooShortToSpanTwoJointsFail) {
   // Plate joints 1 and 6 are 540 mm apart, base joints 1 and 6 only 127.9 mm: legs
   // 1 and 6 of 100 mm cannot bridge that (triangle inequality), whatever the pose.
-  const Geometry& g = m3();
+  const Geometry& g = m3_geometry();
   const double plate_gap = distance(g.plate_joints[0], g.plate_joints[5]);
   const double base_gap = distance(g.base_joints[0], g.base_joints[5]);
   LegVector lengths = home_lengths();
@@ -46,7 +46,7 @@ TEST(Forward, LegsTooShortToSpanTwoJointsFail) {
 
 TEST(Forward, OneLegFarTooLongFails) {
   // |l_1 - l_2| <= |b_1 - b_2| + |p_1 - p_2| for every pose; 3000 mm against 754 mm breaks it.
-  const Geometry& g = m3();
+  const Geometry& g = m3_geometry();
   LegVector lengths = home_lengths();
   lengths[0] = 3000.0;
   ASSERT_GT(lengths[0] - lengths[1],
@@ -55,7 +55,7 @@ TEST(Forward, OneLegFarTooLongFails) {
 }
 
 TEST(Forward, OneLegFarTooShortFails) {
-  const Geometry& g = m3();
+  const Geometry& g = m3_geometry();
   LegVector lengths = home_lengths();
   lengths[3] = 10.0;
   ASSERT_GT(lengths[2] - lengths[3],
@@ -66,21 +66,21 @@ TEST(Forward, OneLegFarTooShortFails) {
 TEST(Forward, AnswerBeyondTheDivergenceBoundIsDivergence) {
   // Ten-metre legs hold the plate about 10 m up: a pose, but far outside the
   // 500 mm bound of the options, so Newton reports divergence instead of going there.
-  const ForwardResult r = forward(m3(), LegVector::Constant(10000.0), Pose{});
+  const ForwardResult r = forward(m3_geometry(), LegVector::Constant(10000.0), Pose{});
   EXPECT_EQ(r.status, ForwardStatus::diverged);
 }
 
 TEST(Forward, SeedOutsideTheBoundsIsDivergence) {
-  EXPECT_EQ(forward(m3(), home_lengths(), Pose{0, 0, 600, 0, 0, 0}).status, ForwardStatus::diverged);
-  EXPECT_EQ(forward(m3(), home_lengths(), Pose{0, 0, 0, 2.0, 0, 0}).status, ForwardStatus::diverged);
-  EXPECT_EQ(forward(m3(), home_lengths(), Pose{std::nan(""), 0, 0, 0, 0, 0}).status, ForwardStatus::diverged);
+  EXPECT_EQ(forward(m3_geometry(), home_lengths(), Pose{0, 0, 600, 0, 0, 0}).status, ForwardStatus::diverged);
+  EXPECT_EQ(forward(m3_geometry(), home_lengths(), Pose{0, 0, 0, 2.0, 0, 0}).status, ForwardStatus::diverged);
+  EXPECT_EQ(forward(m3_geometry(), home_lengths(), Pose{std::nan(""), 0, 0, 0, 0, 0}).status, ForwardStatus::diverged);
 }
 
 TEST(Forward, InvalidLengthsAreInvalidInput) {
   for (double bad : {0.0, -754.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
     LegVector lengths = home_lengths();
     lengths[2] = bad;
-    const ForwardResult r = forward(m3(), lengths, Pose{});
+    const ForwardResult r = forward(m3_geometry(), lengths, Pose{});
     EXPECT_EQ(r.status, ForwardStatus::invalid_input) << bad;
     EXPECT_FALSE(r.ok());
   }
@@ -90,17 +90,17 @@ TEST(Forward, IterationCapIsReportedWithTheResidual) {
   const Pose far = pose_from_mm_deg({9, -4, 35, 1.5, -1.5, 1.5});
   ForwardOptions one_step;
   one_step.max_iterations = 1;
-  const ForwardResult r = forward(m3(), leg_lengths(m3(), far), Pose{}, Vec3::Zero(), one_step);
+  const ForwardResult r = forward(m3_geometry(), leg_lengths(m3_geometry(), far), Pose{}, Vec3::Zero(), one_step);
   EXPECT_EQ(r.status, ForwardStatus::max_iterations);
   EXPECT_EQ(r.iterations, 1);
   EXPECT_GT(r.residual, one_step.tolerance);
   // The residual is the truth about the returned iterate.
-  EXPECT_DOUBLE_EQ(r.residual, (leg_lengths(m3(), r.pose) - leg_lengths(m3(), far)).cwiseAbs().maxCoeff());
+  EXPECT_DOUBLE_EQ(r.residual, (leg_lengths(m3_geometry(), r.pose) - leg_lengths(m3_geometry(), far)).cwiseAbs().maxCoeff());
 }
 
 TEST(Forward, ExactSeedConvergesWithoutAStep) {
   const Pose p = pose_from_mm_deg({1, 2, 3, 0.1, 0.2, 0.3});
-  const ForwardResult r = forward(m3(), leg_lengths(m3(), p), p);
+  const ForwardResult r = forward(m3_geometry(), leg_lengths(m3_geometry(), p), p);
   EXPECT_TRUE(r.ok());
   EXPECT_EQ(r.iterations, 0);
   EXPECT_EQ(r.pose, p);
@@ -110,7 +110,7 @@ TEST(Forward, ConvergedMeansTheLegsFitAndAnythingElseSaysSo) {
   // Random leg sets across (and beyond) the stroke: whatever the status, "converged"
   // must mean the returned pose reproduces the lengths, checked here by inverse
   // kinematics, and a failure must carry a residual above the tolerance or a reason.
-  const Geometry& g = m3();
+  const Geometry& g = m3_geometry();
   std::mt19937_64 rng(17);
   std::uniform_real_distribution<double> delta(-120.0, 120.0);
   int converged = 0, failed = 0;
@@ -134,7 +134,7 @@ TEST(Forward, ConvergedMeansTheLegsFitAndAnythingElseSaysSo) {
 }
 
 Geometry with_plate_joints(std::array<Vec3, kLegs> plate) {
-  Geometry g = m3();
+  Geometry g = m3_geometry();
   g.plate_joints = plate;
   return g;
 }
@@ -163,7 +163,7 @@ TEST(Forward, AllPlateJointsAtOnePointAreSingular) {
 TEST(Forward, PlateCongruentWithTheBaseIsSingular) {
   // Plate joints on top of the base joints: at home every leg is vertical, so no leg
   // changes length to first order under x, y or psi.
-  const Geometry g = with_plate_joints(m3().base_joints);
+  const Geometry g = with_plate_joints(m3_geometry().base_joints);
   for (const LegVector& lengths :
        {leg_lengths(g, Pose{}), leg_lengths(g, pose_from_mm_deg({0.5, -0.5, 3, 0.2, 0.1, 0.3}))}) {
     const ForwardResult r = forward(g, lengths, Pose{});
@@ -172,7 +172,7 @@ TEST(Forward, PlateCongruentWithTheBaseIsSingular) {
 }
 
 TEST(Forward, ReciprocalConditionIsExactForKnownMatrices) {
-  Geometry g = m3();
+  Geometry g = m3_geometry();
   g.characteristic_length = 1.0;
   Jacobian j = Jacobian::Identity();
   EXPECT_DOUBLE_EQ(scaled_reciprocal_condition(g, j), 1.0);
