@@ -1,11 +1,11 @@
 # The stepper plant, the DMC-4080 controller model, its command interpreter and the
-# galil-sim TCP server.
+# galil-sim TCP server (with its control port).
 add_library(hexapod_sim src/plant.cpp src/controller.cpp src/pacing.cpp src/galil_emulator.cpp)
 target_include_directories(hexapod_sim PUBLIC include)
 target_link_libraries(hexapod_sim PUBLIC hexapod_config hexapod_kinematics hexapod_protocol_galil PRIVATE fmt::fmt)
 
-add_library(hexapod_galil_server src/galil_server.cpp)
-target_link_libraries(hexapod_galil_server PUBLIC hexapod_sim Boost::headers Threads::Threads)
+add_library(hexapod_galil_server src/galil_server.cpp src/galil_control.cpp)
+target_link_libraries(hexapod_galil_server PUBLIC hexapod_sim Boost::headers Threads::Threads PRIVATE fmt::fmt)
 
 add_executable(galil-sim src/galil_sim_main.cpp)
 target_link_libraries(galil-sim PRIVATE hexapod_galil_server CLI11::CLI11 fmt::fmt)

@@ -90,6 +90,7 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
   WallClockPacer pacer;
   std::uint16_t bound_port;
   std::set<std::shared_ptr<Session>> sessions;
+  std::uint64_t accepted = 0;
   bool stopped = false;
 
   void start() {
@@ -105,6 +106,7 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
       if (const auto handle = self->emulator.open_handle()) {
         auto session = std::make_shared<Session>(std::move(socket), *handle, self);
         self->sessions.insert(session);
+        ++self->accepted;
         session->start();
       }  // else: all eight handles busy; the socket closes as it goes out of scope
       self->accept();
@@ -143,6 +145,12 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
     sessions.erase(session);
   }
 
+  int drop_all() {
+    const auto open = std::vector<std::shared_ptr<Session>>(sessions.begin(), sessions.end());
+    for (const auto& session : open) close(session);
+    return static_cast<int>(open.size());
+  }
+
   void stop() {
     stopped = true;
     boost::system::error_code ignored;
@@ -164,5 +172,11 @@ GalilServer::~GalilServer() {
 std::uint16_t GalilServer::port() const { return impl_->bound_port; }
 
 void GalilServer::stop() { impl_->stop(); }
+
+int GalilServer::drop_connections() { return impl_->drop_all(); }
+
+int GalilServer::open_connections() const { return static_cast<int>(impl_->sessions.size()); }
+
+std::uint64_t GalilServer::accepted_connections() const { return impl_->accepted; }
 
 }  // namespace hexapod::sim

@@ -14,6 +14,7 @@
 
 #include "hexapod/config/hexapod_config.hpp"
 #include "hexapod/kinematics/pose.hpp"
+#include "hexapod/sim/galil_control.hpp"
 #include "hexapod/sim/galil_emulator.hpp"
 #include "hexapod/sim/galil_server.hpp"
 
@@ -67,6 +68,7 @@ int main(int argc, char** argv) {
   std::string config_path = "config/m3.json";
   std::string bind = "127.0.0.1";
   int port = 23;
+  std::optional<int> control_port;
   std::uint64_t seed = 1;
   double time_scale = 1.0;
   bool start_homed = false;
@@ -82,6 +84,11 @@ int main(int argc, char** argv) {
   app.add_option("--port", port, "TCP port (23 as on the real controller; 0 picks a free port)")
       ->check(CLI::Range(0, 65535))
       ->capture_default_str();
+  app.add_option("--control-port", control_port,
+                 "also serve the control port (text lines: fault, clear, faults, truth, drop, status, help) on this "
+                 "TCP port of the --bind address; 0 picks a free port. Its address is the second line on stdout: "
+                 "`control ADDRESS:PORT`")
+      ->check(CLI::Range(0, 65535));
   app.add_option("--seed", seed, "random seed of the plant (slipping steps)")->capture_default_str();
   app.add_option("--time-scale", time_scale, "simulated seconds per wall-clock second")
       ->check(CLI::PositiveNumber)
@@ -190,8 +197,24 @@ int main(int argc, char** argv) {
   }
   std::cout << "listening " << bind << ":" << server->port() << std::endl;
 
+  std::optional<sim::GalilControlServer> control;
+  if (control_port) {
+    sim::ControlHooks hooks;
+    hooks.drop_connections = [&] { return server->drop_connections(); };
+    hooks.open_connections = [&] { return server->open_connections(); };
+    hooks.accepted_connections = [&] { return server->accepted_connections(); };
+    try {
+      control.emplace(io, emulator, std::move(hooks), bind, static_cast<std::uint16_t>(*control_port));
+    } catch (const std::exception& e) {
+      std::cerr << "galil-sim: cannot listen for control on " << bind << ":" << *control_port << ": " << e.what() << "\n";
+      return 1;
+    }
+    std::cout << "control " << bind << ":" << control->port() << std::endl;
+  }
+
   boost::asio::signal_set signals(io, SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code&, int) {
+    if (control) control->stop();
     server->stop();
     io.stop();
   });

@@ -30,6 +30,12 @@ class GalilServer {
   std::uint16_t port() const;  // the bound port (useful with port 0)
   void stop();                 // closes the acceptor and every connection
 
+  // A dropped link, as a cable pulled out: closes every connection (their handles
+  // are freed) and keeps accepting new ones. Returns how many were closed.
+  int drop_connections();
+  int open_connections() const;
+  std::uint64_t accepted_connections() const;  // since start
+
  private:
   struct Impl;
   std::shared_ptr<Impl> impl_;

@@ -1,0 +1,60 @@
+#pragma once
+// galil-sim's control port: what a test bench does to the emulated hexapod behind
+// the controller's back while a client drives it over DMC. Plain text lines (LF or
+// CR LF), one reply line each, starting with `ok` or `error`:
+//
+//   fault LEG stall | encoder_stop | reverse_wire | forward_wire   (LEG 1-6)
+//   fault LEG missed_steps N        the leg loses its next N microsteps
+//   fault LEG slip P                each microstep of the leg is lost with probability P
+//   clear [LEG]                     removes every fault (of one leg, or of all)
+//   faults                          the faults in force: "ok none" or "ok 2:stall 5:slip=0.01"
+//   truth [PX PY PZ]                the plant's true pose (mm, deg) about the configured pivot
+//                                   or about (PX, PY, PZ) mm, and the true leg deltas (mm):
+//                                   "ok pose X Y Z THETA PHI PSI legs D1 D2 D3 D4 D5 D6"
+//   drop                            closes every DMC connection: "ok dropped N"
+//   status                          "ok time S open N accepted M lost_steps L1 ... L6" (controller
+//                                   time, DMC connections open and accepted, microsteps lost per leg)
+//   help                            the list above
+//
+// Docs: docs/galil.md (galil-sim options, control port).
+#include <boost/asio/io_context.hpp>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "hexapod/sim/galil_emulator.hpp"
+
+namespace hexapod::sim {
+
+// What the control commands need from the DMC server besides the emulator.
+struct ControlHooks {
+  std::function<int()> drop_connections;            // closes every DMC connection; how many
+  std::function<int()> open_connections;            // DMC connections open now
+  std::function<std::uint64_t()> accepted_connections;  // DMC connections accepted since start
+};
+
+// Runs one control line against the emulator; the reply line without its LF.
+std::string run_galil_control_line(GalilEmulator& emulator, std::string_view line, const ControlHooks& hooks);
+
+// The control port on TCP: any number of connections, each line answered in order,
+// on the same io_context (and so the same thread) as the DMC server.
+class GalilControlServer {
+ public:
+  // Binds at once; throws boost::system::system_error when the port is taken.
+  GalilControlServer(boost::asio::io_context& io, GalilEmulator& emulator, ControlHooks hooks,
+                     const std::string& bind_address, std::uint16_t port);
+  ~GalilControlServer();
+  GalilControlServer(const GalilControlServer&) = delete;
+  GalilControlServer& operator=(const GalilControlServer&) = delete;
+
+  std::uint16_t port() const;
+  void stop();
+
+ private:
+  struct Impl;
+  std::shared_ptr<Impl> impl_;
+};
+
+}  // namespace hexapod::sim
