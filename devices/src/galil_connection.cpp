@@ -6,10 +6,12 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 
@@ -17,6 +19,13 @@ namespace hexapod::dev {
 
 namespace {
 using Clock = std::chrono::steady_clock;
+
+// Bounds on what one exchange takes in: the longest reply is a data record (at most
+// 8 axes, under 500 bytes); a controller that sends more without completing a reply
+// is out of step or hostile, and must not grow the daemon's memory.
+constexpr std::size_t kLoggedBytes = 200;           // raw bytes kept for the log
+constexpr std::size_t kMaxPendingBytes = 4096;      // solicited bytes without a complete reply
+constexpr std::size_t kMaxExchangeBytes = 1 << 16;  // all bytes, unsolicited included
 
 int remaining_ms(Clock::time_point deadline) {
   const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
@@ -145,28 +154,39 @@ GalilCommandResult GalilConnection::exchange(const std::string& bytes, int repli
     return result;
   }
   const auto deadline = Clock::now() + timeout;
-  std::string raw;  // what came back, for the log when it goes wrong
+  std::string raw;            // the first bytes that came back, for the log when it goes wrong
+  std::size_t received = 0;   // all bytes of this exchange, unsolicited ones included
+  std::string unsolicited;    // the first of them, for the log
+  const auto garbled = [&](const std::string& why) {
+    result.status = GalilCommandResult::Status::garbled;
+    result.error = "reply does not parse (" + why + "): " + printable(raw.substr(0, kLoggedBytes));
+    spdlog::error("galil: {} (to '{}')", result.error, shown);
+    close();  // the stream is out of step: what follows would answer the wrong command
+    return result;
+  };
   while (static_cast<int>(result.replies.size()) < replies) {
     if (auto reply = reader_.next()) {
+      if (reply->kind == protocol::GalilReply::Kind::rejected && !reply->bytes.empty())
+        return garbled("a binary reply of " + std::to_string(reply->bytes.size()) + " bytes not followed by ':'");
       spdlog::debug("galil << {}", reply->kind == protocol::GalilReply::Kind::binary
                                        ? "<binary " + std::to_string(reply->bytes.size()) + " bytes>:"
                                        : printable(reply->text) + (reply->ok() ? ":" : "?"));
       result.replies.push_back(std::move(*reply));
       continue;
     }
-    if (reader_.pending_bytes() > 4096) {
-      result.status = GalilCommandResult::Status::garbled;
-      result.error = "reply does not parse: " + printable(raw.substr(0, 200));
-      spdlog::error("galil: {} (to {})", result.error, shown);
-      close();
-      return result;
-    }
+    if (unsolicited.size() < kLoggedBytes) unsolicited += reader_.take_unsolicited();
+    else (void)reader_.take_unsolicited();
+    if (reader_.pending_bytes() > kMaxPendingBytes)
+      return garbled(fmt::format("more than {} bytes without the end of a reply", kMaxPendingBytes));
+    if (received > kMaxExchangeBytes)
+      return garbled(fmt::format("{} bytes without a complete reply; unsolicited: {}", received,
+                                 printable(unsolicited.substr(0, kLoggedBytes))));
     pollfd p{fd_, POLLIN, 0};
     const int ready = ::poll(&p, 1, remaining_ms(deadline));
     if (ready <= 0) {
       result.status = GalilCommandResult::Status::timeout;
       result.error = "no reply to '" + shown + "' within " + std::to_string(timeout.count()) + " ms" +
-                     (raw.empty() ? "" : " (partial: " + printable(raw.substr(0, 200)) + ")");
+                     (raw.empty() ? "" : " (partial: " + printable(raw.substr(0, kLoggedBytes)) + ")");
       spdlog::error("galil: {}", result.error);
       close();  // a late reply would answer the next command
       return result;
@@ -181,11 +201,12 @@ GalilCommandResult GalilConnection::exchange(const std::string& bytes, int repli
       close();
       return result;
     }
-    raw.append(chunk, static_cast<std::size_t>(n));
+    received += static_cast<std::size_t>(n);
+    if (raw.size() < kLoggedBytes) raw.append(chunk, std::min(static_cast<std::size_t>(n), kLoggedBytes - raw.size()));
     reader_.feed(std::string_view(chunk, static_cast<std::size_t>(n)));
   }
-  if (const std::string unsolicited = reader_.take_unsolicited(); !unsolicited.empty())
-    spdlog::info("galil: unsolicited: {}", printable(unsolicited));
+  unsolicited += reader_.take_unsolicited();
+  if (!unsolicited.empty()) spdlog::info("galil: unsolicited: {}", printable(unsolicited.substr(0, kLoggedBytes)));
   for (const auto& r : result.replies) {
     if (!r.ok()) {
       result.status = GalilCommandResult::Status::rejected;

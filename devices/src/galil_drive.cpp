@@ -16,6 +16,16 @@ using Clock = std::chrono::steady_clock;
 constexpr char kLetters[] = "ABCDEF";
 constexpr auto kMaxBackoff = std::chrono::milliseconds(5000);
 
+// A controller's text for a status message: controls and non-ASCII bytes as \xNN.
+std::string printable_reply(const std::string& text) {
+  std::string out;
+  for (unsigned char c : text.substr(0, 80)) {
+    if (c < 0x20 || c >= 0x7f) out += fmt::format("\\x{:02x}", c);
+    else out += static_cast<char>(c);
+  }
+  return text.size() > 80 ? out + "..." : out;
+}
+
 std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
 
 std::string axes_of(const std::array<bool, 6>& which) {
@@ -101,12 +111,16 @@ DriveResult GalilDrive::identify() {
   // ^R^V: model and firmware revision.
   auto r = link_.command_bytes("\x12\x16\r", 1, timeout);
   if (!r.ok()) return from(r, "identify (^R^V)");
+  // "DMC4080 Rev 1.3k": anything else is not a controller this drive speaks to (or
+  // not a reply at all), and must not be shown as the controller's name.
+  if (r.text().rfind("DMC", 0) != 0)
+    return {DriveStatus::rejected, "identify (^R^V) answered '" + printable_reply(r.text()) + "': not a Galil DMC controller"};
   identity_ = r.text();
   std::string text;
   if (auto s = send("QZ", &text); !s.ok()) return s;
   const auto numbers = protocol::parse_galil_numbers(text);
   if (!numbers || numbers->size() != 4 || (*numbers)[0] < 6)
-    return {DriveStatus::rejected, "QZ answered '" + text + "': expected 4 numbers and at least 6 axes"};
+    return {DriveStatus::rejected, "QZ answered '" + printable_reply(text) + "': expected 4 numbers and at least 6 axes"};
   axes_ = static_cast<int>((*numbers)[0]);
   if (auto s = send("WH", &text); !s.ok()) return s;
   spdlog::info("galil: {} with {} axes on handle {}", identity_, axes_, text);
@@ -197,15 +211,18 @@ DriveResult GalilDrive::read_record(LegReadings& out) {
   }
   const auto& reply = r.replies.front();
   const auto decoded = protocol::decode_galil_record(reply.bytes);
-  if (!decoded.ok() || decoded.record.axes.size() < 6) {
+  // A record must fill the reply exactly: a header that claims fewer axes than the
+  // controller has means the bytes are not the record asked for.
+  if (!decoded.ok() || decoded.record.axes.size() < 6 || decoded.bytes_used != reply.bytes.size()) {
     std::string hex;
     for (std::size_t i = 0; i < std::min<std::size_t>(reply.bytes.size(), 16); ++i) hex += fmt::format("{:02x} ", reply.bytes[i]);
-    spdlog::error("galil: data record does not decode ({}), {} bytes starting {}", protocol::to_string(decoded.status),
-                  reply.bytes.size(), hex);
+    const std::string why = decoded.ok() ? fmt::format("{} axes, {} bytes where {} were read", decoded.record.axes.size(),
+                                                       decoded.bytes_used, reply.bytes.size())
+                                         : std::string(protocol::to_string(decoded.status));
+    spdlog::error("galil: data record does not decode ({}), {} bytes starting {}", why, reply.bytes.size(), hex);
     link_.close();
     lost_ = true;
-    return {DriveStatus::not_connected, std::string("data record does not decode: ") +
-                                            std::string(protocol::to_string(decoded.status)) + "; the link was closed"};
+    return {DriveStatus::not_connected, "data record does not decode (" + why + "), starting " + hex + "; the link was closed"};
   }
   ++records_;
   // The controller's own clock (servo samples, 16 bits, unwrapped): the plan's time
@@ -306,7 +323,7 @@ DriveResult GalilDrive::top_up_pvt() {
   std::string text;
   if (auto s = send("MG _BTA,_BTB,_BTC,_BTD,_BTE,_BTF", &text); !s.ok()) return s;
   const auto executed = protocol::parse_galil_numbers(text);
-  if (!executed || executed->size() != 6) return {DriveStatus::rejected, "MG _BT answered '" + text + "'"};
+  if (!executed || executed->size() != 6) return {DriveStatus::rejected, "MG _BT answered '" + printable_reply(text) + "'"};
   for (int i = 0; i < 6; ++i) {
     const auto& segments = q.plan.pvt.legs[static_cast<std::size_t>(i)];
     auto& sent = q.pvt_sent[static_cast<std::size_t>(i)];
@@ -321,6 +338,18 @@ DriveResult GalilDrive::top_up_pvt() {
         if (auto s = send(fmt::format("PV{}=0,0,0", kLetters[i])); !s.ok()) return s;
     }
   }
+  return drive_ok();
+}
+
+DriveResult GalilDrive::master_in_motion(bool& moving) {
+  std::string text;
+  if (auto s = send("MG _BGM", &text); !s.ok()) return s;
+  // Only 0 or 1 is an answer: anything else taken for "stopped" would end a cam move
+  // early on the strength of a garbled reply.
+  const auto v = protocol::parse_galil_numbers(text);
+  if (!v || v->size() != 1 || ((*v)[0] != 0 && (*v)[0] != 1))
+    return {DriveStatus::rejected, "MG _BGM answered '" + printable_reply(text) + "': expected 0 or 1"};
+  moving = (*v)[0] == 1;
   return drive_ok();
 }
 
@@ -342,10 +371,9 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
       q.stage = Sequence::Stage::cam;
       return start_cam(q.plan.cam_moves[q.cam_index]);
     case Sequence::Stage::cam: {
-      std::string text;
-      if (auto s = send("MG _BGM", &text); !s.ok()) return s;
-      const auto v = protocol::parse_galil_numbers(text);
-      if (v && !v->empty() && (*v)[0] != 0) return drive_ok();
+      bool master_moving = false;
+      if (auto s = master_in_motion(master_moving); !s.ok()) return s;
+      if (master_moving) return drive_ok();
       const std::int64_t end = q.plan.cam_moves[q.cam_index].master.distance_counts;
       if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", end)); !s.ok()) return s;
       if (auto s = send("EB0"); !s.ok()) return s;
@@ -364,15 +392,15 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
       }
       return top_up_pvt();
     case Sequence::Stage::stopping: {
+      bool master_moving = false;
+      if (auto s = master_in_motion(master_moving); !s.ok()) return s;
+      if (master_moving) return drive_ok();
       std::string text;
-      if (auto s = send("MG _BGM", &text); !s.ok()) return s;
-      const auto v = protocol::parse_galil_numbers(text);
-      if (v && !v->empty() && (*v)[0] != 0) return drive_ok();
       // Engaged slaves read as moving until EQ: the master standing still is the end.
       // EQ takes effect when the master reaches the given position: where it stands.
       if (auto s = send("MG _TPM", &text); !s.ok()) return s;
       const auto here = protocol::parse_galil_numbers(text);
-      if (!here || here->empty()) return {DriveStatus::rejected, "MG _TPM answered '" + text + "'"};
+      if (!here || here->empty()) return {DriveStatus::rejected, "MG _TPM answered '" + printable_reply(text) + "'"};
       const auto at = static_cast<std::int64_t>(std::llround((*here)[0]));
       if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", at)); !s.ok()) return s;
       (void)send("EB0");

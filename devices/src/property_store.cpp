@@ -63,10 +63,12 @@ Status PropertyStore::save(const Json& properties) const {
     }
     written += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const int err = errno;
+  // Closed whether or not the flush worked (a failed fsync must not leak the fd).
+  const int flushed = ::fsync(fd) == 0 ? 0 : errno;
+  const int closed = ::close(fd) == 0 ? 0 : errno;
+  if (flushed != 0 || closed != 0) {
     ::unlink(tmp.c_str());
-    return io_error("cannot flush", tmp, err);
+    return io_error("cannot flush", tmp, flushed != 0 ? flushed : closed);
   }
   if (fs::exists(file_, ec)) {
     // Keep the version being replaced; a failure here only loses the backup.
@@ -76,6 +78,13 @@ Status PropertyStore::save(const Json& properties) const {
     const int err = errno;
     ::unlink(tmp.c_str());
     return io_error("cannot replace", file_, err);
+  }
+  // The rename itself reaches the disk with the directory's own flush; without it a
+  // power cut could bring back the previous version after a save was reported.
+  const fs::path dir = file_.has_parent_path() ? file_.parent_path() : fs::path(".");
+  if (const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC); dir_fd >= 0) {
+    (void)::fsync(dir_fd);
+    ::close(dir_fd);
   }
   return ok_status();
 }

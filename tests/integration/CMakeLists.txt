@@ -17,3 +17,11 @@ if(TARGET hexapodd AND TARGET galil-sim)
     LABELS integration)
   add_dependencies(galil_tests hexapodd galil-sim)
 endif()
+
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(hostile_input_tests
+    SOURCES hostile_input_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json fmt::fmt
+    LABELS integration)
+  add_dependencies(hostile_input_tests hexapodd galil-sim)
+endif()

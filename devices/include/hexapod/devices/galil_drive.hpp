@@ -54,6 +54,7 @@ class GalilDrive final : public Drive {
   DriveResult prepare_master(const motion::CamMove& cam);  // DP, SP, AC, DC, PA of the master M
   DriveResult start_cam(const motion::CamMove& cam);       // EG and BGM
   DriveResult step_sequence(const LegReadings& now);
+  DriveResult master_in_motion(bool& moving);  // MG _BGM, strictly 0 or 1
   DriveResult top_up_pvt();
   DriveResult from(const GalilCommandResult& r, const std::string& what) const;
 
