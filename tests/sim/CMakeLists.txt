@@ -2,6 +2,11 @@ hexapod_add_test(sim_tests
   SOURCES plant_test.cpp controller_test.cpp emulator_test.cpp
   LIBS hexapod_sim hexapod_config fmt::fmt)
 
+# The control port's commands, on the emulator without TCP.
+hexapod_add_test(galil_control_tests
+  SOURCES galil_control_test.cpp
+  LIBS hexapod_galil_server hexapod_config fmt::fmt)
+
 # Starts galil-sim as a process on an ephemeral loopback port.
 hexapod_add_test(galil_sim_process_tests
   SOURCES galil_sim_process_test.cpp

@@ -116,6 +116,34 @@ class Connection {
     if (fd_ >= 0) close(fd_);
   }
   bool connected() const { return connected_; }
+  // The peer closed the connection (read returns 0) within the timeout.
+  bool closed_by_peer() {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kTimeoutMs);
+    char buffer[4096];
+    while (std::chrono::steady_clock::now() < deadline) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 50) <= 0) continue;
+      const ssize_t n = recv(fd_, buffer, sizeof buffer, 0);
+      if (n <= 0) return true;
+    }
+    return false;
+  }
+  // A text line (LF-ended) exchange, for the control port.
+  std::string ask_text(const std::string& line) {
+    const std::string bytes = line + "\n";
+    if (::send(fd_, bytes.data(), bytes.size(), 0) != static_cast<ssize_t>(bytes.size())) return "<send failed>";
+    std::string reply;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(kTimeoutMs);
+    char c = 0;
+    while (std::chrono::steady_clock::now() < deadline) {
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, 50) <= 0) continue;
+      if (recv(fd_, &c, 1, 0) != 1) return "<closed>";
+      if (c == '\n') return reply;
+      reply.push_back(c);
+    }
+    return "<timeout>";
+  }
   void send(const std::string& line) {
     const std::string bytes = line + "\r";
     ASSERT_EQ(::send(fd_, bytes.data(), bytes.size(), 0), static_cast<ssize_t>(bytes.size()));
@@ -186,7 +214,7 @@ TEST(GalilSimProcess, HelpDocumentsEveryOption) {
   for (const char* option : {"--port", "--bind", "--config", "--seed", "--time-scale", "--start-homed", "--start-pose",
                              "--start-legs", "--factory-defaults", "--stall", "--missed-steps", "--slip",
                              "--broken-reverse-switch", "--broken-forward-switch", "--encoder-stopped",
-                             "--screw-error-um", "--screw-period-mm", "--home-switch-mm"}) {
+                             "--screw-error-um", "--screw-period-mm", "--home-switch-mm", "--control-port"}) {
     EXPECT_NE(help.find(option), std::string::npos) << option;
   }
   EXPECT_EQ(p.wait_exit(), 0);
@@ -277,6 +305,44 @@ TEST(GalilSimProcess, StartOptionsAndFaultsShowThroughTheProtocol) {
   EXPECT_EQ(c.ask("MG _LRF"), "0.0000");  // beyond its reverse switch
   EXPECT_EQ(c.ask("MG _LFB"), "0.0000");  // broken wire
   EXPECT_EQ(c.ask("MG _LFA"), "1.0000");
+  EXPECT_EQ(p.terminate(), 0);
+}
+
+TEST(GalilSimProcess, ControlPortInjectsFaultsReadsTruthAndDropsConnections) {
+  Process p({"--port", "0", "--control-port", "0", "--config", HEXAPOD_SOURCE_DIR "/config/m3.json", "--start-homed",
+             "--time-scale", "20"});
+  ASSERT_TRUE(p.started());
+  const auto listening = p.read_line();
+  const auto control_line = p.read_line();
+  ASSERT_TRUE(listening && control_line);
+  ASSERT_EQ(control_line->rfind("control 127.0.0.1:", 0), 0u) << *control_line;
+  Connection control(port_of(*control_line));
+  ASSERT_TRUE(control.connected());
+  Connection dmc(port_of(*listening));
+  ASSERT_TRUE(dmc.connected());
+  EXPECT_EQ(dmc.ask("WH"), "IHA");
+
+  EXPECT_EQ(control.ask_text("fault 2 forward_wire"), "ok");
+  EXPECT_EQ(dmc.ask("MG _LFB"), "0.0000");  // the broken wire reads as an open switch
+  EXPECT_EQ(control.ask_text("faults"), "ok 2:forward_wire");
+  EXPECT_EQ(control.ask_text("clear"), "ok");
+  EXPECT_EQ(dmc.ask("MG _LFB"), "1.0000");
+  const std::string truth = control.ask_text("truth");
+  EXPECT_EQ(truth.rfind("ok pose ", 0), 0u) << truth;
+  EXPECT_NE(truth.find(" legs 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000 0.000000000"),
+            std::string::npos)
+      << truth;
+  EXPECT_NE(control.ask_text("status").find(" open 1 accepted 1 "), std::string::npos);
+  EXPECT_EQ(control.ask_text("frobnicate").rfind("error ", 0), 0u);
+
+  // A dropped link: the DMC connection closes, its handle is free for the next one.
+  EXPECT_EQ(control.ask_text("drop"), "ok dropped 1");
+  EXPECT_TRUE(dmc.closed_by_peer());
+  Connection again(port_of(*listening));
+  ASSERT_TRUE(again.connected());
+  EXPECT_EQ(again.ask("WH"), "IHA");
+  const std::string status = control.ask_text("status");
+  EXPECT_NE(status.find("open 1 accepted 2"), std::string::npos) << status;
   EXPECT_EQ(p.terminate(), 0);
 }
 
