@@ -13,7 +13,8 @@
 // the hog, then with it; the ratios show whether the hog slows the others or
 // makes the daemon grow.
 //
-//   load_bench [--seconds 10] [--readers 64] [--subscribers 16] [--json FILE]
+//   load_bench [--seconds 10] [--rounds 1] [--readers 64] [--subscribers 16]
+//              [--hog-attrs z] [--only without|with] [--json FILE]
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <arpa/inet.h>
@@ -150,6 +151,7 @@ struct MoverResult {
 };
 
 struct PhaseResult {
+  int round = 1;
   bool with_hog = false;
   bool ok = false;
   std::string failure;
@@ -462,7 +464,8 @@ json to_json(const PhaseResult& r) {
     subs.push_back({{"received", s.received}, {"max_gap_ms", s.max_gap_ms}, {"events_sent", s.server_sent},
                     {"events_dropped", s.server_dropped}, {"stats_ok", s.ok}});
   auto memory = [](const Memory& m) { return json{{"vm_rss_kb", m.rss_kb}, {"vm_hwm_kb", m.hwm_kb}}; };
-  return {{"with_hog", r.with_hog},
+  return {{"round", r.round},
+          {"with_hog", r.with_hog},
           {"ok", r.ok},
           {"failure", r.failure},
           {"seconds", r.seconds},
@@ -495,6 +498,7 @@ int main(int argc, char** argv) {
   LoadSettings settings;
   std::string json_file;
   std::string only;
+  int rounds = 1;
   app.add_option("--seconds", settings.seconds, "length of each measured window (s)")->capture_default_str();
   app.add_option("--readers", settings.readers, "clients reading x, y, z as fast as they can")->capture_default_str();
   app.add_option("--subscribers", settings.subscribers, "clients subscribed to periodic events of z")->capture_default_str();
@@ -506,13 +510,24 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--only", only, "run one phase only: 'without' or 'with' (the client that never reads)")
       ->check(CLI::IsMember({"without", "with"}));
+  app.add_option("--rounds", rounds, "pairs of phases (odd rounds in the other order)")->check(CLI::Range(1, 100))->capture_default_str();
   app.add_option("--json", json_file, "also write the results as JSON to this file ('-': standard output)");
   CLI11_PARSE(app, argc, argv);
 
   const std::string load_before = first_line_of("/proc/loadavg");
+  // Each round runs both phases on fresh daemons; odd rounds run them in the other
+  // order, so a change of the machine's load during the run does not favour one.
   std::vector<PhaseResult> phases;
-  if (only != "with") phases.push_back(run_phase(settings, false));
-  if (only != "without") phases.push_back(run_phase(settings, true));
+  for (int round = 0; round < rounds; ++round) {
+    std::vector<bool> order;
+    if (only != "with") order.push_back(false);
+    if (only != "without") order.push_back(true);
+    if (round % 2 == 1) std::reverse(order.begin(), order.end());
+    for (const bool with_hog : order) {
+      phases.push_back(run_phase(settings, with_hog));
+      phases.back().round = round + 1;
+    }
+  }
   const std::string load_after = first_line_of("/proc/loadavg");
 
   std::printf("## hexapodd under load: %d readers, %d subscribers at %.0f Hz, moves of z 0 <-> %.0f mm, %.0f s windows\n\n",
@@ -520,61 +535,84 @@ int main(int argc, char** argv) {
   std::printf("load average before: %s; after: %s\n", load_before.c_str(), load_after.c_str());
   std::printf("events/subscriber: read by the client inside the window; %.0f ticks of the period fit in it\n\n",
               settings.seconds / settings.period);
-  std::printf("| client that never reads | requests/s | latency p50 | p99 | max | events/subscriber (mean, min, max) | "
+  std::printf("| round | client that never reads | requests/s | latency p50 | p99 | max | events/subscriber (mean, min, max) | "
               "subscribers' drops | hog: dropped, queued at end | moves | VmRSS start, peak, end, after (kB) | VmHWM end (kB) |\n"
-              "|---|---|---|---|---|---|---|---|---|---|---|\n");
+              "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& r : phases) {
-    if (!r.ok) std::printf("(phase %s: %s)\n", r.with_hog ? "with" : "without", r.failure.c_str());
+    if (!r.ok) std::printf("(round %d, phase %s: %s)\n", r.round, r.with_hog ? "with" : "without", r.failure.c_str());
     std::string hog = "-";
     if (r.with_hog) hog = r.hog.stats_ok ? std::to_string(r.hog.server_dropped) + ", " + std::to_string(r.hog.queued) : "stats not read";
-    std::printf("| %s | %.0f | %.0f us | %.0f us | %.0f us | %.0f, %.0f, %.0f | %llu | %s | %d | %ld, %ld, %ld, %ld | %ld |\n",
-                r.with_hog ? "with" : "without", r.request_rate, r.latency_p50_us, r.latency_p99_us, r.latency_max_us,
-                r.events_mean, r.events_min, r.events_max, static_cast<unsigned long long>(r.subscribers_dropped),
-                hog.c_str(), r.mover.moves_done, r.memory_start.rss_kb, r.memory_during_peak.rss_kb, r.memory_end.rss_kb,
-                r.memory_after.rss_kb, r.memory_end.hwm_kb);
+    std::printf("| %d | %s | %.0f | %.0f us | %.0f us | %.0f us | %.0f, %.0f, %.0f | %llu | %s | %d | %ld, %ld, %ld, %ld | %ld |\n",
+                r.round, r.with_hog ? "with" : "without", r.request_rate, r.latency_p50_us, r.latency_p99_us,
+                r.latency_max_us, r.events_mean, r.events_min, r.events_max,
+                static_cast<unsigned long long>(r.subscribers_dropped), hog.c_str(), r.mover.moves_done,
+                r.memory_start.rss_kb, r.memory_during_peak.rss_kb, r.memory_end.rss_kb, r.memory_after.rss_kb,
+                r.memory_end.hwm_kb);
   }
   json out = {{"settings",
                {{"seconds", settings.seconds}, {"readers", settings.readers}, {"subscribers", settings.subscribers},
                 {"period", settings.period}, {"hog_rcvbuf", settings.hog_receive_buffer}, {"hog_attrs", settings.hog_attrs},
-                {"move_z", settings.move_z}}},
+                {"move_z", settings.move_z}, {"rounds", rounds}}},
               {"load_before", load_before},
               {"load_after", load_after},
-              {"phases", json::array()}};
+              {"phases", json::array()},
+              {"ratios", json::array()}};
   for (const auto& r : phases) out["phases"].push_back(to_json(r));
-  if (phases.size() == 2) {
-    const PhaseResult& without = phases[0];
-    const PhaseResult& with = phases[1];
-    const long growth_without = without.memory_end.rss_kb - without.memory_start.rss_kb;
-    const long growth_with = with.memory_end.rss_kb - with.memory_start.rss_kb;
-    std::printf("\nwith / without the client that never reads: latency p50 %.2f, p99 %.2f; request rate %.2f; "
-                "events per subscriber %.3f (min %.3f); VmRSS growth during the load %+ld kB vs %+ld kB "
-                "(difference %+ld kB)\n",
-                ratio(with.latency_p50_us, without.latency_p50_us), ratio(with.latency_p99_us, without.latency_p99_us),
-                ratio(with.request_rate, without.request_rate), ratio(with.events_mean, without.events_mean),
-                ratio(with.events_min, without.events_min), growth_with, growth_without, growth_with - growth_without);
-    out["ratios"] = {{"latency_p50", ratio(with.latency_p50_us, without.latency_p50_us)},
-                     {"latency_p99", ratio(with.latency_p99_us, without.latency_p99_us)},
-                     {"request_rate", ratio(with.request_rate, without.request_rate)},
-                     {"events_per_subscriber", ratio(with.events_mean, without.events_mean)},
-                     {"events_per_subscriber_min", ratio(with.events_min, without.events_min)},
-                     {"rss_growth_kb_without", growth_without},
-                     {"rss_growth_kb_with", growth_with}};
+  if (only.empty()) {
+    std::printf("\nwith / without the client that never reads:\n\n"
+                "| round | latency p50 | latency p99 | request rate | events/subscriber (mean) | (min) | VmRSS growth with, without |\n"
+                "|---|---|---|---|---|---|---|\n");
+    std::vector<double> p50s, p99s;
+    for (int round = 1; round <= rounds; ++round) {
+      const PhaseResult* without = nullptr;
+      const PhaseResult* with = nullptr;
+      for (const auto& r : phases)
+        if (r.round == round) (r.with_hog ? with : without) = &r;
+      if (!with || !without) continue;
+      const long growth_without = without->memory_end.rss_kb - without->memory_start.rss_kb;
+      const long growth_with = with->memory_end.rss_kb - with->memory_start.rss_kb;
+      const json paired = {{"round", round},
+                           {"latency_p50", ratio(with->latency_p50_us, without->latency_p50_us)},
+                           {"latency_p99", ratio(with->latency_p99_us, without->latency_p99_us)},
+                           {"request_rate", ratio(with->request_rate, without->request_rate)},
+                           {"events_per_subscriber", ratio(with->events_mean, without->events_mean)},
+                           {"events_per_subscriber_min", ratio(with->events_min, without->events_min)},
+                           {"rss_growth_kb_with", growth_with},
+                           {"rss_growth_kb_without", growth_without}};
+      out["ratios"].push_back(paired);
+      p50s.push_back(paired["latency_p50"].get<double>());
+      p99s.push_back(paired["latency_p99"].get<double>());
+      std::printf("| %d | %.2f | %.2f | %.2f | %.3f | %.3f | %+ld kB, %+ld kB |\n", round, paired["latency_p50"].get<double>(),
+                  paired["latency_p99"].get<double>(), paired["request_rate"].get<double>(),
+                  paired["events_per_subscriber"].get<double>(), paired["events_per_subscriber_min"].get<double>(),
+                  growth_with, growth_without);
+    }
+    if (p50s.size() > 1) {
+      std::sort(p50s.begin(), p50s.end());
+      std::sort(p99s.begin(), p99s.end());
+      const auto median = [](const std::vector<double>& sorted) {
+        const std::size_t n = sorted.size();
+        return n % 2 ? sorted[n / 2] : (sorted[n / 2 - 1] + sorted[n / 2]) / 2;
+      };
+      std::printf("\nmedian over %zu rounds: latency p50 ratio %.2f, p99 ratio %.2f\n", p50s.size(), median(p50s),
+                  median(p99s));
+    }
   }
   for (const auto& r : phases) {
     if (!r.with_hog) continue;
     std::string attrs;
     for (const auto& a : settings.hog_attrs) attrs += (attrs.empty() ? "" : ",") + a;
-    std::printf("\nclient that never reads (%s): SO_RCVBUF %d bytes, %s; its session sent %llu events (into the kernel's "
+    std::printf("\nclient that never reads (round %d; %s): SO_RCVBUF %d bytes, %s; its session sent %llu events (into the kernel's "
                 "buffers), dropped %llu, %llu lines queued in the daemon when the window closed; kernel: the daemon's "
                 "send queue to it %ld bytes at the end (peak %ld), its own receive queue %ld bytes\n",
-                attrs.c_str(), r.hog.receive_buffer, r.hog.subscribed ? "subscribed" : "NOT subscribed",
+                r.round, attrs.c_str(), r.hog.receive_buffer, r.hog.subscribed ? "subscribed" : "NOT subscribed",
                 static_cast<unsigned long long>(r.hog.server_sent), static_cast<unsigned long long>(r.hog.server_dropped),
                 static_cast<unsigned long long>(r.hog.queued), r.hog.kernel_end.daemon_send_queue,
                 r.hog.kernel_peak.daemon_send_queue, r.hog.kernel_end.hog_receive_queue);
   }
   for (const auto& r : phases)
-    std::printf("mover (%s): %d moves of %.0f mm done, %.2f s each on average, %d refused%s%s\n",
-                r.with_hog ? "with" : "without", r.mover.moves_done, settings.move_z, r.mover.mean_move_s,
+    std::printf("mover (round %d, %s): %d moves of %.0f mm done, %.2f s each on average, %d refused%s%s\n",
+                r.round, r.with_hog ? "with" : "without", r.mover.moves_done, settings.move_z, r.mover.mean_move_s,
                 r.mover.moves_refused, r.mover.last_error.empty() ? "" : "; last error: ", r.mover.last_error.c_str());
   if (!json_file.empty()) {
     if (json_file == "-") {
