@@ -4,7 +4,11 @@ if(NOT TARGET hexapod_protocol)
   include(${PROJECT_SOURCE_DIR}/protocol/codec.cmake)
 endif()
 
+find_package(OpenSSL REQUIRED)  # SHA-256 of login tokens, random tokens
+
 add_library(hexapod_server
+  src/access.cpp
+  src/device_locks.cpp
   src/dispatcher.cpp
   src/event_hub.cpp
   src/session.cpp
@@ -13,7 +17,7 @@ add_library(hexapod_server
 target_include_directories(hexapod_server PUBLIC include)
 target_link_libraries(hexapod_server
   PUBLIC hexapod_protocol hexapod_devices Boost::boost Threads::Threads
-  PRIVATE fmt::fmt spdlog::spdlog)
+  PRIVATE fmt::fmt spdlog::spdlog OpenSSL::Crypto)
 target_compile_definitions(hexapod_server PUBLIC BOOST_ASIO_NO_DEPRECATED)
 
 file(GLOB server_parts ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)

@@ -49,7 +49,8 @@ Json AttributeInfo::to_json() const {
 }
 
 Json CommandInfo::to_json() const {
-  return {{"name", name}, {"in_type", in_type}, {"out_type", out_type}, {"description", description}, {"moves", moves}};
+  return {{"name", name}, {"in_type", in_type}, {"out_type", out_type}, {"description", description}, {"moves", moves},
+          {"stops", stops}};
 }
 
 Json AttributeReading::to_json() const {

@@ -142,6 +142,10 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
     case Op::Select:
       if (request.device.empty()) return bad_request("select needs \"device\"");
       return std::nullopt;
+    case Op::Login:
+      if (auto error = read_string(root, "token", request.token, true)) return error;
+      if (request.token.empty()) return bad_request("login needs a non-empty \"token\"");
+      return std::nullopt;
     default:
       return std::nullopt;
   }

@@ -13,7 +13,7 @@ struct OpName {
   Op op;
   const char* name;
 };
-constexpr std::array<OpName, 14> kOps{{
+constexpr std::array<OpName, 17> kOps{{
     {Op::Read, "read"},
     {Op::Write, "write"},
     {Op::Command, "command"},
@@ -28,6 +28,9 @@ constexpr std::array<OpName, 14> kOps{{
     {Op::Select, "select"},
     {Op::Help, "help"},
     {Op::Quit, "quit"},
+    {Op::Login, "login"},
+    {Op::Lock, "lock"},
+    {Op::Unlock, "unlock"},
 }};
 }  // namespace
 

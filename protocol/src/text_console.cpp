@@ -246,6 +246,14 @@ Decoded parse_text(std::string_view line) {
     request.op = Op::Stats;
   } else if (verb == "quit" || verb == "exit" || verb == "bye") {
     request.op = Op::Quit;
+  } else if (verb == "login") {
+    request.op = Op::Login;
+    request.token = std::string(next_word(rest));
+    if (request.token.empty() || !rest.empty()) return fail(std::move(decoded), bad_request("usage: login TOKEN"));
+  } else if (verb == "lock" || verb == "unlock") {
+    request.op = verb == "lock" ? Op::Lock : Op::Unlock;
+    request.device = std::string(next_word(rest));
+    if (!rest.empty()) return fail(std::move(decoded), bad_request(fmt::format("usage: {} [DEVICE]", verb)));
   } else {
     return fail(std::move(decoded), bad_request(fmt::format("unknown command '{}'; type help", verb)));
   }
@@ -440,6 +448,9 @@ std::string format_text_reply(const Request& request, const Reply& reply) {
     case Op::Select: return fmt::format("device {}", body.value("device", ""));
     case Op::Help: return text_help();
     case Op::Quit: return "bye";
+    case Op::Login: return fmt::format("logged in as {} ({})", body.value("user", ""), body.value("role", ""));
+    case Op::Lock: return fmt::format("locked {}", body.value("device", ""));
+    case Op::Unlock: return fmt::format("unlocked {}", body.value("device", ""));
   }
   return "OK";
 }
@@ -472,6 +483,8 @@ const std::string& text_help() {
       "  info [NAME...]            attribute and command descriptions\n"
       "  list                      devices, their attributes and commands\n"
       "  device [NAME]             select the device the next lines talk to\n"
+      "  login TOKEN               take the role the token gives (docs/security.md)\n"
+      "  lock | unlock [DEVICE]    only this connection may move the device until unlock or quit\n"
       "  ping | stats | help | quit";
   return help;
 }

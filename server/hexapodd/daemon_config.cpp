@@ -29,9 +29,37 @@ std::optional<json> read_json(const std::filesystem::path& file, std::string& er
   return j;
 }
 
-void parse_server(const Fields& f, server::ServerOptions& s) {
+// "access": {"rules": [{"network": "10.2.0.0/16", "role": "observer"}, ...],
+//            "tokens_file": "tokens" (relative to the configuration file), "max_failed_logins": 5}
+void parse_access(const Fields& f, server::ServerOptions& s, const std::filesystem::path& file) {
+  f.only({"rules", "tokens_file", "max_failed_logins"});
+  if (f.has("rules")) {
+    const auto& list = f.raw("rules");
+    if (!list.is_array()) f.fail("rules", "must be an array of {\"network\": \"10.0.0.0/24\", \"role\": \"operator\"}");
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const Fields rule(list[i], f.path("rules") + "[" + std::to_string(i) + "]");
+      rule.only({"network", "role"});
+      server::AccessRule r;
+      r.network = rule.string("network");
+      const std::string role = rule.string("role");
+      const auto parsed = server::role_from_string(role);
+      if (!parsed) rule.fail("role", "must be \"none\", \"observer\" or \"operator\", got \"" + role + "\"");
+      r.role = *parsed;
+      s.access.rules.push_back(r);
+    }
+  }
+  if (f.has("tokens_file")) {
+    std::filesystem::path tokens = f.string("tokens_file");
+    if (tokens.is_relative()) tokens = file.parent_path() / tokens;
+    s.access.tokens_file = tokens.string();
+  }
+  s.max_failed_logins = static_cast<int>(f.integer_or("max_failed_logins", s.max_failed_logins, 1, 1000));
+}
+
+void parse_server(const Fields& f, server::ServerOptions& s, const std::filesystem::path& file) {
   f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions", "io_threads",
-          "device_threads"});
+          "device_threads", "access"});
+  if (auto access = f.optional_object("access")) parse_access(*access, s, file);
   s.bind_address = f.string_or("bind", s.bind_address);
   s.port = static_cast<std::uint16_t>(f.integer_or("port", s.port, 0, 65535));
   s.max_line_length = static_cast<std::size_t>(f.integer_or("max_line_length", static_cast<long>(s.max_line_length), 64, 1 << 24));
@@ -87,7 +115,7 @@ void parse_device(const Fields& f, DeviceConfig& d, const std::filesystem::path&
 DaemonConfig parse(const json& root_json, const std::filesystem::path& file, const std::filesystem::path& state_dir) {
   const Fields root(root_json, "");
   DaemonConfig out;
-  if (root.has("server")) parse_server(root.object("server"), out.server);
+  if (root.has("server")) parse_server(root.object("server"), out.server, file);
 
   if (root.has("devices")) {
     root.only({"description", "server", "devices"});

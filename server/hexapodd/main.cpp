@@ -74,6 +74,11 @@ int main(int argc, char** argv) {
   hexapod::daemon::DaemonConfig& daemon = *loaded.config;
   if (!bind.empty()) daemon.server.bind_address = bind;
   if (port >= 0) daemon.server.port = static_cast<std::uint16_t>(port);
+  // Who may connect is settled before any device starts: a refusal moves nothing.
+  if (auto allowed = hexapod::server::check_bind(daemon.server.bind_address, daemon.server.access); !allowed)
+    return fail("refusing to start: " + allowed.error().desc);
+  if (auto policy = hexapod::server::AccessPolicy::load(daemon.server.access); !policy)
+    return fail("refusing to start: " + policy.error().desc);
 
   hexapod::dev::Registry registry;
   std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;

@@ -31,7 +31,7 @@ struct Server::Impl {
         options(std::move(options_)),
         device_pool(static_cast<std::size_t>(std::max(1, options.device_threads))),
         hub(io, device_pool, registry),
-        context{options, registry, Dispatcher(registry), hub, device_pool, {}, {}},
+        context{options, registry, Dispatcher(registry), hub, device_pool, {}, {}, policy, locks},
         acceptor(asio::make_strand(io)),
         retry_timer(acceptor.get_executor()),
         pending_socket(asio::make_strand(io)) {
@@ -59,12 +59,24 @@ struct Server::Impl {
       });
       return;
     }
+    boost::system::error_code peer_ec;
+    const auto peer = pending_socket.remote_endpoint(peer_ec);
+    const std::optional<Role> role = peer_ec ? std::nullopt : policy.role_of(peer.address());
+    if (!role) {
+      const std::string who = peer_ec ? std::string("an unknown address") : peer.address().to_string();
+      spdlog::warn("connection from {} refused: no access rule lets it in", who);
+      refuse(std::move(pending_socket),
+             fmt::format("ERROR {}: {} is not in this server's access list; ask the beamline's control staff\n",
+                         reason::kPermissionDenied, who));
+      accept_next();
+      return;
+    }
     std::shared_ptr<Session> session;
     {
       std::lock_guard lock(sessions_mutex);
       if (sessions.size() < options.max_sessions) {
         const std::uint64_t id = next_session_id++;
-        session = std::make_shared<Session>(std::move(pending_socket), context, id);
+        session = std::make_shared<Session>(std::move(pending_socket), context, id, *role);
         sessions.emplace(id, session);
         ++accepted;
       }
@@ -72,17 +84,18 @@ struct Server::Impl {
     if (session) {
       session->start();
     } else {
-      refuse(std::move(pending_socket));
+      spdlog::warn("connection refused: {} connections open (the maximum)", options.max_sessions);
+      refuse(std::move(pending_socket),
+             fmt::format("ERROR {}: this server takes at most {} connections; try again later\n", reason::kNotAllowed,
+                         options.max_sessions));
     }
     accept_next();
   }
 
-  void refuse(tcp::socket socket) {
+  void refuse(tcp::socket socket, std::string why) {
     ++refused;
-    spdlog::warn("connection refused: {} connections open (the maximum)", options.max_sessions);
     auto refused_socket = std::make_shared<tcp::socket>(std::move(socket));
-    auto message = std::make_shared<std::string>(
-        fmt::format("ERROR {}: this server takes at most {} connections; try again later\n", reason::kNotAllowed, options.max_sessions));
+    auto message = std::make_shared<std::string>(std::move(why));
     asio::async_write(*refused_socket, asio::buffer(*message), [refused_socket, message](const boost::system::error_code&, std::size_t) {
       boost::system::error_code ignored;
       refused_socket->shutdown(tcp::socket::shutdown_both, ignored);
@@ -140,6 +153,8 @@ struct Server::Impl {
 
   const dev::Registry& registry;
   const ServerOptions options;
+  AccessPolicy policy;  // set by start(), before the first accept
+  DeviceLocks locks;
   // Declaration order is destruction order reversed: the io_context outlives
   // everything that holds its sockets and timers.
   asio::io_context io;
@@ -176,6 +191,10 @@ dev::Status Server::start() {
   Impl& s = *impl_;
   if (s.stopping.load()) return dev::Error{reason::kNotAllowed, "the server was stopped"};
   if (s.started.exchange(true)) return dev::Error{reason::kNotAllowed, "the server is already started"};
+  if (auto allowed = check_bind(s.options.bind_address, s.options.access); !allowed) return allowed.error();
+  auto policy = AccessPolicy::load(s.options.access);
+  if (!policy) return policy.error();
+  s.policy = std::move(policy.value());
   const std::string where = fmt::format("{}:{}", s.options.bind_address, s.options.port);
   std::string host = s.options.bind_address;
   if (host.empty() || host == "*") host = "0.0.0.0";

@@ -37,10 +37,24 @@ Request request_in_form(Form form) {
   return request;
 }
 
+// What a request asked for, for the log: "write z", "command MoveTo", "login".
+std::string action_of(const Request& request) {
+  switch (request.op) {
+    case Op::Write: return fmt::format("write {}", request.attr);
+    case Op::Command: return fmt::format("command {}", request.name);
+    default: return protocol::to_string(request.op);
+  }
+}
+
 }  // namespace
 
-Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id)
-    : socket_(std::move(socket)), timer_(socket_.get_executor()), context_(context), id_(id) {
+Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role)
+    : socket_(std::move(socket)),
+      timer_(socket_.get_executor()),
+      context_(context),
+      id_(id),
+      address_role_(role),
+      role_(role) {
   boost::system::error_code ec;
   const auto remote = socket_.remote_endpoint(ec);
   peer_ = ec ? std::string("?") : fmt::format("{}:{}", remote.address().to_string(), remote.port());
@@ -50,7 +64,7 @@ Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint
 }
 
 void Session::start() {
-  spdlog::debug("connection {} from {}", id_, peer_);
+  spdlog::debug("connection {} from {} ({})", id_, peer_, to_string(role_));
   asio::post(socket_.get_executor(), [self = shared_from_this()] {
     self->last_input_ = Clock::now();
     self->arm_timer();
@@ -72,6 +86,8 @@ SessionStats Session::stats() const {
   SessionStats s;
   s.id = id_;
   s.peer = peer_;
+  s.role = to_string(role_);
+  s.user = user_;
   s.connected_for = std::chrono::duration<double>(Clock::now() - connected_at_).count();
   s.requests = requests_.load();
   s.errors = errors_.load();
@@ -190,7 +206,19 @@ void Session::handle_line(Line line) {
 
 void Session::execute(Request request) {
   last_form_ = request.form;
+  if (auto refusal = authorize(request)) {
+    send_reply(request, protocol::error_reply(request, *refusal));
+    return;
+  }
   switch (request.op) {
+    case Op::Login:
+      login(request);
+      return;
+    case Op::Lock:
+    case Op::Unlock:
+      if (request.device.empty()) request.device = selected_device_;
+      lock_or_unlock(request);
+      return;
     case Op::Quit: {
       Reply reply = protocol::ok_reply(request);
       reply.close_after = true;
@@ -286,6 +314,15 @@ void Session::finish(const Request& request, const Reply& reply) {
     return;
   }
   if (request.op == Op::Select && !reply.error) selected_device_ = reply.body.value("device", "");
+  if ((request.op == Op::State || request.op == Op::Status) && !reply.error) {
+    // Who holds the device's lock is part of its state, as Tango's lock status is.
+    if (auto holder = context_.locks.holder(reply.body.value("device", ""))) {
+      Reply with_lock = reply;
+      with_lock.body["locked_by"] = holder->describe();
+      send_reply(request, with_lock);
+      return;
+    }
+  }
   send_reply(request, reply);
   if (subscribed) {
     subscriptions_.insert(sub);
@@ -300,9 +337,78 @@ void Session::send_reply(const Request& request, const Reply& reply) {
   if (reply.error) {
     ++errors_;
     ++context_.errors;
+    // Every refusal is logged with the client; access refusals louder than mistakes.
+    const bool access = reply.error->reason == reason::kPermissionDenied || reply.error->reason == reason::kLocked;
+    spdlog::log(access ? spdlog::level::warn : spdlog::level::info, "connection {} ({}): {} refused: {}: {}", id_, who(),
+                action_of(request), reply.error->reason, reply.error->desc);
   }
   enqueue_reply(protocol::encode_reply(request, reply));
   if (reply.close_after) close_after_output(kCloseGrace);
+}
+
+// ---- access ------------------------------------------------------------------
+
+std::string Session::who() const {
+  return fmt::format("{} ({}) from {}", user_.empty() ? "anonymous" : user_, to_string(role_), peer_);
+}
+
+std::optional<dev::Error> Session::authorize(const Request& request) const {
+  Request resolved = request;
+  if (resolved.device.empty()) resolved.device = selected_device_;
+  const Role needed = required_role(resolved, context_.registry);
+  if (role_ < needed) {
+    return dev::Error{reason::kPermissionDenied,
+                      fmt::format("{} needs the {} role; this connection is {} ({}): log in with a token that gives "
+                                  "it (login TOKEN), or ask the beamline's control staff",
+                                  action_of(request), to_string(needed), to_string(role_),
+                                  user_.empty() ? fmt::format("by its address {}", peer_) : "as " + user_)};
+  }
+  if (!needs_lock(resolved, context_.registry)) return std::nullopt;
+  auto device = context_.registry.find(resolved.device);
+  if (!device) return std::nullopt;  // the dispatcher names the unknown device
+  return context_.locks.refusal(device.value()->name(), id_, action_of(request));
+}
+
+void Session::login(const Request& request) {
+  const auto user = context_.access.login(request.token);
+  if (!user) {
+    ++failed_logins_;
+    const bool last = failed_logins_ >= context_.options.max_failed_logins;
+    Reply reply = protocol::error_reply(
+        request, {reason::kPermissionDenied,
+                  last ? fmt::format("unknown token; {} failed logins: closing the connection", failed_logins_)
+                       : fmt::format("unknown token (try {} of {})", failed_logins_, context_.options.max_failed_logins)});
+    reply.close_after = last;
+    send_reply(request, reply);
+    return;
+  }
+  user_ = user->name;
+  role_ = std::max(address_role_, user->role);
+  spdlog::info("connection {} ({}): logged in", id_, who());
+  Reply reply = protocol::ok_reply(request);
+  reply.body["user"] = user_;
+  reply.body["role"] = to_string(role_);
+  send_reply(request, reply);
+}
+
+void Session::lock_or_unlock(const Request& request) {
+  auto device = context_.registry.find(request.device);
+  if (!device) {
+    send_reply(request, protocol::error_reply(request, device.error()));
+    return;
+  }
+  const std::string& name = device.value()->name();
+  const bool locking = request.op == Op::Lock;
+  const dev::Status done = locking ? context_.locks.lock(name, LockHolder{id_, who(), wall_time()})
+                                   : context_.locks.unlock(name, id_);
+  if (!done) {
+    send_reply(request, protocol::error_reply(request, done.error()));
+    return;
+  }
+  spdlog::info("connection {} ({}): {} {}", id_, who(), locking ? "locked" : "unlocked", name);
+  Reply reply = protocol::ok_reply(request);
+  reply.body["device"] = name;
+  send_reply(request, reply);
 }
 
 // ---- output ------------------------------------------------------------------
@@ -459,6 +565,8 @@ void Session::do_close() {
   spdlog::debug("connection {} from {} closed: {} requests ({} errors), {} events sent, {} dropped", id_, peer_,
                 requests_.load(), errors_.load(), events_sent_.load(), events_dropped_.load());
   context_.hub.unsubscribe_all(id_);
+  for (const std::string& device : context_.locks.release_all(id_))
+    spdlog::info("connection {} ({}) closed: its lock on {} is released", id_, who(), device);
   timer_.cancel();
   boost::system::error_code ignored;
   socket_.shutdown(asio::ip::tcp::socket::shutdown_both, ignored);

@@ -17,10 +17,13 @@
 #include <deque>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <unordered_set>
 #include <vector>
 
+#include "hexapod/server/access.hpp"
+#include "hexapod/server/device_locks.hpp"
 #include "hexapod/server/dispatcher.hpp"
 #include "hexapod/server/event_hub.hpp"
 #include "hexapod/server/server.hpp"
@@ -37,6 +40,8 @@ struct ServerContext {
   boost::asio::thread_pool& device_pool;
   std::function<ServerStats()> server_stats;
   std::function<void(std::uint64_t session)> unregister;
+  const AccessPolicy& access;
+  DeviceLocks& locks;
 
   std::atomic<std::uint64_t> requests{0};
   std::atomic<std::uint64_t> errors{0};
@@ -49,7 +54,8 @@ struct ServerContext {
 class Session : public EventSink, public std::enable_shared_from_this<Session> {
  public:
   // `socket`'s executor must be a strand: the session relies on it for ordering.
-  Session(boost::asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id);
+  // `role` is what the client's address gives (AccessPolicy::role_of).
+  Session(boost::asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role);
 
   void start();
   void close();  // thread-safe; immediate: pending output is discarded
@@ -76,6 +82,10 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   void process_lines();
   void handle_line(Line line);
   void execute(protocol::Request request);
+  std::optional<dev::Error> authorize(const protocol::Request& request) const;
+  void login(const protocol::Request& request);
+  void lock_or_unlock(const protocol::Request& request);
+  std::string who() const;  // "alice (operator) from 10.0.0.5:40122"
   void run_on_device_pool(protocol::Request request);
   void finish(const protocol::Request& request, const protocol::Reply& reply);
   void send_reply(const protocol::Request& request, const protocol::Reply& reply);
@@ -117,6 +127,10 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   Clock::time_point close_deadline_{};
   bool closed_ = false;
   std::string selected_device_;
+  const Role address_role_;
+  Role role_;
+  std::string user_;         // set by a successful login
+  int failed_logins_ = 0;
   // The session's subscriptions as it knows them: an event of any other (one
   // cancelled a moment ago) is not sent, so nothing follows an unsubscribe reply.
   std::unordered_set<std::uint64_t> subscriptions_;

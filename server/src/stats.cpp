@@ -5,6 +5,8 @@ namespace hexapod::server {
 protocol::OrderedJson SessionStats::to_json() const {
   return protocol::OrderedJson{{"id", id},
                                {"peer", peer},
+                               {"role", role},
+                               {"user", user},
                                {"connected_for", connected_for},
                                {"requests", requests},
                                {"errors", errors},

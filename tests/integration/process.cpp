@@ -10,8 +10,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
+#include <charconv>
 #include <filesystem>
-#include <regex>
+#include <string_view>
+#include <system_error>
 
 namespace hexapod::test {
 
@@ -179,10 +182,16 @@ void LineClient::close() {
 std::optional<int> listening_port(ChildProcess& process, std::chrono::milliseconds timeout) {
   auto line = process.wait_for("listening", timeout);
   if (!line) return std::nullopt;
-  static const std::regex port_re(R"(:(\d+)\s*$)");
-  std::smatch m;
-  if (!std::regex_search(*line, m, port_re)) return std::nullopt;
-  return std::stoi(m[1]);
+  // "... listening on 127.0.0.1:40123": the digits after the last ':'.
+  std::string_view text = *line;
+  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.remove_suffix(1);
+  const auto colon = text.rfind(':');
+  if (colon == std::string_view::npos) return std::nullopt;
+  int port = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data() + colon + 1, end, port);
+  if (ec != std::errc{} || ptr != end || port <= 0) return std::nullopt;
+  return port;
 }
 
 std::string scratch_dir(const std::string& name) {

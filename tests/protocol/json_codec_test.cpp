@@ -125,7 +125,7 @@ TEST(JsonDecode, EveryOpNameRoundTrips) {
     ASSERT_TRUE(op.has_value()) << name;
     EXPECT_EQ(to_string(*op), name);
   }
-  EXPECT_EQ(op_names().size(), 14u);
+  EXPECT_EQ(op_names().size(), 17u);  // the ops of docs/protocol.md
 }
 
 // ---- every error ----------------------------------------------------------------

@@ -1,5 +1,5 @@
 # The server over real loopback sockets, against a fake device.
 hexapod_add_test(server_tests
-  SOURCES server_test.cpp events_test.cpp limits_test.cpp dispatcher_test.cpp
-  LIBS hexapod_server
+  SOURCES server_test.cpp events_test.cpp limits_test.cpp dispatcher_test.cpp access_test.cpp
+  LIBS hexapod_server spdlog::spdlog
   TIMEOUT 120)

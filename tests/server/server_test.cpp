@@ -79,7 +79,7 @@ TEST(ServerJson, InfoListStatePingHelp) {
   const Json ping = c.request(R"({"id":5,"op":"ping"})");
   EXPECT_EQ(ping["pong"], true);
   EXPECT_GT(ping["time"].get<double>(), 1.6e9);
-  EXPECT_EQ(c.request(R"({"id":6,"op":"help"})")["ops"].size(), 14u);
+  EXPECT_EQ(c.request(R"({"id":6,"op":"help"})")["ops"].size(), 17u);  // the ops of docs/protocol.md
 }
 
 TEST(ServerJson, BadJsonIsAnsweredAndTheConnectionGoesOn) {
@@ -211,8 +211,9 @@ TEST(ServerText, HelpListsTheVerbsAndQuitCloses) {
   c.send_line("help");
   EXPECT_THAT(c.read_line().value_or(""), StartsWith("commands"));
   std::string help;
-  for (int i = 0; i < 16; ++i) help += c.read_line().value_or("") + "\n";
+  for (int i = 0; i < 18; ++i) help += c.read_line().value_or("") + "\n";
   EXPECT_THAT(help, HasSubstr("watch ATTR"));
+  EXPECT_THAT(help, HasSubstr("login TOKEN"));
   EXPECT_THAT(help, HasSubstr("ping | stats | help | quit"));
   EXPECT_EQ(c.text("quit"), "bye");
   EXPECT_TRUE(c.wait_closed());

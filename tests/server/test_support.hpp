@@ -95,8 +95,12 @@ class FakeDevice : public dev::Device {
 
   std::vector<dev::CommandInfo> command_infos() const override {
     std::vector<dev::CommandInfo> infos;
-    for (const char* name : {"MoveTo", "MoveRelative", "CheckMove", "Stop", "Abort", "Home", "Init", "On", "Off", "Throw"})
-      infos.push_back(dev::CommandInfo{name, "{axis: value...}", "void", std::string("fake ") + name, true});
+    for (const char* name : {"MoveTo", "MoveRelative", "CheckMove", "Stop", "Abort", "Home", "Init", "On", "Off", "Throw"}) {
+      const std::string n = name;
+      const bool stops = n == "Stop" || n == "Abort";
+      infos.push_back(dev::CommandInfo{name, "{axis: value...}", "void", std::string("fake ") + name,
+                                       !stops && n != "CheckMove", stops});
+    }
     return infos;
   }
 
@@ -267,9 +271,16 @@ class FakeDevice : public dev::Device {
 // A blocking client with bounded waits; every wait has a timeout.
 class LineClient {
  public:
-  explicit LineClient(std::uint16_t port, int receive_buffer = 0) {
+  // `source`: the loopback address to connect from ("127.0.0.2"), for access rules by address.
+  explicit LineClient(std::uint16_t port, int receive_buffer = 0, const char* source = nullptr) {
     fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
     if (receive_buffer > 0) ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer, sizeof receive_buffer);
+    if (source) {
+      sockaddr_in from{};
+      from.sin_family = AF_INET;
+      ::inet_pton(AF_INET, source, &from.sin_addr);
+      ::bind(fd_, reinterpret_cast<sockaddr*>(&from), sizeof from);
+    }
     sockaddr_in address{};
     address.sin_family = AF_INET;
     address.sin_port = htons(port);

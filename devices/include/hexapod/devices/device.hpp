@@ -40,6 +40,7 @@ struct CommandInfo {
   std::string out_type;
   std::string description;
   bool moves = false;      // starts motion or changes configuration (operator-only)
+  bool stops = false;      // stops motion: any operator may, even while another holds the lock
   Json to_json() const;
 };
 

@@ -34,6 +34,9 @@ enum class Op {
   Select,       // device: the session's default device from now on
   Help,
   Quit,         // reply, then close the connection
+  Login,        // token: take the role the token gives (docs/security.md)
+  Lock,         // device: only this connection may write or move it until unlock or disconnect
+  Unlock,       // device
 };
 
 // The JSON spelling of an op ("read", "unsubscribe", ...).
@@ -72,6 +75,7 @@ struct Request {
   std::uint64_t sub = 0;           // unsubscribe: the subscription id
   bool all = false;                // unsubscribe: every subscription of the session
   bool watch = false;              // text `watch`: ends at the next line the client sends
+  std::string token;               // login; never logged nor echoed
 };
 
 struct Reply {

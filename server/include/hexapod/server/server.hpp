@@ -18,6 +18,7 @@
 #include <string>
 
 #include "hexapod/devices/registry.hpp"
+#include "hexapod/server/access.hpp"
 #include "hexapod/server/stats.hpp"
 
 namespace hexapod::server {
@@ -34,6 +35,8 @@ struct ServerOptions {
   int socket_send_buffer = 0;               // bytes (SO_SNDBUF of client sockets); 0: the system's default
   int io_threads = 1;                       // threads running the io_context
   int device_threads = 2;                   // threads making device calls (reads, writes, commands)
+  AccessOptions access;                     // who may connect and act (docs/security.md); none: loopback only
+  int max_failed_logins = 5;                // per connection; the connection is closed after that many
 };
 
 class Server {
@@ -46,7 +49,9 @@ class Server {
   Server& operator=(const Server&) = delete;
 
   // Binds, listens and starts the io and device threads; returns at once.
-  // Fails (reason INTERNAL, desc naming the address) when the address cannot be bound.
+  // Fails (reason INTERNAL, desc naming the address) when the address cannot be bound;
+  // PERMISSION_DENIED or INVALID_VALUE when the access options do not allow it
+  // (a non-loopback address without rules, a bad rule, an unsafe tokens file).
   dev::Status start();
   // The port actually bound (the chosen one when options.port was 0); 0 before start().
   std::uint16_t port() const;

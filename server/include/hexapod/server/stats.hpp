@@ -12,6 +12,8 @@ namespace hexapod::server {
 struct SessionStats {
   std::uint64_t id = 0;
   std::string peer;                  // "127.0.0.1:53122"
+  std::string role;                  // "observer", "operator"
+  std::string user;                  // who logged in with a token; empty: by address only
   double connected_for = 0;          // s
   std::uint64_t requests = 0;        // lines answered (errors included)
   std::uint64_t errors = 0;          // replies with ok:false
@@ -27,7 +29,7 @@ struct SessionStats {
 
 struct ServerStats {
   std::uint64_t sessions_accepted = 0;
-  std::uint64_t sessions_refused = 0;  // over max_sessions
+  std::uint64_t sessions_refused = 0;  // over max_sessions, or not in the access list
   std::uint64_t sessions_active = 0;
   std::uint64_t idle_closed = 0;       // sessions closed by the idle timeout
   std::uint64_t requests = 0;

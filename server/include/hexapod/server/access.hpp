@@ -1,0 +1,100 @@
+#pragma once
+// Who may do what (docs/security.md). Two roles, as in Tango's access control and
+// EPICS access security: observers read, subscribe and ask; operators also write
+// and run the commands that move the platform or change its configuration.
+//
+// A connection takes its role from the most specific rule matching its address;
+// an address no rule matches is refused at once. A token presented with `login`
+// gives the role stored with it, when that is more than the address gives.
+// Without rules (the default) the server listens on loopback only and every local
+// client is an operator, as a console on the beamline computer expects.
+//
+// Tokens are random strings handed to people and scripts; the tokens file holds
+// their SHA-256 hashes only, one per line ("name role sha256-hex"), and must be
+// readable by the daemon's user only.
+#include <boost/asio/ip/address.hpp>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "hexapod/devices/error.hpp"
+#include "hexapod/devices/registry.hpp"
+#include "hexapod/protocol/request.hpp"
+
+namespace hexapod::server {
+
+enum class Role {
+  None,      // may connect and log in, nothing else
+  Observer,  // read, subscribe, info, state
+  Operator,  // also write, move, configure, lock
+};
+const char* to_string(Role role);  // "none", "observer", "operator"
+std::optional<Role> role_from_string(std::string_view name);
+
+struct AccessRule {
+  std::string network;          // "10.2.0.0/16", "192.168.1.7" (one host), "::1/128"
+  Role role = Role::Observer;
+};
+
+struct AccessOptions {
+  std::vector<AccessRule> rules;  // empty: loopback clients are operators, nothing else connects
+  std::string tokens_file;        // empty: no logins
+};
+
+struct TokenUser {
+  std::string name;  // "alice", "scan-robot"
+  Role role = Role::Observer;
+};
+
+class AccessPolicy {
+ public:
+  // The default: loopback clients are operators, nothing else is let in.
+  AccessPolicy();
+  // Checks every rule's network and reads the tokens file. Refuses (naming the
+  // rule, or the file and line) a bad network, an unknown role, a malformed token
+  // line, or a tokens file that its group or others may read.
+  static dev::Result<AccessPolicy> load(const AccessOptions& options);
+
+  // The role of a client at `address`; nothing when no rule lets it in.
+  std::optional<Role> role_of(const boost::asio::ip::address& address) const;
+  // The user a token belongs to; nothing for an unknown token.
+  std::optional<TokenUser> login(std::string_view token) const;
+  bool has_rules() const { return !rules_.empty(); }
+  std::size_t token_count() const { return tokens_.size(); }
+
+ private:
+  struct Network {
+    boost::asio::ip::address_v6 base;  // v4 networks as v4-mapped
+    int prefix = 0;                 // bits of the v6 form
+    Role role = Role::Observer;
+  };
+  struct Token {
+    TokenUser user;
+    std::string sha256_hex;
+  };
+  std::vector<Network> rules_;
+  std::vector<Token> tokens_;
+};
+
+// Whether the server may listen on `bind_address` with these options: anything but
+// loopback needs access rules. The error says what to add.
+dev::Status check_bind(const std::string& bind_address, const AccessOptions& options);
+
+// The least role `request` needs: none for ping, help, quit and login; observer to
+// read and ask; operator to write, lock, and run a command that moves, configures
+// or stops (the device's CommandInfo says which).
+Role required_role(const protocol::Request& request, const dev::Registry& registry);
+// Whether `request` is a command that stops motion (allowed to any operator, lock or not).
+bool stops_motion(const protocol::Request& request, const dev::Registry& registry);
+// Whether `request` writes or runs a moving or configuring command: what a lock reserves.
+bool needs_lock(const protocol::Request& request, const dev::Registry& registry);
+
+// Tokens file support (hexapod-token): SHA-256 as lowercase hex, a new random
+// token (256 bits, hex), and the file line that stores it.
+std::string sha256_hex(std::string_view text);
+dev::Result<std::string> new_token();
+std::string token_line(const TokenUser& user, std::string_view token);
+
+}  // namespace hexapod::server
