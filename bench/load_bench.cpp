@@ -50,6 +50,9 @@ struct LoadSettings {
   int hog_receive_buffer = 4096;  // bytes asked for the hog's SO_RCVBUF (Linux doubles it)
   std::vector<std::string> hog_attrs = {"z"};  // the hog's subscription; more attributes fill its buffers faster
   double move_z = 2;           // mm, the mover goes between z = 0 and this
+  // Without the hog, run in its place a client with the same subscription that
+  // does read: the two phases then differ only in whether that client reads.
+  bool reading_twin = false;
 };
 
 struct Memory {
@@ -168,6 +171,7 @@ struct PhaseResult {
   Memory memory_start, memory_during_peak, memory_end, memory_after;
   std::uint64_t server_events_dropped = 0;
   int sessions_active = 0;
+  std::uint64_t twin_received = 0;  // events the reading twin read (whole run), when there is one
 };
 
 // A raw client that subscribes and then never reads again.
@@ -266,7 +270,7 @@ PhaseResult run_phase(const LoadSettings& settings, bool with_hog) {
 
   std::atomic<Phase> phase{Phase::Warmup};
   std::atomic<int> ready{0};
-  const int clients = settings.readers + settings.subscribers + 1;
+  const int clients = settings.readers + settings.subscribers + 2;
 
   // Readers.
   std::vector<std::vector<double>> latencies(static_cast<std::size_t>(settings.readers));
@@ -336,11 +340,29 @@ PhaseResult run_phase(const LoadSettings& settings, bool with_hog) {
   }
 
   // The hog: subscribes, reads the subscribe reply, then never reads until the end.
+  // Or, without it and if asked, its reading twin.
   Hog hog;
+  json hog_subscribe = subscribe;
+  hog_subscribe.erase("attr");
+  hog_subscribe["attrs"] = settings.hog_attrs;
+  std::atomic<std::uint64_t> twin_received{0};
+  if (!with_hog && settings.reading_twin) {
+    threads.emplace_back([&] {
+      LineClient c;
+      const bool connected = c.connect(port);
+      const json reply = connected ? ask_json(c, hog_subscribe) : json();
+      ++ready;
+      if (!reply.is_object() || !reply.value("ok", false)) return;
+      while (phase.load() != Phase::Done) {
+        const auto line = c.read_line(std::chrono::milliseconds(200));
+        if (!line && !c.connected()) return;
+        if (line) ++twin_received;
+      }
+    });
+  } else {
+    ++ready;
+  }
   if (with_hog) {
-    json hog_subscribe = subscribe;
-    hog_subscribe.erase("attr");
-    hog_subscribe["attrs"] = settings.hog_attrs;
     if (hog.connect(port, settings.hog_receive_buffer) && hog.send_line(hog_subscribe.dump())) {
       const auto reply = hog.read_until("\"id\":\"sub\"", std::chrono::milliseconds(5000));
       result.hog.subscribed = reply && reply->find("\"ok\":true") != std::string::npos;
@@ -426,6 +448,7 @@ PhaseResult run_phase(const LoadSettings& settings, bool with_hog) {
     result.sessions_active = server_stats["server"]["sessions_active"].get<int>();
   }
 
+  result.twin_received = twin_received.load();
   std::vector<double> all;
   for (auto& v : latencies) all.insert(all.end(), v.begin(), v.end());
   std::sort(all.begin(), all.end());
@@ -486,7 +509,8 @@ json to_json(const PhaseResult& r) {
                      {"mean_move_s", r.mover.mean_move_s}, {"last_error", r.mover.last_error}}},
           {"memory", {{"start", memory(r.memory_start)}, {"during_peak", memory(r.memory_during_peak)},
                       {"end", memory(r.memory_end)}, {"after_clients_left", memory(r.memory_after)}}},
-          {"server_events_dropped", r.server_events_dropped}};
+          {"server_events_dropped", r.server_events_dropped},
+          {"reading_twin_received", r.twin_received}};
 }
 
 double ratio(double with, double without) { return without == 0 ? 0 : with / without; }
@@ -508,6 +532,8 @@ int main(int argc, char** argv) {
   app.add_option("--hog-attrs", settings.hog_attrs, "attributes of the never-reading client's subscription")
       ->delimiter(',')
       ->capture_default_str();
+  app.add_flag("--reading-twin", settings.reading_twin,
+                 "without the client that never reads, run in its place one with the same subscription that reads");
   app.add_option("--only", only, "run one phase only: 'without' or 'with' (the client that never reads)")
       ->check(CLI::IsMember({"without", "with"}));
   app.add_option("--rounds", rounds, "pairs of phases (odd rounds in the other order)")->check(CLI::Range(1, 100))->capture_default_str();
@@ -552,7 +578,8 @@ int main(int argc, char** argv) {
   json out = {{"settings",
                {{"seconds", settings.seconds}, {"readers", settings.readers}, {"subscribers", settings.subscribers},
                 {"period", settings.period}, {"hog_rcvbuf", settings.hog_receive_buffer}, {"hog_attrs", settings.hog_attrs},
-                {"move_z", settings.move_z}, {"rounds", rounds}}},
+                {"move_z", settings.move_z}, {"rounds", rounds},
+                {"reading_twin", settings.reading_twin}}},
               {"load_before", load_before},
               {"load_after", load_after},
               {"phases", json::array()},
