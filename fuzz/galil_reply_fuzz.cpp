@@ -15,12 +15,15 @@
 //   bytes, nor more binary replies than were expected; every byte fed is accounted
 //   for exactly once (a reply, unsolicited text, or still pending);
 // - with bit 7 separation, no reply text and no unsolicited text has bit 7 set;
-// - how the bytes are chunked does not change the replies.
+// - how the bytes are chunked does not change the replies;
+// - parse_galil_numbers gives one finite number per field, or nothing.
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "fuzz_check.hpp"
@@ -58,6 +61,22 @@ void check_record(std::span<const std::uint8_t> bytes) {
              "a decoded record does not re-encode to its bytes");
   const auto again = proto::decode_galil_record(encoded);
   FUZZ_CHECK(again.ok() && again.record == record, "a re-encoded record decodes differently");
+}
+
+// A value reply as the Galil backend reads it: numbers, all finite, at most one per field.
+void check_numbers(std::string_view text) {
+  const auto numbers = proto::parse_galil_numbers(text);
+  if (!numbers) return;
+  std::size_t fields = 0;
+  bool in_field = false;
+  for (char c : text) {
+    const bool separator = c == ' ' || c == ',' || c == '\t' || c == '\r' || c == '\n';
+    if (!separator && !in_field) ++fields;
+    in_field = !separator;
+  }
+  FUZZ_CHECK(numbers->size() == fields, "parse_galil_numbers gave " + std::to_string(numbers->size()) +
+                                            " numbers for " + std::to_string(fields) + " fields");
+  for (double v : *numbers) FUZZ_CHECK(std::isfinite(v), "parse_galil_numbers gave a non-finite number");
 }
 
 struct ReaderRun {
@@ -106,6 +125,7 @@ ReaderRun run_reader(bool separate, const std::vector<std::size_t>& binary_sizes
           if (separate) {
             for (unsigned char c : reply->text) FUZZ_CHECK(c < 0x80, "bit 7 set in a solicited reply");
           }
+          check_numbers(reply->text);
           consumed += reply->text.size() + 3;
         } else {
           FUZZ_CHECK(reply->text.empty(), "a ':' or '?' reply with text");
@@ -150,6 +170,7 @@ ReaderRun run_reader(bool separate, const std::vector<std::size_t>& binary_sizes
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::span<const std::uint8_t> input(data, size);
   check_record(input);
+  check_numbers(hexapod::fuzz::as_text(data, size));
   if (size == 0) return 0;
 
   const std::uint8_t control = input[0];

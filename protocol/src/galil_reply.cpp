@@ -65,9 +65,10 @@ std::optional<std::vector<double>> parse_galil_numbers(std::string_view text) {
     double value = 0;
     const char* first = text.data() + i;
     const char* last = text.data() + end;
-    if (*first == '+') ++first;
+    if (*first == '+' && last - first > 1 && first[1] != '-') ++first;
     auto [ptr, ec] = std::from_chars(first, last, value);
-    if (ec != std::errc() || ptr != last) return std::nullopt;
+    // "nan" and "inf" parse, but no controller sends them: garbage, not a value.
+    if (ec != std::errc() || ptr != last || !std::isfinite(value)) return std::nullopt;
     values.push_back(value);
     i = end;
   }

@@ -112,6 +112,15 @@ TEST(GalilNumbers, ParsesCommaAndSpaceSeparatedValues) {
   EXPECT_FALSE(parse_galil_numbers(" 1, x"));
 }
 
+TEST(GalilNumbers, GarbageThatLooksNumericIsNoValue) {
+  // from_chars reads these; a controller never sends them (found by the galil_reply fuzz target).
+  for (const char* garbage : {" 1, nan,-3", " inf", " 1e999", " +-5", " 0x10"})
+    EXPECT_FALSE(parse_galil_numbers(garbage)) << garbage;
+  auto plus = parse_galil_numbers(" +5, -0");
+  ASSERT_TRUE(plus);
+  EXPECT_EQ(*plus, (std::vector<double>{5, 0}));
+}
+
 TEST(GalilErrors, CodesAndTextsOfTheSpec) {
   EXPECT_EQ(galil_error_code(GalilError::unrecognized_command), 1);
   EXPECT_EQ(galil_error_text(GalilError::unrecognized_command), "Unrecognized command");

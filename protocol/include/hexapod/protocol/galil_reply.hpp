@@ -46,7 +46,7 @@ struct GalilReply {
 };
 
 // Numbers of a value reply: " 1, 2,-3" or " 1.0000 2.0000" -> {1, 2, -3}.
-// Empty when any field is not a number.
+// Empty when any field is not a finite number ("nan", "inf" and overflows included).
 std::optional<std::vector<double>> parse_galil_numbers(std::string_view text);
 
 class GalilReplyReader {
