@@ -313,6 +313,7 @@ struct Counts {
   std::map<std::string, int> reasons;
   std::map<std::string, int> events;
   std::map<std::string, int> faults;
+  std::map<std::string, std::map<std::string, int>> outcomes;  // event (fault kind) -> how the move ended
   int restarts = 0;
   int restart_checks_passed = 0;
   int inits = 0;
@@ -324,7 +325,8 @@ struct Counts {
   int stop_before_init = 0;
   int init_refused_running = 0;  // Init refused (TC 7) while legs still moved, retried
   std::vector<Failure> unexplained;
-  std::vector<Failure> workarounds;  // daemon bugs an operator can get round (listed, not hidden)
+  std::vector<Failure> workarounds;
+  std::vector<Failure> encoder_offsets;  // daemon pose vs truth after a stopped encoder, before re-homing  // daemon bugs an operator can get round (listed, not hidden)
   std::vector<Failure> unprovoked;  // a reason given with nothing injected: worth a look
 };
 
@@ -423,7 +425,13 @@ int main(int argc, char** argv) {
       return false;
     }
     if (threshold_ratio(*daemon_pose, truth->first, *limits) > 1.0) {
-      if (encoder_lost_since_home) return false;  // the caller re-homes: expected after a stopped encoder
+      if (encoder_lost_since_home) {
+        // Expected after a stopped encoder (the caller re-homes); how far off the daemon is goes in the report.
+        counts.encoder_offsets.push_back({move, std::string(when) + ": daemon " + pose_text(*daemon_pose) + ", truth " +
+                                                    pose_text(truth->first) + ": " +
+                                                    difference_text(*daemon_pose, truth->first, *limits)});
+        return false;
+      }
       fail(move, std::string(when) + ": daemon pose " + pose_text(*daemon_pose) + " is not the true pose " +
                      pose_text(truth->first) + ": " + difference_text(*daemon_pose, truth->first, *limits));
       return false;
@@ -606,6 +614,7 @@ int main(int argc, char** argv) {
     const double at = uniform(0.05, 1.1) * duration / time_scale;
     bool faults_injected = false;
     std::string event_detail;
+    std::string fault_kind;
     bool restarted = false;
     if (event != Event::none) {
       sleep_s(at);
@@ -619,6 +628,7 @@ int main(int argc, char** argv) {
         case Event::fault: {
           static const char* kinds[] = {"stall", "missed_steps", "slip", "encoder_stop", "reverse_wire", "forward_wire"};
           const std::string kind = kinds[pick(6)];
+          fault_kind = kind;
           const int leg = 1 + pick(6);
           std::string line = "fault " + std::to_string(leg) + " " + kind;
           if (kind == "missed_steps") line += " " + std::to_string(1000 * (2 + pick(40)));
@@ -681,6 +691,7 @@ int main(int argc, char** argv) {
         outcome = "UNEXPLAINED";
       }
     }
+    ++counts.outcomes[event == Event::fault ? "fault " + fault_kind : std::string(event_name(event))][outcome];
     if (verbose) {
       std::printf("move %3d %-19s %-40s -> %s\n", move, event_name(event), event_detail.c_str(), outcome.c_str());
       std::fflush(stdout);
@@ -727,6 +738,12 @@ int main(int argc, char** argv) {
   std::printf("\nfaults injected: %d (", faults_total);
   for (const auto& [k, n] : counts.faults) std::printf("%s %d; ", k.c_str(), n);
   std::printf(")\n");
+  std::printf("how the moves ended, by event:\n");
+  for (const auto& [event, ends] : counts.outcomes) {
+    std::printf("  %-20s", event.c_str());
+    for (const auto& [how, n] : ends) std::printf(" %s %d;", how.c_str(), n);
+    std::printf("\n");
+  }
   std::printf("daemon restarts (SIGKILL): %d, checks passed after them (homed, true pose, properties): %d\n",
               counts.restarts, counts.restart_checks_passed);
   std::printf("controller reconnections by the daemon: %llu (emulator's count), %d (daemon logs)\n",
@@ -740,6 +757,11 @@ int main(int argc, char** argv) {
   if (!counts.unprovoked.empty()) {
     std::printf("reasons given with nothing injected during the move: %zu\n", counts.unprovoked.size());
     for (const auto& f : counts.unprovoked) std::printf("  move %d: %s\n", f.move, f.what.c_str());
+  }
+  if (!counts.encoder_offsets.empty()) {
+    std::printf("daemon ON and homed but off the true pose after a stopped encoder (re-homed): %zu\n",
+                counts.encoder_offsets.size());
+    for (const auto& f : counts.encoder_offsets) std::printf("  move %d: %s\n", f.move, f.what.c_str());
   }
   if (!counts.workarounds.empty()) {
     std::printf("daemon bugs worked round as an operator would: %zu (Stop before Init: %d)\n", counts.workarounds.size(),
