@@ -536,7 +536,7 @@ int main(int argc, char** argv) {
                  "without the client that never reads, run in its place one with the same subscription that reads");
   app.add_option("--only", only, "run one phase only: 'without' or 'with' (the client that never reads)")
       ->check(CLI::IsMember({"without", "with"}));
-  app.add_option("--rounds", rounds, "pairs of phases (odd rounds in the other order)")->check(CLI::Range(1, 100))->capture_default_str();
+  app.add_option("--rounds", rounds, "pairs of phases, every second one in the other order")->check(CLI::Range(1, 100))->capture_default_str();
   app.add_option("--json", json_file, "also write the results as JSON to this file ('-': standard output)");
   CLI11_PARSE(app, argc, argv);
 
