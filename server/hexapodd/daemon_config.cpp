@@ -58,7 +58,7 @@ void parse_access(const Fields& f, server::ServerOptions& s, const std::filesyst
 
 void parse_server(const Fields& f, server::ServerOptions& s, const std::filesystem::path& file) {
   f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions", "io_threads",
-          "device_threads", "access"});
+          "device_threads", "access", "socket_send_buffer", "max_queued_reply_bytes", "max_subscriptions_per_session"});
   if (auto access = f.optional_object("access")) parse_access(*access, s, file);
   s.bind_address = f.string_or("bind", s.bind_address);
   s.port = static_cast<std::uint16_t>(f.integer_or("port", s.port, 0, 65535));
@@ -69,6 +69,12 @@ void parse_server(const Fields& f, server::ServerOptions& s, const std::filesyst
   s.max_sessions = static_cast<std::size_t>(f.integer_or("max_sessions", static_cast<long>(s.max_sessions), 1, 100000));
   s.io_threads = static_cast<int>(f.integer_or("io_threads", s.io_threads, 1, 64));
   s.device_threads = static_cast<int>(f.integer_or("device_threads", s.device_threads, 1, 64));
+  // What one client that stops reading may hold: the kernel's send buffer, then the queues.
+  s.socket_send_buffer = static_cast<int>(f.integer_or("socket_send_buffer", s.socket_send_buffer, 0, 1 << 26));
+  s.max_queued_reply_bytes = static_cast<std::size_t>(
+      f.integer_or("max_queued_reply_bytes", static_cast<long>(s.max_queued_reply_bytes), 4096, 1L << 30));
+  s.max_subscriptions_per_session = static_cast<std::size_t>(
+      f.integer_or("max_subscriptions_per_session", static_cast<long>(s.max_subscriptions_per_session), 1, 100000));
 }
 
 void parse_drive(const Fields& f, dev::DriveSpec& d) {

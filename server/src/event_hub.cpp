@@ -274,6 +274,8 @@ void EventHub::arm_timer(const std::shared_ptr<Subscription>& sub) {
         send_periodic(sub);
         sub->read_in_flight.store(false);
       });
+    } else {
+      ++ticks_skipped_;
     }
     const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(sub->params.period));
     sub->next_tick += period;

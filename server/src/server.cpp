@@ -30,7 +30,8 @@ struct Server::Impl {
       : registry(registry_),
         options(std::move(options_)),
         device_pool(static_cast<std::size_t>(std::max(1, options.device_threads))),
-        hub(io, device_pool, registry),
+        event_pool(std::max<std::size_t>(1, registry_.devices().size())),  // a slow device delays only its own events
+        hub(io, event_pool, registry),
         context{options, registry, Dispatcher(registry), hub, device_pool, {}, {}, policy, locks},
         acceptor(asio::make_strand(io)),
         retry_timer(acceptor.get_executor()),
@@ -130,6 +131,7 @@ struct Server::Impl {
     s.events_dropped = context.events_dropped.load();
     s.lines_too_long = context.lines_too_long.load();
     s.subscriptions = hub.count();
+    s.periodic_ticks_skipped = hub.ticks_skipped();
     std::vector<std::shared_ptr<Session>> open;
     {
       std::lock_guard lock(sessions_mutex);
@@ -149,6 +151,7 @@ struct Server::Impl {
     // Device calls still queued finish here, before the hub and the sessions they
     // refer to are destroyed.
     device_pool.join();
+    event_pool.join();
   }
 
   const dev::Registry& registry;
@@ -159,6 +162,7 @@ struct Server::Impl {
   // everything that holds its sockets and timers.
   asio::io_context io;
   asio::thread_pool device_pool;
+  asio::thread_pool event_pool;  // the event hub's reads, apart from client requests
   EventHub hub;
   ServerContext context;
   tcp::acceptor acceptor;

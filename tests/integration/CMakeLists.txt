@@ -8,6 +8,9 @@ if(TARGET hexapodd)
     LIBS hexapod_test_process nlohmann_json::nlohmann_json
     LABELS integration)
   add_dependencies(daemon_tests hexapodd)
+  if(TARGET hexapod-token)
+    add_dependencies(daemon_tests hexapod-token)
+  endif()
 endif()
 
 if(TARGET hexapodd AND TARGET galil-sim)

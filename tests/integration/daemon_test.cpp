@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <filesystem>
 #include <fstream>
 
 #include "daemon_fixture.hpp"
@@ -204,6 +205,78 @@ TEST(Daemon, RefusesABadConfigurationNamingTheField) {
   std::ifstream log(dir + "/err.log");
   std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("devices[0].drive.type"), std::string::npos) << text;
+}
+
+std::string file_text(const std::string& file) {
+  std::ifstream in(file);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// A daemon configuration like config/hexapodd.json with an "access" section.
+std::string config_with_access(const std::string& dir, const std::string& access) {
+  const std::string file = dir + "/hexapodd.json";
+  std::ofstream(file) << R"({"server": {"bind": "127.0.0.1", "access": )" << access << R"(},
+    "devices": [{"name": "sim/hexapod/m3", "hexapod": ")" << source_path("config/m3.json")
+                      << R"(", "drive": {"type": "sim", "start_homed": true}}]})";
+  return file;
+}
+
+// hexapod-token add: the token it prints once.
+std::string add_token(const std::string& tokens, const std::string& name, const std::string& role) {
+  ChildProcess tool(std::string(HEXAPOD_BINARY_DIR) + "/tools/hexapod-token",
+                    {"add", "--file", tokens, "--name", name, "--role", role});
+  auto token = tool.read_line(std::chrono::milliseconds(5000));
+  EXPECT_EQ(tool.wait(std::chrono::milliseconds(5000)), 0);
+  return token.value_or("");
+}
+
+TEST(DaemonAccess, RefusesToListenBeyondLoopbackWithoutAnAccessList) {
+  const std::string dir = scratch_dir("open-bind");
+  ChildProcess p(hexapodd_path(), {"--config", source_path("config/hexapodd.json"), "--state-dir", dir, "--bind",
+                                   "0.0.0.0", "--port", "0"},
+                 dir + "/err.log");
+  EXPECT_FALSE(p.wait_for("listening", std::chrono::milliseconds(10000)).has_value());
+  EXPECT_EQ(p.wait(std::chrono::milliseconds(10000)), 2);
+  const std::string log = file_text(dir + "/err.log");
+  EXPECT_NE(log.find("listening on 0.0.0.0 (not loopback) needs an access list"), std::string::npos) << log;
+}
+
+TEST(DaemonAccess, RolesAndTokensFromTheConfiguration) {
+  const std::string dir = scratch_dir("access");
+  const std::string tokens = dir + "/tokens";
+  const std::string alice = add_token(tokens, "alice", "operator");
+  ASSERT_EQ(alice.size(), 64u);
+  EXPECT_EQ(file_text(tokens).find(alice), std::string::npos);  // only its hash is kept
+  const std::string config =
+      config_with_access(dir, R"({"rules": [{"network": "127.0.0.0/8", "role": "observer"}], "tokens_file": "tokens"})");
+  Daemon d("access", {"--config", config}, 20.0, /*fresh=*/false);
+  LineClient c = d.client();
+  EXPECT_TRUE(ask(c, {{"id", 1}, {"op", "read"}, {"attrs", {"z"}}})["ok"].get<bool>());
+  const json refused = ask(c, {{"id", 2}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0.5}}}});
+  EXPECT_EQ(refused["error"]["reason"], "PERMISSION_DENIED") << refused.dump();
+  EXPECT_EQ(state_of(c), "ON");  // nothing moved
+  const json in = ask(c, {{"id", 3}, {"op", "login"}, {"token", alice}});
+  ASSERT_TRUE(in["ok"].get<bool>()) << in.dump();
+  EXPECT_EQ(in["role"], "operator");
+  const json moved = ask(c, {{"id", 4}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0.5}}}});
+  EXPECT_TRUE(moved["ok"].get<bool>()) << moved.dump();
+  const std::string log = file_text(d.dir + "/hexapodd.log");
+  EXPECT_NE(log.find("command MoveTo refused: PERMISSION_DENIED"), std::string::npos) << log;
+  EXPECT_EQ(log.find(alice), std::string::npos);
+}
+
+TEST(DaemonAccess, ATokensFileOthersMayReadStopsTheStart) {
+  const std::string dir = scratch_dir("open-tokens");
+  const std::string tokens = dir + "/tokens";
+  add_token(tokens, "alice", "operator");
+  std::filesystem::permissions(tokens, std::filesystem::perms::group_read | std::filesystem::perms::others_read,
+                               std::filesystem::perm_options::add);
+  const std::string config = config_with_access(dir, R"({"rules": [{"network": "127.0.0.1", "role": "operator"}],
+                                                         "tokens_file": "tokens"})");
+  ChildProcess p(hexapodd_path(), {"--config", config, "--state-dir", dir, "--port", "0"}, dir + "/err.log");
+  EXPECT_EQ(p.wait(std::chrono::milliseconds(10000)), 2);
+  const std::string log = file_text(dir + "/err.log");
+  EXPECT_NE(log.find("chmod 600 " + tokens), std::string::npos) << log;
 }
 
 }  // namespace

@@ -38,6 +38,7 @@ struct ServerStats {
   std::uint64_t events_dropped = 0;
   std::uint64_t lines_too_long = 0;
   std::size_t subscriptions = 0;
+  std::uint64_t periodic_ticks_skipped = 0;  // a periodic read still ran when the next tick came
   std::vector<SessionStats> sessions;  // the open sessions
   protocol::OrderedJson to_json() const;
 };
