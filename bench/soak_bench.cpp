@@ -442,7 +442,12 @@ int main(int argc, char** argv) {
   // Operator recovery: clear what was injected, Init while FAULT/ALARM, On when OFF,
   // Home when not homed (or when the encoders lost track). Ends ON and at the truth.
   auto recover = [&](int move, bool faults_injected) {
-    if (faults_injected) rig.control_line("clear");
+    if (faults_injected) {
+      // A fault that came after the move ended shows at the daemon's next readings:
+      // give it time to, then remove it.
+      sleep_s(0.1);
+      rig.control_line("clear");
+    }
     for (int attempt = 0; attempt < 3; ++attempt) {
       std::string s = rig.wait_not_moving(60);
       if (s == "FAULT" || s == "ALARM") {
@@ -643,6 +648,11 @@ int main(int argc, char** argv) {
         }
         case Event::drop: {
           event_detail = rig.control_line("drop");
+          // The daemon sees the closed link at its next reading (1 ms, later on a busy
+          // machine): wait for the FAULT, so that it is not mistaken for the next move's.
+          const auto dropped_at = Clock::now();
+          while (rig.state() != "FAULT" && seconds_since(dropped_at) < 5) sleep_s(0.005);
+          if (rig.state() != "FAULT") fail(move, "the daemon did not report the dropped link within 5 s: " + rig.status());
           break;
         }
         case Event::restart: {
