@@ -89,6 +89,20 @@ INSTANTIATE_TEST_SUITE_P(StartPoses, Homing,
                                            // leg 4 within 0.5 mm of its forward stroke end
                                            std::array<double, 6>{-5, 4.5, 38, 0.8, 1.2, -0.4}));
 
+// A move that ends within the static threshold past an axis limit (z = 40 mm on the
+// M3) must not leave the platform stuck there: the next move starts from the limit
+// (found by the scan client's tests, which scan up to the limit).
+TEST(AxisLimits, AMoveStartsFromAHairPastALimit) {
+  SimDevice sim(100.0, true, {0, 0, 40.0005, 0, 0, 0});
+  const double z = sim.read_number("z");
+  ASSERT_GT(z, 40.0);
+  ASSERT_LT(z - 40.0, static_thresholds()[2]);
+  // Along the limit: every point of the path from the estimate would be past it.
+  const std::string along = move(sim, {1, 0, 40, 0, 0, 0});
+  ASSERT_EQ(along.rfind("ON", 0), 0u) << along;
+  expect_at(sim, {1, 0, 40, 0, 0, 0}, "along the limit");
+}
+
 TEST(Homing, AbortWorksInEveryPhaseAndLeavesItUnhomed) {
   SimDevice sim(100.0, false);
   ASSERT_TRUE(sim.device->command("Home", nullptr).ok());
