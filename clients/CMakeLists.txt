@@ -8,6 +8,7 @@ endif()
 # daemon's text console, scan definitions and data files.
 add_library(hexapod_clients
   src/connection.cpp
+  src/credentials.cpp
   src/text_bridge.cpp
   src/scan_plan.cpp
   src/scan_writer.cpp)

@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "hexapod/clients/connection.hpp"
+#include "hexapod/clients/credentials.hpp"
 #include "hexapod/clients/text_bridge.hpp"
 #include "hexapod/protocol/text_console.hpp"
 #include "line_editor.hpp"
@@ -42,7 +43,7 @@ const std::vector<std::string> kPose = {"x", "y", "z", "theta", "phi", "psi"};
 const std::vector<std::string> kVerbs = {"help",  "read", "write", "move",  "mvr",     "check", "stop",   "abort",
                                          "home",  "init", "on",    "off",   "state",   "status", "watch", "unwatch",
                                          "cmd",   "info", "list",  "device", "ping",   "stats", "wait",   "sleep",
-                                         "quit",  "exit"};
+                                         "login", "lock", "unlock", "quit",  "exit"};
 
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_sigint(int) { g_interrupted.store(true); }
@@ -69,6 +70,17 @@ std::vector<std::string> split_words(const std::string& text) {
 
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
+// A `login TOKEN` line: its token must not reach the screen (--echo) or the history file.
+bool is_login_line(const std::string& line) {
+  const auto words = split_words(line);
+  return !words.empty() && lower(words[0]) == "login";
+}
+
+std::string shown_line(const std::string& line) {
+  if (!is_login_line(line)) return line;
+  return split_words(line).size() > 1 ? "login ****" : line;
+}
+
 struct Options {
   std::string host = "127.0.0.1";
   int port = 5025;
@@ -82,6 +94,7 @@ struct Options {
   bool no_history = false;
   double timeout_s = 10;
   double wait_timeout_s = 600;
+  Credentials credentials;  // --token or HEXAPOD_TOKEN; none: the role of this computer's address
 };
 
 enum class Outcome { ok, failed, quit };
@@ -118,13 +131,23 @@ class Console {
  public:
   Console(Options options, bool interactive) : options_(std::move(options)), interactive_(interactive) {}
 
+  // Connects and logs in; a refused token ends the console (the caller exits non-zero).
   bool connect() {
     if (auto connected = connection_.connect(options_.host, options_.port, options_.timeout_s); !connected) {
       std::cerr << "hexapod-console: " << connected.error().desc << "\n";
       return false;
     }
+    if (auto logged_in = log_in_if_asked(); !logged_in) {
+      std::cerr << "hexapod-console: " << logged_in.error().desc << "\n";
+      connection_.close();
+      return false;
+    }
     connection_.set_device(options_.device);
-    load_device();
+    if (auto loaded = load_device(); !loaded && !connection_.connected()) {
+      // Turned away (an address the daemon's access list does not name), or gone.
+      std::cerr << fmt::format("hexapod-console: {}: {}\n", loaded.error().reason, loaded.error().desc);
+      return false;
+    }
     return true;
   }
 
@@ -135,7 +158,16 @@ class Console {
  private:
   // What the daemon says about the device: its name, attributes and commands
   // (for completion), units and formats (for printing), and its state.
-  void load_device() {
+  hexapod::dev::Status log_in_if_asked() {
+    if (!options_.credentials.given()) return hexapod::dev::ok_status();
+    auto identity = log_in(connection_, options_.credentials, options_.timeout_s);
+    if (!identity) return identity.error();
+    identity_ = identity.value();
+    return hexapod::dev::ok_status();
+  }
+
+  // The state request's failure, if it failed.
+  hexapod::dev::Status load_device() {
     auto state = connection_.request(Json{{"op", "state"}}, options_.timeout_s);
     if (state) {
       device_ = state.value().value("device", std::string());
@@ -155,6 +187,8 @@ class Console {
         for (const auto& c : d.value("commands", Json::array())) commands_.push_back(c.get<std::string>());
       }
     }
+    if (!state) return state.error();
+    return hexapod::dev::ok_status();
   }
 
   std::string prompt() const { return fmt::format("{} {}> ", device_.empty() ? "hexapod" : device_, state_); }
@@ -211,6 +245,16 @@ class Console {
     if (connection_.connected()) return true;
     std::cout << fmt::format("reconnecting to {}:{}\n", options_.host, options_.port);
     if (!connection_.connect(options_.host, options_.port, options_.timeout_s)) return false;
+    if (auto logged_in = log_in_if_asked(); !logged_in) {
+      print_error(logged_in.error());
+      connection_.close();
+      return false;
+    }
+    // The daemon released this connection's locks when it ended; say so rather than let a
+    // person believe the device is still reserved.
+    for (const auto& device : locked_)
+      std::cout << fmt::format("the lock on {} ended with the connection: lock it again if you need it\n", device);
+    locked_.clear();
     load_device();
     if (interactive_) subscribe_state();
     return true;
@@ -230,6 +274,8 @@ class Console {
   Options options_;
   bool interactive_;
   Connection connection_;
+  Identity identity_;                // after a login
+  std::vector<std::string> locked_;  // devices this connection has locked
   std::string device_;
   std::string state_ = "UNKNOWN";
   std::uint64_t state_sub_ = 0;
@@ -465,6 +511,16 @@ Outcome Console::execute(const std::string& raw_line) {
     load_device();
     if (interactive_) subscribe_state();
   }
+  if (request.op == protocol::Op::Login) {
+    // A reconnection logs in again with the token that worked last.
+    options_.credentials = Credentials{request.token, "login"};
+    identity_ = Identity{answer.value().value("user", std::string()), answer.value().value("role", std::string())};
+  }
+  if (request.op == protocol::Op::Lock || request.op == protocol::Op::Unlock) {
+    const std::string device = answer.value().value("device", request.device);
+    std::erase(locked_, device);
+    if (request.op == protocol::Op::Lock) locked_.push_back(device);
+  }
   std::cout << format_console_reply(request, reply_from_json(request, answer, displays_)) << "\n";
   if (options_.sync && is_motion(request)) return wait_for_motion(options_.wait_timeout_s, true);
   return Outcome::ok;
@@ -475,7 +531,7 @@ int Console::run_commands(const std::vector<std::string>& lines) {
   int status = kExitOk;
   for (const auto& line : lines) {
     ++line_number_;
-    if (options_.echo) std::cout << "> " << line << "\n";
+    if (options_.echo) std::cout << "> " << shown_line(line) << "\n";
     const Outcome outcome = execute(line);
     std::cout.flush();
     if (outcome == Outcome::quit) break;
@@ -495,7 +551,7 @@ int Console::run_script(std::istream& in, const std::string& source) {
     ++line_number_;
     const auto words = split_words(line);
     if (words.empty() || words[0][0] == '#') continue;
-    if (options_.echo) std::cout << "> " << line << "\n";
+    if (options_.echo) std::cout << "> " << shown_line(line) << "\n";
     const Outcome outcome = execute(line);
     std::cout.flush();
     if (outcome == Outcome::quit) break;
@@ -513,8 +569,10 @@ int Console::run_interactive() {
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
 
-  std::cout << fmt::format("connected to {} on {}:{} ({}); type help, TAB completes, Ctrl-D quits\n", device_,
-                           options_.host, options_.port, state_);
+  const std::string as_user =
+      identity_.user.empty() ? std::string() : fmt::format(" as {} ({})", identity_.user, identity_.role);
+  std::cout << fmt::format("connected to {} on {}:{}{} ({}); type help, TAB completes, Ctrl-D quits\n", device_,
+                           options_.host, options_.port, as_user, state_);
   subscribe_state();
   hexapod::console::LineEditor editor(options_.no_history ? std::string() : options_.history,
                                       [this](const std::string& before, const std::string& word) { return complete(before, word); });
@@ -561,7 +619,7 @@ int Console::run_interactive() {
       std::cout << "\n";
       break;
     }
-    editor.remember(line);
+    if (!is_login_line(line)) editor.remember(line);
     const Outcome outcome = execute(line);
     last_request = Clock::now();
     std::cout.flush();
@@ -603,6 +661,9 @@ int main(int argc, char** argv) {
   app.add_option("--wait-timeout", options.wait_timeout_s, "s that wait, --sync and a script's watch wait at most")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  std::string token;
+  app.add_option("--token", token,
+                 "log in with this token right after connecting (default: the environment variable HEXAPOD_TOKEN)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -610,6 +671,11 @@ int main(int argc, char** argv) {
   }
   if (!options.script.empty() && !options.commands.empty()) {
     std::cerr << "hexapod-console: give a SCRIPT or -c commands, not both\n";
+    return kExitUsage;
+  }
+  options.credentials = credentials_from(app.count("--token") ? std::optional<std::string>(token) : std::nullopt);
+  if (app.count("--token") && token.empty()) {
+    std::cerr << "hexapod-console: --token is empty\n";
     return kExitUsage;
   }
   std::ifstream file;

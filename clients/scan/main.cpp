@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "hexapod/clients/connection.hpp"
+#include "hexapod/clients/credentials.hpp"
 #include "hexapod/clients/scan_plan.hpp"
 #include "hexapod/clients/scan_writer.hpp"
 
@@ -26,7 +27,7 @@ using Clock = std::chrono::steady_clock;
 constexpr int kExitDone = 0;
 constexpr int kExitFailed = 1;       // a move failed, the daemon went away, a file could not be written
 constexpr int kExitUsage = 2;        // bad arguments, scan file or attribute names; cannot connect
-constexpr int kExitRefused = 3;      // a point is unreachable or the device refuses to move
+constexpr int kExitRefused = 3;      // a point is unreachable, the device refuses to move or to be locked
 constexpr int kExitInterrupted = 130;
 
 const std::vector<std::string> kSixAxes = {"x", "y", "z", "theta", "phi", "psi"};
@@ -79,6 +80,9 @@ struct Options {
   std::string progress = "auto";  // auto, bar, lines, none
   std::string scan_file;
   std::vector<std::string> scan_words;
+  Credentials credentials;  // --token or HEXAPOD_TOKEN
+  bool lock = false;        // hold the device's lock from before the first move to the end
+  std::string session_note; // "#C" line of each scan: who scanned, whether the device was locked
 };
 
 // The measured columns of one scan.
@@ -294,6 +298,12 @@ class Scanner {
         auto move = c_.read_value("move", options_.request_timeout_s);
         const std::string result = move && move.value().is_object() ? move.value().value("result", std::string()) : "";
         if ((state.value() == "ON") && result.rfind("move complete", 0) == 0) return {MoveOutcome::done, result};
+        // Not this scan's Stop: another client's (any operator may stop a locked device).
+        if (result.rfind("stopped", 0) == 0 || result.rfind("aborted", 0) == 0)
+          return {MoveOutcome::failed,
+                  fmt::format("the move was stopped before it reached the point, by a Stop or Abort this scan did "
+                              "not send (another client's, or the daemon's): {}; the device is {}",
+                              result, state.value())};
         auto status = c_.request(Json{{"op", "status"}}, options_.request_timeout_s);
         const std::string text = status ? status.value().value("status", std::string()) : result;
         return {MoveOutcome::failed, fmt::format("the device is {}: {}", state.value(), text)};
@@ -489,6 +499,7 @@ int Scanner::run(const ScanSpec& spec) {
   header.scanned_axes = axes;
   header.data_labels = columns.value().labels;
   header.comments.push_back(fmt::format("settle {} s, attributes {}", data_number(options_.settle_s), fmt::join(options_.attrs, " ")));
+  if (!options_.session_note.empty()) header.comments.push_back(options_.session_note);
   header.number = 1;
   for (auto& w : writers_) header.number = std::max(header.number, w->next_scan_number());
   for (auto& w : writers_) {
@@ -617,6 +628,10 @@ int main(int argc, char** argv) {
   app.add_option("--progress", options.progress, "auto (a bar on a terminal, lines otherwise), bar, lines, none")
       ->capture_default_str()->check(CLI::IsMember({"auto", "bar", "lines", "none"}));
   app.add_option("-f,--scan-file", options.scan_file, "JSON scan file (one scan, or {\"scans\":[...]} run in order)");
+  std::string token;
+  app.add_option("--token", token, "log in with this token right after connecting (default: the environment variable HEXAPOD_TOKEN)");
+  app.add_flag("--lock", options.lock,
+               "lock the device from before the first move to the end of the scans: other clients cannot move it (they can Stop)");
   app.add_option("scan", options.scan_words, "the scan: a kind and its arguments (see above)");
   try {
     app.parse(argc, argv);
@@ -671,11 +686,26 @@ int main(int argc, char** argv) {
       return kExitUsage;
     }
 
+  if (app.count("--token") && token.empty()) {
+    std::cerr << "hexapod-scan: --token is empty\n";
+    return kExitUsage;
+  }
+  options.credentials = credentials_from(app.count("--token") ? std::optional<std::string>(token) : std::nullopt);
+
   install_signal_handlers();
   Connection connection;
   if (auto connected = connection.connect(options.host, options.port, options.request_timeout_s); !connected) {
     std::cerr << "hexapod-scan: " << connected.error().desc << "\n";
     return kExitUsage;
+  }
+  Identity identity;
+  if (options.credentials.given()) {
+    auto logged_in = log_in(connection, options.credentials, options.request_timeout_s);
+    if (!logged_in) {
+      std::cerr << "hexapod-scan: " << logged_in.error().desc << ". Nothing was moved\n";
+      return kExitUsage;
+    }
+    identity = logged_in.value();
   }
   connection.set_device(options.device);
   auto state = connection.request(Json{{"op", "state"}}, options.request_timeout_s);
@@ -684,6 +714,24 @@ int main(int argc, char** argv) {
     return kExitUsage;
   }
   const std::string device = state.value().value("device", std::string());
+
+  // The lock is taken before anything moves (and before any data file is touched):
+  // refused, the scan has not begun. A dry run moves nothing and takes no lock.
+  const bool locking = options.lock && !options.dry_run;
+  if (locking) {
+    auto locked = connection.lock(device, options.request_timeout_s);
+    if (!locked) {
+      const Error& refusal = locked.error();
+      std::cerr << fmt::format("hexapod-scan: cannot lock {} for the scan: {}: {}. Nothing was moved\n", device,
+                               refusal.reason, refusal.desc);
+      const bool daemon_refused = refusal.reason != client_reason::kConnection && refusal.reason != client_reason::kTimeout;
+      return daemon_refused ? kExitRefused : kExitFailed;
+    }
+  }
+  if (!identity.user.empty() || locking)
+    options.session_note = fmt::format("{}{}{}", identity.user.empty() ? "" : fmt::format("user {} ({})", identity.user, identity.role),
+                                       !identity.user.empty() && locking ? ", " : "",
+                                       locking ? fmt::format("{} locked for the scan", device) : "");
 
   std::vector<std::unique_ptr<ScanWriter>> writers;
   if (!options.dry_run) {
@@ -705,6 +753,12 @@ int main(int argc, char** argv) {
     status = one;
     // A dry run checks every scan of a file; a real run stops at the first that fails.
     if (!(options.dry_run && one == kExitRefused)) break;
+  }
+  if (locking && connection.connected()) {
+    // Ending the connection would release it too; unlocking says the scan is done.
+    if (auto unlocked = connection.unlock(device, options.request_timeout_s); !unlocked)
+      std::cerr << fmt::format("hexapod-scan: unlock {} failed: {}: {} (the lock ends with the connection, now)\n", device,
+                               unlocked.error().reason, unlocked.error().desc);
   }
   return status;
 }

@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <string_view>
 #include <fmt/format.h>
 
 namespace hexapod::clients {
@@ -68,6 +69,18 @@ int connect_address(const addrinfo& address, Clock::time_point deadline, std::st
   const int one = 1;
   ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
   return fd;
+}
+
+// "ERROR PERMISSION_DENIED: 10.2.0.7 is not in the access list": the daemon's one
+// text line before it closes a connection it does not let in.
+std::optional<Error> daemon_text_refusal(const std::string& line) {
+  constexpr std::string_view kPrefix = "ERROR ";
+  if (line.rfind(kPrefix, 0) != 0) return std::nullopt;
+  const auto colon = line.find(':', kPrefix.size());
+  if (colon == std::string::npos) return Error{client_reason::kConnection, line};
+  std::string desc = line.substr(colon + 1);
+  if (!desc.empty() && desc.front() == ' ') desc.erase(0, 1);
+  return Error{line.substr(kPrefix.size(), colon - kPrefix.size()), desc};
 }
 
 }  // namespace
@@ -198,7 +211,7 @@ Result<Json> Connection::request(Json request, double timeout_s) {
     if (key != "id") out[key] = value;
   const std::string op = out.value("op", "");
   const bool names_device = op == "read" || op == "write" || op == "command" || op == "subscribe" || op == "info" ||
-                            op == "state" || op == "status";
+                            op == "state" || op == "status" || op == "lock" || op == "unlock";
   if (names_device && !device_.empty() && !out.contains("device")) out["device"] = device_;
   if (!send_line(out.dump(-1, ' ', false, Json::error_handler_t::replace), timeout_s))
     return connection_error(fmt::format("cannot send to {}:{}: the connection has ended", host_, port_));
@@ -214,6 +227,10 @@ Result<Json> Connection::request(Json request, double timeout_s) {
         return connection_error(fmt::format("{}:{} closed the connection", host_, port_));
       case ReadStatus::line:
         break;
+    }
+    if (auto refusal = daemon_text_refusal(line)) {
+      handle_closed();
+      return *refusal;
     }
     Json reply = Json::parse(line, nullptr, false);
     if (reply.is_discarded() || !reply.is_object())
@@ -291,6 +308,26 @@ Status Connection::unsubscribe(std::uint64_t sub, double timeout_s) {
   drop_events(sub);
   if (!reply) return reply.error();
   return dev::ok_status();
+}
+
+Result<Json> Connection::login(const std::string& token, double timeout_s) {
+  return request(Json{{"op", "login"}, {"token", token}}, timeout_s);
+}
+
+Result<std::string> Connection::lock(const std::string& device, double timeout_s) {
+  Json request_json{{"op", "lock"}};
+  if (!device.empty()) request_json["device"] = device;
+  auto reply = request(std::move(request_json), timeout_s);
+  if (!reply) return reply.error();
+  return reply.value().value("device", device);
+}
+
+Result<std::string> Connection::unlock(const std::string& device, double timeout_s) {
+  Json request_json{{"op", "unlock"}};
+  if (!device.empty()) request_json["device"] = device;
+  auto reply = request(std::move(request_json), timeout_s);
+  if (!reply) return reply.error();
+  return reply.value().value("device", device);
 }
 
 std::optional<Json> Connection::next_event(double timeout_s) {

@@ -61,6 +61,9 @@ Json request_to_json(const protocol::Request& request) {
       if (params.rel_change) out["rel_change"] = *params.rel_change;
       break;
     }
+    case Op::Login:
+      out["token"] = request.token;
+      break;
     case Op::Unsubscribe:
       if (request.all) out["all"] = true;
       if (request.sub != 0) out["sub"] = request.sub;

@@ -26,9 +26,23 @@ if(TARGET hexapodd)
   if(Python3_Interpreter_FOUND)
     add_test(NAME clients_python_unittest
       COMMAND ${Python3_EXECUTABLE} -m unittest discover -s ${PROJECT_SOURCE_DIR}/clients/python/tests -v)
+    # test_access.py makes its tokens with hexapod-token (skipped without it).
+    set(python_token_tool "")
+    if(TARGET hexapod-token)
+      set(python_token_tool ";HEXAPOD_TOKEN_TOOL=$<TARGET_FILE:hexapod-token>")
+    endif()
     set_tests_properties(clients_python_unittest PROPERTIES
-      ENVIRONMENT "HEXAPODD=$<TARGET_FILE:hexapodd>;HEXAPOD_CONFIG=${PROJECT_SOURCE_DIR}/config/hexapodd.json;PYTHONPATH=${PROJECT_SOURCE_DIR}/clients/python;PYTHONDONTWRITEBYTECODE=1"
+      ENVIRONMENT "HEXAPODD=$<TARGET_FILE:hexapodd>;HEXAPOD_CONFIG=${PROJECT_SOURCE_DIR}/config/hexapodd.json;HEXAPOD_M3_CONFIG=${PROJECT_SOURCE_DIR}/config/m3.json;PYTHONPATH=${PROJECT_SOURCE_DIR}/clients/python;PYTHONDONTWRITEBYTECODE=1${python_token_tool}"
       TIMEOUT 300
       LABELS "clients;integration")
   endif()
+endif()
+
+# The clients against a daemon with access control: tokens made by hexapod-token.
+if(TARGET hexapodd AND TARGET hexapod-token)
+  hexapod_add_test(clients_access_tests
+    SOURCES access_test.cpp client_support.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json util
+    LABELS clients integration)
+  add_dependencies(clients_access_tests hexapodd hexapod-token hexapod-console hexapod-scan)
 endif()

@@ -34,6 +34,9 @@ std::vector<char*> argv_of(const std::string& program, const std::vector<std::st
   return argv;
 }
 
+// The clients read HEXAPOD_TOKEN; the tests say explicitly when they want one.
+const bool kTokenVariableCleared = (::unsetenv("HEXAPOD_TOKEN"), true);
+
 int status_of(int raw) { return WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw); }
 
 std::vector<std::string> split(const std::string& text, const std::string& separator) {
@@ -65,8 +68,20 @@ std::vector<double> numbers_of(const std::string& line, char separator) {
 }  // namespace
 
 ProgramRun run_program(const std::string& program, const std::vector<std::string>& args, const std::string& input,
-                       std::chrono::milliseconds limit) {
+                       std::chrono::milliseconds limit, const std::map<std::string, std::string>& environment) {
+  (void)kTokenVariableCleared;
   ProgramRun run;
+  // The child's environment is built here: between fork and exec only async-signal-safe calls.
+  std::vector<std::string> variables;
+  for (char** entry = environ; *entry != nullptr; ++entry) {
+    const std::string variable = *entry;
+    if (!environment.contains(variable.substr(0, variable.find('=')))) variables.push_back(variable);
+  }
+  for (const auto& [name, value] : environment) variables.push_back(name + "=" + value);
+  std::vector<char*> envp;
+  for (auto& variable : variables) envp.push_back(variable.data());
+  envp.push_back(nullptr);
+  auto argv = argv_of(program, args);
   int in_pipe[2], out_pipe[2], err_pipe[2];
   if (::pipe2(in_pipe, O_CLOEXEC) != 0 || ::pipe2(out_pipe, O_CLOEXEC) != 0 || ::pipe2(err_pipe, O_CLOEXEC) != 0) return run;
   const pid_t pid = ::fork();
@@ -74,8 +89,7 @@ ProgramRun run_program(const std::string& program, const std::vector<std::string
     ::dup2(in_pipe[0], STDIN_FILENO);
     ::dup2(out_pipe[1], STDOUT_FILENO);
     ::dup2(err_pipe[1], STDERR_FILENO);
-    auto argv = argv_of(program, args);
-    ::execv(program.c_str(), argv.data());
+    ::execve(program.c_str(), argv.data(), envp.data());
     ::_exit(127);
   }
   ::close(in_pipe[0]);

@@ -19,9 +19,13 @@ struct ProgramRun {
 };
 
 // Runs `program` with `args`, feeding `input` to its standard input, until it exits
-// or `limit` passes (then SIGKILL).
+// or `limit` passes (then SIGKILL). `environment` adds NAME=VALUE variables to the
+// child's. HEXAPOD_TOKEN is never inherited from the test's own environment (a
+// token exported in the developer's shell would change what the clients do); the
+// support library removes it when the test starts.
 ProgramRun run_program(const std::string& program, const std::vector<std::string>& args, const std::string& input = "",
-                       std::chrono::milliseconds limit = std::chrono::milliseconds(60000));
+                       std::chrono::milliseconds limit = std::chrono::milliseconds(60000),
+                       const std::map<std::string, std::string>& environment = {});
 
 // A program on a pseudo-terminal of `columns` x 24, with HOME set to `home`.
 class PtyProgram {

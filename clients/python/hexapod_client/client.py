@@ -8,9 +8,11 @@ mm for x, y, z and leg lengths, degrees for theta, phi, psi.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import logging
+import os
 import queue
 import socket
 import threading
@@ -31,6 +33,8 @@ __all__ = [
 log = logging.getLogger("hexapod_client")
 
 AXES = ("x", "y", "z", "theta", "phi", "psi")
+
+TOKEN_VARIABLE = "HEXAPOD_TOKEN"  # the token's environment variable when none is given
 
 
 class HexapodError(Exception):
@@ -105,6 +109,16 @@ class Event:
             time=data.get("time"),
             error=error,
         )
+
+
+def _text_refusal(reason: str) -> Optional[HexapodError]:
+    """The daemon's "ERROR PERMISSION_DENIED: ..." line (in ``reason`` after
+    "HOST:PORT: ") as the HexapodError it stands for."""
+    _, _, line = reason.partition(": ERROR ")
+    code, colon, desc = line.partition(":")
+    if not colon or not code or " " in code:
+        return None
+    return HexapodError(code, desc.strip())
 
 
 _END = object()  # put in a subscription's queue when it ends
@@ -187,15 +201,26 @@ class Client:
     ...     print(c.read("z")["z"].value)
 
     ``device`` names the device of every request (default: the daemon's only one);
-    ``timeout`` is the default, in seconds, for replies and for waits.
+    ``timeout`` is the default, in seconds, for replies and for waits. ``token``
+    (default: the environment variable HEXAPOD_TOKEN) is sent with ``login`` on
+    every connect, and never logged nor shown in ``repr``; a refused token raises
+    HexapodError("PERMISSION_DENIED", ...) from the constructor (or ``connect()``).
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 5025, *, device: Optional[str] = None,
-                 timeout: float = 10.0, connect: bool = True):
+                 timeout: float = 10.0, connect: bool = True, token: Optional[str] = None):
         self.host = host
         self.port = port
         self.device = device
         self.timeout = timeout
+        if token is None:
+            token = os.environ.get(TOKEN_VARIABLE) or None
+            self._token_source = TOKEN_VARIABLE
+        else:
+            self._token_source = "token="
+        self._token = token
+        self.user: Optional[str] = None  # who the daemon says this connection is, after a login
+        self.role: Optional[str] = None
         self._sock: Optional[socket.socket] = None
         self._reader: Optional[threading.Thread] = None
         self._lock = threading.Lock()  # guards _pending, _subs and sending
@@ -209,7 +234,9 @@ class Client:
     # ---- connection ------------------------------------------------------------
 
     def connect(self) -> None:
-        """Connects (again); raises HexapodConnectionError when it cannot."""
+        """Connects (again) and logs in when there is a token; raises
+        HexapodConnectionError when it cannot connect, HexapodError (the daemon's
+        reason, PERMISSION_DENIED) when the daemon refuses the token or the client."""
         self.close()
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
@@ -221,6 +248,33 @@ class Client:
         self._closed_reason = None
         self._reader = threading.Thread(target=self._read_loop, args=(sock,), name="hexapod-client-reader", daemon=True)
         self._reader.start()
+        self.user = self.role = None
+        if self._token:
+            try:
+                self.login(self._token)
+            except HexapodError as e:
+                turned_away = self._closed_reason is not None  # not the token: the address (or the connection)
+                self.close()
+                if turned_away or isinstance(e, (HexapodConnectionError, HexapodTimeout)):
+                    raise
+                raise HexapodError(e.reason, f"{self.host}:{self.port} refused the token of {self._token_source}: "
+                                             f"{self._without_token(e.desc)}") from None
+
+    def login(self, token: str) -> Dict[str, str]:
+        """Takes the role ``token`` gives on this connection (and on reconnects);
+        returns {"user", "role"}. HexapodError("PERMISSION_DENIED") when unknown."""
+        reply = self.request("login", token=token)
+        self._token = token
+        self.user = reply.get("user")
+        self.role = reply.get("role")
+        return {"user": self.user, "role": self.role}
+
+    def _without_token(self, text: str) -> str:
+        return text.replace(self._token, "****") if self._token else text
+
+    def __repr__(self) -> str:
+        who = f", user={self.user!r}" if self.user else ""
+        return f"Client({self.host!r}, {self.port}{who})"
 
     def close(self) -> None:
         sock, self._sock = self._sock, None
@@ -249,6 +303,10 @@ class Client:
         try:
             with sock.makefile("rb") as stream:
                 for raw in stream:
+                    if raw.startswith(b"ERROR "):
+                        # A connection the daemon does not let in: one text line, then it closes.
+                        reason = raw.decode(errors="replace").strip()
+                        continue
                     try:
                         message = json.loads(raw)
                     except ValueError:
@@ -293,8 +351,9 @@ class Client:
             self._closed_reason = reason
             pending, self._pending = self._pending, {}
             subs, self._subs = self._subs, {}
+        refusal = _text_refusal(reason)
         for p in pending.values():
-            p.error = HexapodConnectionError(reason)
+            p.error = refusal or HexapodConnectionError(reason)
             p.done.set()
         for s in subs.values():
             s._end()
@@ -312,7 +371,8 @@ class Client:
         pending = _Pending(_on_reply)
         with self._lock:
             if self._sock is None or self._closed_reason is not None:
-                raise HexapodConnectionError(self._closed_reason or f"not connected to {self.host}:{self.port}")
+                raise (_text_refusal(self._closed_reason or "")
+                       or HexapodConnectionError(self._closed_reason or f"not connected to {self.host}:{self.port}"))
             request_id = next(self._ids)
             message["id"] = request_id
             self._pending[request_id] = pending
@@ -368,6 +428,35 @@ class Client:
     def list(self) -> List[Dict[str, Any]]:
         """The daemon's devices with their state, attributes and commands."""
         return self.request("list").get("devices", [])
+
+    # ---- locks -------------------------------------------------------------------
+
+    def lock(self, device: Optional[str] = None) -> str:
+        """Reserves the device (default: the client's) for this connection until
+        ``unlock`` or the connection ends: other clients' writes and moves get
+        LOCKED, their Stop and Abort still work. Needs the operator role. Raises
+        HexapodError("LOCKED") naming the holder when another connection has it.
+        Returns the device's name."""
+        return self.request("lock", device=device).get("device", device or self.device or "")
+
+    def unlock(self, device: Optional[str] = None) -> str:
+        """Releases this connection's lock on the device; returns its name."""
+        return self.request("unlock", device=device).get("device", device or self.device or "")
+
+    @contextlib.contextmanager
+    def locked(self, device: Optional[str] = None) -> Iterator[str]:
+        """``with client.locked():`` holds the device's lock for the block and
+        releases it however the block ends (a connection that has ended has
+        already lost it)."""
+        name = self.lock(device)
+        try:
+            yield name
+        finally:
+            if self.connected:
+                try:
+                    self.unlock(device)
+                except HexapodConnectionError:
+                    pass
 
     # ---- motion ------------------------------------------------------------------
 

@@ -11,6 +11,7 @@ hexapod in plans such as ``scan([det], hexapod.z, -0.1, 0.1, 11)``.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import OrderedDict
@@ -98,15 +99,17 @@ class MoveStatus:
 class Hexapod:
     """The six axes of a hexapodd device as one ophyd-like device.
 
-    ``Hexapod(client)`` or ``Hexapod(host="...", port=5025)``. ``name`` prefixes the
-    keys of read()/describe() ("hexapod_z"); ``settle_time`` s are waited after each
-    move before its status completes; ``timeout`` (s) fails a move that takes longer.
+    ``Hexapod(client)`` or ``Hexapod(host="...", port=5025, token=...)``. ``name``
+    prefixes the keys of read()/describe() ("hexapod_z"); ``settle_time`` s are
+    waited after each move before its status completes; ``timeout`` (s) fails a
+    move that takes longer. ``lock()``, ``unlock()`` and ``with hexapod.locked():``
+    reserve the device for this connection (Client.lock).
     """
 
     def __init__(self, client: Optional[Client] = None, *, name: str = "hexapod", host: str = "127.0.0.1",
                  port: int = 5025, device: Optional[str] = None, settle_time: float = 0.0,
-                 timeout: Optional[float] = 600.0, poll_period: float = 0.01):
-        self.client = client if client is not None else Client(host, port, device=device)
+                 timeout: Optional[float] = 600.0, poll_period: float = 0.01, token: Optional[str] = None):
+        self.client = client if client is not None else Client(host, port, device=device, token=token)
         self.name = name
         self.parent = None
         self.settle_time = settle_time
@@ -180,6 +183,20 @@ class Hexapod:
 
     def destroy(self) -> None:
         self.client.close()
+
+    # ---- locks (not ophyd's: hexapodd's, docs/security.md) -----------------------------
+
+    def lock(self) -> str:
+        """Only this connection may move the hexapod until unlock() or it disconnects;
+        HexapodError("LOCKED") names the holder when another has it."""
+        return self.client.lock()
+
+    def unlock(self) -> str:
+        return self.client.unlock()
+
+    def locked(self) -> "contextlib.AbstractContextManager[str]":
+        """``with hexapod.locked(): RE(plan)``: the lock for the block."""
+        return self.client.locked()
 
     # ---- internals -----------------------------------------------------------------
 

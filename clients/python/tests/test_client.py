@@ -34,9 +34,16 @@ STATIC_ANGULAR = 1e-6 * 57.29577951308232  # deg: 1 urad
 WAIT = 60.0  # s, upper bound of any wait
 
 
-def start_daemon(state_dir):
+# The clients read HEXAPOD_TOKEN: a token exported in the developer's shell must not change the tests.
+os.environ.pop("HEXAPOD_TOKEN", None)
+
+
+def start_daemon(state_dir, config=None):
+    """hexapodd on an ephemeral loopback port (its configuration: `config`, else
+    HEXAPOD_CONFIG, else config/hexapodd.json); (process, port)."""
     program = os.environ.get("HEXAPODD", os.path.join(SOURCE, "build", "server", "hexapodd"))
-    config = os.environ.get("HEXAPOD_CONFIG", os.path.join(SOURCE, "config", "hexapodd.json"))
+    if config is None:
+        config = os.environ.get("HEXAPOD_CONFIG", os.path.join(SOURCE, "config", "hexapodd.json"))
     if not os.access(program, os.X_OK):
         raise unittest.SkipTest(f"no hexapodd at {program} (set HEXAPODD)")
     log = open(os.path.join(state_dir, "hexapodd.log"), "wb")
@@ -64,14 +71,18 @@ def setUpModule():
     DAEMON, PORT = start_daemon(STATE_DIR)
 
 
-def tearDownModule():
-    DAEMON.terminate()
+def stop_daemon(process):
+    process.terminate()
     try:
-        DAEMON.wait(timeout=15)
+        process.wait(timeout=15)
     except subprocess.TimeoutExpired:
-        DAEMON.kill()
-        DAEMON.wait()
-    DAEMON.stdout.close()
+        process.kill()
+        process.wait()
+    process.stdout.close()
+
+
+def tearDownModule():
+    stop_daemon(DAEMON)
     shutil.rmtree(STATE_DIR, ignore_errors=True)
 
 

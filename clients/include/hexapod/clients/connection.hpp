@@ -49,7 +49,9 @@ class Connection {
 
   // Sends `request` with a fresh "id" and returns the whole reply object when it
   // says "ok":true. A refusal returns the daemon's {reason, desc}; no reply within
-  // `timeout_s` returns TIMEOUT, a closed connection CONNECTION.
+  // `timeout_s` returns TIMEOUT, a closed connection CONNECTION. A daemon that
+  // turns the connection away (an address its access list does not name) sends one
+  // text line "ERROR REASON: desc" and closes: that is returned as {REASON, desc}.
   Result<Json> request(Json request, double timeout_s = 10.0);
 
   // Shorthands over request(). Values are in the protocol's units (mm, deg).
@@ -62,6 +64,11 @@ class Connection {
   Result<std::uint64_t> subscribe(const std::vector<std::string>& attrs, std::optional<double> period_s,
                                   std::optional<double> abs_change = std::nullopt, double timeout_s = 10.0);
   Status unsubscribe(std::uint64_t sub, double timeout_s = 10.0);
+  // `login`: the reply's {"user", "role"} (docs/security.md). The token is sent, never kept.
+  Result<Json> login(const std::string& token, double timeout_s = 10.0);
+  // `lock`, `unlock` of `device` (empty: the connection's device): the device's name.
+  Result<std::string> lock(const std::string& device = "", double timeout_s = 10.0);
+  Result<std::string> unlock(const std::string& device = "", double timeout_s = 10.0);
 
   // The next event line ({"event":...}), waiting at most `timeout_s`; nothing on
   // timeout or when the connection ended.
