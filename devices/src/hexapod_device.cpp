@@ -97,6 +97,9 @@ struct HexapodDevice::Impl {
   // Counts commands given to the drive; a reading taken before the latest command
   // must not be judged against it (it would show the legs not yet moving).
   std::uint64_t command_epoch = 0;
+  // Counts Init and Reset: a drive failure read before one of them is not a fault of
+  // the state it made (the worker's read may have begun before the controller recovered).
+  std::uint64_t recoveries = 0;
 
   std::thread worker;
   std::atomic<bool> running{false};
@@ -124,10 +127,12 @@ struct HexapodDevice::Impl {
                 {"thresholds", supervisor.thresholds_json()}};
   }
 
-  void persist() {
-    if (options.properties_file.empty()) return;
+  // Saves the properties; a failure is logged and returned, naming the file.
+  Status persist() {
+    if (options.properties_file.empty()) return ok_status();
     const Status s = store.save(properties());
     if (!s) spdlog::error("{}: {}", options.name, s.error().desc);
+    return s;
   }
 
   void restore_properties() {
@@ -284,9 +289,11 @@ struct HexapodDevice::Impl {
   void cycle() {
     LegReadings readings;
     std::uint64_t epoch_at_read = 0;
+    std::uint64_t recoveries_at_read = 0;
     {
       std::lock_guard lock(mutex);
       epoch_at_read = command_epoch;
+      recoveries_at_read = recoveries;
     }
     const DriveResult r = drive->read(readings);
     const double now = wall_now();
@@ -303,7 +310,7 @@ struct HexapodDevice::Impl {
       std::lock_guard lock(mutex);
       stats = estimator.stats();
       if (!r.ok()) {
-        if (state != DevState::FAULT) {
+        if (state != DevState::FAULT && recoveries_at_read == recoveries) {
           supervisor.abandon();
           set_state(DevState::FAULT, std::string("drive: ") + to_string(r.status) + ": " + r.message +
                                          ". Send Init once the controller answers again");
@@ -599,7 +606,8 @@ Status HexapodDevice::write(const std::string& attribute, const Json& value) {
     if (d.state == DevState::MOVING)
       return Error{reason::kNotAllowed, attribute + " cannot change during a move: Stop or wait for it"};
     (is_speed ? d.speed : d.acceleration) = *n;
-    d.persist();
+    if (const Status saved = d.persist(); !saved)
+      return Error{saved.error().reason, attribute + " is in force but not saved: " + saved.error().desc};
     return ok_status();
   }
   for (const auto& info : attribute_infos())
@@ -647,7 +655,8 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
     d.pending_pivot = p;
     // The pose coordinates depend on the pivot: the set point follows the estimate.
     d.set_pose_known = false;
-    d.persist();
+    if (const Status saved = d.persist(); !saved)
+      return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
     return Json("pivot set");
   }
   if (command == "On") {
@@ -668,6 +677,7 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
   if (command == "Init" || command == "Reset") {
     if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
     d.supervisor.abandon();
+    ++d.recoveries;
     DriveResult r = drive_ok();
     if (command == "Init") {
       d.set_state(DevState::INIT, "initialising the drive");

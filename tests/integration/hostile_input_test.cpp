@@ -686,10 +686,9 @@ TEST(PropertiesFile, AFailedWriteKeepsTheSavedFileAndARestartHasTheLastSavedValu
   EXPECT_EQ(w.pivot_after_restart, json({0.0, 0.0, 20.0})) << w.how;
 }
 
-// The client whose change could not be saved is told so, with the file named.
-// Disabled: HexapodDevice (devices/src/hexapod_device.cpp) logs a failed save but
-// answers the request as a success; the report to the lead gives the change.
-TEST(PropertiesFile, DISABLED_AFailedWriteIsAnErrorToTheClientNamingTheFile) {
+// The client whose change could not be saved is told so, with the file named: the
+// change is in force until the daemon stops, and the error says it was not saved.
+TEST(PropertiesFile, AFailedWriteIsAnErrorToTheClientNamingTheFile) {
   const FailedWrite w = failed_write("props_failed_write_reply");
   EXPECT_FALSE(w.reply.value("ok", true)) << w.how << ": " << w.reply.dump();
   EXPECT_NE(w.reply.dump().find("sim_hexapod_m3.properties.json"), std::string::npos) << w.how << ": " << w.reply.dump();
