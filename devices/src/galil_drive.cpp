@@ -1,6 +1,7 @@
 #include "hexapod/devices/galil_drive.hpp"
 
 #include <fmt/format.h>
+#include <thread>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
@@ -162,13 +163,37 @@ DriveResult GalilDrive::ensure_connected() {
     lost_ = true;
     return s;
   }
-  if (was_lost) {
-    // Whatever ran while we were away is not ours to continue: stop it.
-    sequence_.reset();
-    (void)send("ST ABCDEFM");
-    spdlog::warn("galil: link re-established; motion stopped and state re-read (homed: {})", positions_known_);
+  // Whatever runs on the controller (a cam left by a daemon that was killed, a move
+  // from before the link dropped) is not ours to continue: stop it and end the cam.
+  // The setup that follows is refused while an axis still decelerates (TC 7), so
+  // wait, bounded, until every axis stands.
+  sequence_.reset();
+  if (auto s = stop_leftover_motion(); !s.ok()) {
+    link_.close();
+    lost_ = true;
+    return s;
   }
+  if (was_lost) spdlog::warn("galil: link re-established; motion stopped and state re-read (homed: {})", positions_known_);
   return drive_ok();
+}
+
+DriveResult GalilDrive::stop_leftover_motion() {
+  if (auto s = send("ST ABCDEFM"); !s.ok()) return s;
+  const auto deadline = Clock::now() + std::chrono::seconds(5);
+  for (;;) {
+    std::string text;
+    if (auto s = send("MG _BGA,_BGB,_BGC,_BGD,_BGE,_BGF,_BGM", &text); !s.ok()) return s;
+    const auto moving = protocol::parse_galil_numbers(text);
+    if (!moving || moving->size() != 7)
+      return {DriveStatus::rejected, "MG _BGA.._BGM answered '" + printable_reply(text) + "': expected 7 numbers"};
+    bool any = false;
+    for (double m : *moving) any = any || m != 0;
+    if (!any) break;
+    if (Clock::now() > deadline)
+      return {DriveStatus::rejected, "the axes still move 5 s after ST ABCDEFM: check the controller"};
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return send("EB0");
 }
 
 DriveResult GalilDrive::configure(const config::HexapodConfig&) {

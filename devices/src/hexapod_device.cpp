@@ -100,6 +100,8 @@ struct HexapodDevice::Impl {
   // Counts Init and Reset: a drive failure read before one of them is not a fault of
   // the state it made (the worker's read may have begun before the controller recovered).
   std::uint64_t recoveries = 0;
+  // The last drive read failed: readings show the last good values, INVALID.
+  bool readings_stale = false;
 
   std::thread worker;
   std::atomic<bool> running{false};
@@ -309,6 +311,7 @@ struct HexapodDevice::Impl {
     {
       std::lock_guard lock(mutex);
       stats = estimator.stats();
+      readings_stale = !r.ok();
       if (!r.ok()) {
         if (state != DevState::FAULT && recoveries_at_read == recoveries) {
           supervisor.abandon();
@@ -495,6 +498,8 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   out.time = d.have_estimate ? d.estimate.wall_time : wall_now();
   const bool moving = d.state == DevState::MOVING;
   const bool valid = d.have_estimate && d.estimate.valid();
+  // A drive that cannot be read leaves the last real values, marked INVALID: never a guess.
+  const bool stale = d.readings_stale;
   const int a = axis_index(attribute);
   if (a >= 0) {
     const double v = to_protocol(a, d.estimate.pose.vector()[a]);
@@ -503,26 +508,29 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
     const auto& r = d.config.workspace.axes[a];
     const double span = r.max - r.min;
     const double internal = d.estimate.pose.vector()[a];
-    if (!valid) out.quality = Quality::INVALID;
+    if (!valid || stale) out.quality = Quality::INVALID;
     else if (moving) out.quality = Quality::CHANGING;
     else if (internal > r.max || internal < r.min) out.quality = Quality::ALARM;
     else if (internal > r.max - 0.05 * span || internal < r.min + 0.05 * span) out.quality = Quality::WARNING;
     return out;
   }
-  auto quality_of_estimate = [&] { return !valid ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
+  auto quality_of_estimate = [&] {
+    return !valid || stale ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID;
+  };
+  auto quality_of_legs = [&] { return stale ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
   if (attribute == "position") {
     out.value = valid ? pose_json(d.estimate.pose) : Json(nullptr);
     out.w_value = pose_json(d.set_pose);
     out.quality = quality_of_estimate();
   } else if (attribute == "leg_lengths") {
     out.value = legs_json(d.estimate.legs.encoder + d.config.geometry.length_at_zero);
-    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+    out.quality = quality_of_legs();
   } else if (attribute == "leg_deltas") {
     out.value = legs_json(d.estimate.legs.encoder);
-    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+    out.quality = quality_of_legs();
   } else if (attribute == "leg_errors") {
     out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot), 1e3);
-    out.quality = moving ? Quality::CHANGING : Quality::VALID;
+    out.quality = quality_of_legs();
   } else if (attribute == "pivot") {
     out.value = Json{d.pivot.x(), d.pivot.y(), d.pivot.z()};
     out.w_value = out.value;

@@ -217,8 +217,9 @@ void MoveSupervisor::abandon() {
   active_.reset();
 }
 
-SupervisorOutcome MoveSupervisor::fail(const std::string& why) {
+SupervisorOutcome MoveSupervisor::fail(const std::string& why, bool encoders_doubtful) {
   drive_.abort();
+  if (encoders_doubtful) (void)drive_.set_positions_known(false);
   ++counters_.faults;
   spdlog::error("{}: FAULT: {}", options_.name, why);
   last_move_["result"] = "fault: " + why;
@@ -343,8 +344,10 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
         ++counters_.dynamic_recoveries;
         if (a.recoveries > options_.max_correction_tries)
           return fail(fmt::format("{} again after {} stop-and-replan tries: a leg does not follow its motor (stalled "
-                                  "leg, missed steps or encoder fault). Check leg {}, then Init",
-                                  what, a.recoveries - 1, worst_leg + 1));
+                                  "leg, missed steps or encoder fault). Check leg {}, then Init and Home (the "
+                                  "encoders may be wrong, so the platform counts as not homed)",
+                                  what, a.recoveries - 1, worst_leg + 1),
+                      true);
         spdlog::warn("{}: {}: stopping all legs to re-plan (try {})", options_.name, what, a.recoveries);
         drive_.stop();
         phase_ = Phase::recovering;
@@ -379,8 +382,10 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
       }
       if (a.corrections >= options_.max_correction_tries)
         return fail(fmt::format("not inside the static thresholds after {} corrections: leg error {:.3f} um, {}. "
-                                "A leg does not follow its motor; check the legs, then Init",
-                                a.corrections, leg_worst(leg_error) * 1e3, axis_error_text(axis, pose_error[axis])));
+                                "A leg does not follow its motor; check the legs, then Init and Home (the encoders "
+                                "may be wrong, so the platform counts as not homed)",
+                                a.corrections, leg_worst(leg_error) * 1e3, axis_error_text(axis, pose_error[axis])),
+                    true);
       if (e.legs.time - a.settle_start > options_.settle_timeout_s)
         return fail(fmt::format("not inside the static thresholds {:.1f} s after the plan ended", options_.settle_timeout_s));
       // A correction that turns a leg round first crosses what is left of its lash,

@@ -190,7 +190,7 @@ struct FaultCase {
 class LegFaults : public ::testing::TestWithParam<FaultCase> {};
 
 TEST_P(LegFaults, GiveFaultWithTheLegNamedAndStopAllLegs) {
-  SimDevice sim(10.0);
+  SimDevice sim(100.0);
   const FaultCase& f = GetParam();
   ASSERT_TRUE(sim.device->command("InjectFault", Json{{"leg", f.leg}, {"fault", f.fault}, {"value", 1}}).ok());
   ASSERT_TRUE(sim.device->command("MoveTo", Json{{"z", 2}}).ok());
@@ -202,11 +202,20 @@ TEST_P(LegFaults, GiveFaultWithTheLegNamedAndStopAllLegs) {
   auto w = sim.device->write("z", 0);
   ASSERT_FALSE(w.ok());
   EXPECT_NE(w.error().desc.find("Init"), std::string::npos) << w.error().desc;
-  // Once the cause is gone, Init clears it and the platform moves again.
+  // A leg that does not follow its motor may have a wrong encoder: not homed any more.
+  EXPECT_EQ(sim.device->read("homed").value().value, false);
+  EXPECT_NE(sim.device->status().find("Home"), std::string::npos) << sim.device->status();
+  // Once the cause is gone, Init clears the fault; moves wait for a Home, which puts
+  // the encoders right again, and then the platform moves to where it is told.
   ASSERT_TRUE(sim.device->command("InjectFault", Json{{"leg", f.leg}, {"fault", "clear"}}).ok());
   auto init = sim.device->command("Init", nullptr);
   ASSERT_TRUE(init.ok()) << init.error().desc;
-  ASSERT_EQ(move(sim, {0, 0, 0, 0, 0, 0}).rfind("ON", 0), 0u) << sim.device->status();
+  EXPECT_EQ(sim.device->state(), DevState::STANDBY) << sim.device->status();
+  EXPECT_EQ(move(sim, {0, 0, 1, 0, 0, 0}).rfind("refused", 0), 0u) << sim.device->status();
+  ASSERT_TRUE(sim.device->command("Home", nullptr).ok());
+  ASSERT_EQ(sim.wait_idle(), DevState::ON) << sim.device->status();
+  ASSERT_EQ(move(sim, {0, 0, 1, 0, 0, 0}).rfind("ON", 0), 0u) << sim.device->status();
+  expect_at(sim, {0, 0, 1, 0, 0, 0}, std::string(f.fault) + ", homed again");
 }
 
 INSTANTIATE_TEST_SUITE_P(Injected, LegFaults,

@@ -322,14 +322,15 @@ bool same_numbers(const json& a, const json& b) {
   return true;
 }
 
-// Each position reading is refused, INVALID, or what the controller last sent
-// before it went wrong: never a value decoded from the bad bytes.
+// Each position reading is refused, or INVALID with what the controller last sent
+// before it went wrong (or null): never a value decoded from the bad bytes.
 void expect_no_made_up_positions(LineClient& c, const json& before) {
   const json now = read_positions(c);
   for (const auto& a : kPositionAttributes) {
     const json& r = now[a];
     if (r.contains("error")) continue;
-    if (r["quality"] == "INVALID" || r["value"].is_null()) continue;
+    EXPECT_EQ(r["quality"], "INVALID") << a << " is not marked INVALID while the controller cannot be read: " << r.dump();
+    if (r["value"].is_null()) continue;
     EXPECT_TRUE(same_numbers(r["value"], before[a]["value"]))
         << a << " reads " << r.dump() << " but the controller last sent " << before[a].dump();
   }

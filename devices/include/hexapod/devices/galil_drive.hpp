@@ -49,6 +49,7 @@ class GalilDrive final : public Drive {
   DriveResult read_record(LegReadings& out);  // QR into readings (lock held)
   double stamp();                             // controller time now (s), -1 when unreadable
   DriveResult ensure_connected();
+  DriveResult stop_leftover_motion();  // ST, wait until every axis stands, EB0
   DriveResult identify();
   DriveResult load_cam(const motion::CamMove& cam);
   DriveResult prepare_master(const motion::CamMove& cam);  // DP, SP, AC, DC, PA of the master M

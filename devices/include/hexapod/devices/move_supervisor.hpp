@@ -112,7 +112,10 @@ class MoveSupervisor {
   // Time into the running plan (s): the drive's own account when it gives one.
   double plan_clock(const Estimate& e) const;
   SupervisorOutcome step_homing(const Estimate& e);
-  SupervisorOutcome fail(const std::string& why);
+  // `encoders_doubtful`: a leg did not follow its motor, so its encoder may be what
+  // failed: the platform is no longer homed (a stopped encoder would leave a wrong
+  // pose that looks right).
+  SupervisorOutcome fail(const std::string& why, bool encoders_doubtful = false);
   SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);
   std::optional<std::string> limit_problem(const Estimate& e) const;
   Result<MoveStart> launch(const Estimate& now, const kin::Pose& target);
