@@ -513,7 +513,7 @@ Outcome Console::execute(const std::string& raw_line) {
   }
   if (request.op == protocol::Op::Login) {
     // A reconnection logs in again with the token that worked last.
-    options_.credentials = Credentials{request.token, "login"};
+    options_.credentials = Credentials{request.token, "the last login"};
     identity_ = Identity{answer.value().value("user", std::string()), answer.value().value("role", std::string())};
   }
   if (request.op == protocol::Op::Lock || request.op == protocol::Op::Unlock) {

@@ -365,7 +365,7 @@ class Client:
         Raises HexapodError with the daemon's reason when it says "ok": false."""
         timeout = self.timeout if timeout is None else timeout
         message = {"op": op}
-        if self.device and "device" not in fields and op not in ("list", "ping", "help", "stats", "quit"):
+        if self.device and "device" not in fields and op not in ("list", "ping", "help", "stats", "quit", "login"):
             message["device"] = self.device
         message.update({k: v for k, v in fields.items() if v is not None})
         pending = _Pending(_on_reply)

@@ -98,9 +98,11 @@ class AccessTest(unittest.TestCase):
 
     def test_the_token_may_come_from_the_environment(self):
         with mock.patch.dict(os.environ, {"HEXAPOD_TOKEN": ROBOT}):
-            robot = self.client()
+            robot = self.client(device="sim/hexapod/m3")
         self.assertEqual(robot.user, "scan-robot")
         robot.stop()  # an operator's command
+        self.assertEqual(robot.lock(), "sim/hexapod/m3")  # the client's device
+        self.assertEqual(robot.unlock(), "sim/hexapod/m3")
 
     def test_a_wrong_token_raises_at_connect_without_showing_it(self):
         for source, kwargs, env in (("token=", {"token": WRONG_TOKEN}, {}),
