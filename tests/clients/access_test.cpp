@@ -18,15 +18,6 @@ constexpr double kStaticLinear = 1e-3;  // mm: the static threshold t1 (spec/m3-
 const auto kLimit = std::chrono::milliseconds(60000);
 const std::string kWrongToken = "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef";
 
-// hexapod-token add: the token it prints once (as tests/integration/daemon_test.cpp).
-std::string add_token(const std::string& tokens, const std::string& name, const std::string& role) {
-  ChildProcess tool(std::string(HEXAPOD_BINARY_DIR) + "/tools/hexapod-token",
-                    {"add", "--file", tokens, "--name", name, "--role", role});
-  auto token = tool.read_line(std::chrono::milliseconds(5000));
-  EXPECT_EQ(tool.wait(std::chrono::milliseconds(5000)), 0);
-  return token.value_or("");
-}
-
 // A daemon whose loopback clients are observers, with two operator tokens.
 struct GuardedDaemon {
   std::string alice;  // operator token

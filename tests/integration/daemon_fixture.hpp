@@ -43,6 +43,15 @@ struct Daemon {
   }
 };
 
+// hexapod-token add (docs/security.md): the token it prints once.
+inline std::string add_token(const std::string& tokens, const std::string& name, const std::string& role) {
+  ChildProcess tool(std::string(HEXAPOD_BINARY_DIR) + "/tools/hexapod-token",
+                    {"add", "--file", tokens, "--name", name, "--role", role});
+  auto token = tool.read_line(std::chrono::milliseconds(5000));
+  EXPECT_EQ(tool.wait(std::chrono::milliseconds(5000)), 0);
+  return token.value_or("");
+}
+
 // Sends a JSON request and parses the reply (events skipped).
 inline json ask(LineClient& c, const json& request, std::chrono::milliseconds timeout = std::chrono::milliseconds(5000)) {
   auto line = c.request(request.dump(), timeout);

@@ -221,15 +221,6 @@ std::string config_with_access(const std::string& dir, const std::string& access
   return file;
 }
 
-// hexapod-token add: the token it prints once.
-std::string add_token(const std::string& tokens, const std::string& name, const std::string& role) {
-  ChildProcess tool(std::string(HEXAPOD_BINARY_DIR) + "/tools/hexapod-token",
-                    {"add", "--file", tokens, "--name", name, "--role", role});
-  auto token = tool.read_line(std::chrono::milliseconds(5000));
-  EXPECT_EQ(tool.wait(std::chrono::milliseconds(5000)), 0);
-  return token.value_or("");
-}
-
 TEST(DaemonAccess, RefusesToListenBeyondLoopbackWithoutAnAccessList) {
   const std::string dir = scratch_dir("open-bind");
   ChildProcess p(hexapodd_path(), {"--config", source_path("config/hexapodd.json"), "--state-dir", dir, "--bind",
