@@ -74,15 +74,6 @@ bool is_lower_hex(std::string_view text) {
   return true;
 }
 
-std::optional<dev::CommandInfo> command_info(const Request& request, const dev::Registry& registry) {
-  if (request.op != Op::Command) return std::nullopt;
-  auto device = registry.find(request.device);
-  if (!device) return std::nullopt;
-  for (const auto& info : device.value()->command_infos())
-    if (info.name == request.name) return info;
-  return std::nullopt;
-}
-
 }  // namespace
 
 const char* to_string(Role role) {
@@ -167,12 +158,15 @@ std::optional<TokenUser> AccessPolicy::login(std::string_view token) const {
   return found;
 }
 
+std::string bind_host(const std::string& bind_address) {
+  if (bind_address.empty() || bind_address == "*") return "0.0.0.0";
+  if (bind_address == "localhost") return "127.0.0.1";
+  return bind_address;
+}
+
 dev::Status check_bind(const std::string& bind_address, const AccessOptions& options) {
-  std::string host = bind_address;
-  if (host.empty() || host == "*") host = "0.0.0.0";
-  if (host == "localhost") host = "127.0.0.1";
   boost::system::error_code ec;
-  const auto address = asio::ip::make_address(host, ec);
+  const auto address = asio::ip::make_address(bind_host(bind_address), ec);
   if (ec) return dev::Error{reason::kInvalidValue, fmt::format("bad bind address '{}': {}", bind_address, ec.message())};
   if (is_loopback_address(address) || !options.rules.empty()) return dev::ok_status();
   return dev::Error{reason::kPermissionDenied,
@@ -182,34 +176,36 @@ dev::Status check_bind(const std::string& bind_address, const AccessOptions& opt
                                 bind_address)};
 }
 
-Role required_role(const Request& request, const dev::Registry& registry) {
+RequestNeeds needs_of(const Request& request, const dev::Registry& registry) {
+  RequestNeeds needs;
   switch (request.op) {
     case Op::Ping:
     case Op::Help:
     case Op::Quit:
-    case Op::Login: return Role::None;
-    case Op::Write:
+    case Op::Login: needs.role = Role::None; return needs;
     case Op::Lock:
-    case Op::Unlock: return Role::Operator;
-    case Op::Command: {
-      const auto info = command_info(request, registry);
-      // An unknown command or device needs no more than observer: the dispatcher names what is unknown.
-      return info && (info->moves || info->stops) ? Role::Operator : Role::Observer;
-    }
-    default: return Role::Observer;
+    case Op::Unlock: needs.role = Role::Operator; return needs;
+    case Op::Write: needs.role = Role::Operator; needs.lock = true; break;
+    case Op::Command: break;
+    default: return needs;
   }
+  auto device = registry.find(request.device);
+  if (!device) return needs;  // the dispatcher names what is unknown
+  needs.device = device.value()->name();
+  if (request.op != Op::Command) return needs;
+  for (const auto& info : device.value()->command_infos()) {
+    if (info.name != request.name) continue;
+    // An unknown command needs no more than observer: the dispatcher names it.
+    if (info.moves || info.stops) needs.role = Role::Operator;
+    needs.lock = info.moves;
+    needs.stops = info.stops;
+  }
+  return needs;
 }
 
-bool stops_motion(const Request& request, const dev::Registry& registry) {
-  const auto info = command_info(request, registry);
-  return info && info->stops;
-}
-
-bool needs_lock(const Request& request, const dev::Registry& registry) {
-  if (request.op == Op::Write) return true;
-  const auto info = command_info(request, registry);
-  return info && info->moves;
-}
+Role required_role(const Request& request, const dev::Registry& registry) { return needs_of(request, registry).role; }
+bool stops_motion(const Request& request, const dev::Registry& registry) { return needs_of(request, registry).stops; }
+bool needs_lock(const Request& request, const dev::Registry& registry) { return needs_of(request, registry).lock; }
 
 std::string sha256_hex(std::string_view text) {
   std::array<unsigned char, EVP_MAX_MD_SIZE> digest{};

@@ -200,11 +200,8 @@ dev::Status Server::start() {
   if (!policy) return policy.error();
   s.policy = std::move(policy.value());
   const std::string where = fmt::format("{}:{}", s.options.bind_address, s.options.port);
-  std::string host = s.options.bind_address;
-  if (host.empty() || host == "*") host = "0.0.0.0";
-  if (host == "localhost") host = "127.0.0.1";
   boost::system::error_code ec;
-  const auto address = asio::ip::make_address(host, ec);
+  const auto address = asio::ip::make_address(bind_host(s.options.bind_address), ec);
   if (ec) return dev::Error{reason::kInternal, fmt::format("bad bind address '{}': {}", s.options.bind_address, ec.message())};
   const tcp::endpoint endpoint(address, s.options.port);
   if (s.acceptor.open(endpoint.protocol(), ec); ec)

@@ -355,7 +355,8 @@ std::string Session::who() const {
 std::optional<dev::Error> Session::authorize(const Request& request) const {
   Request resolved = request;
   if (resolved.device.empty()) resolved.device = selected_device_;
-  const Role needed = required_role(resolved, context_.registry);
+  const RequestNeeds needs = needs_of(resolved, context_.registry);
+  const Role needed = needs.role;
   if (role_ < needed) {
     return dev::Error{reason::kPermissionDenied,
                       fmt::format("{} needs the {} role; this connection is {} ({}): log in with a token that gives "
@@ -363,10 +364,9 @@ std::optional<dev::Error> Session::authorize(const Request& request) const {
                                   action_of(request), to_string(needed), to_string(role_),
                                   user_.empty() ? fmt::format("by its address {}", peer_) : "as " + user_)};
   }
-  if (!needs_lock(resolved, context_.registry)) return std::nullopt;
-  auto device = context_.registry.find(resolved.device);
-  if (!device) return std::nullopt;  // the dispatcher names the unknown device
-  return context_.locks.refusal(device.value()->name(), id_, action_of(request));
+  // An unknown device (empty name) is the dispatcher's to name.
+  if (!needs.lock || needs.device.empty()) return std::nullopt;
+  return context_.locks.refusal(needs.device, id_, action_of(request));
 }
 
 void Session::login(const Request& request) {

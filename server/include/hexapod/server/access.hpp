@@ -78,13 +78,24 @@ class AccessPolicy {
   std::vector<Token> tokens_;
 };
 
+// The address a bind string means: "", "*" -> 0.0.0.0; "localhost" -> 127.0.0.1.
+std::string bind_host(const std::string& bind_address);
 // Whether the server may listen on `bind_address` with these options: anything but
 // loopback needs access rules. The error says what to add.
 dev::Status check_bind(const std::string& bind_address, const AccessOptions& options);
 
-// The least role `request` needs: none for ping, help, quit and login; observer to
-// read and ask; operator to write, lock, and run a command that moves, configures
-// or stops (the device's CommandInfo says which).
+// What a request needs, from one look at the device's CommandInfo.
+struct RequestNeeds {
+  Role role = Role::Observer;  // the least role that may send it
+  bool lock = false;           // it writes or moves: refused while another holds the lock
+  bool stops = false;          // it stops motion: any operator, lock or not
+  std::string device;          // the device's full name; empty when it names none or an unknown one
+};
+RequestNeeds needs_of(const protocol::Request& request, const dev::Registry& registry);
+
+// needs_of, one field at a time. The least role: none for ping, help, quit and login;
+// observer to read and ask; operator to write, lock, and run a command that moves,
+// configures or stops (the device's CommandInfo says which).
 Role required_role(const protocol::Request& request, const dev::Registry& registry);
 // Whether `request` is a command that stops motion (allowed to any operator, lock or not).
 bool stops_motion(const protocol::Request& request, const dev::Registry& registry);
