@@ -2,6 +2,10 @@
 // warm seed (the FK worker's case: the previous estimate, a few um away), forward from
 // a cold seed (home, target anywhere in the workspace) and move validation.
 //
+// BM_Peer* run a transcription of LinuxCNC's genhexkins (bench/peers/) on the same
+// poses, lengths and seeds, so that the ratio of the two comes from one run on one
+// machine under one load.
+//
 // The FK benchmarks also time every call on its own and report the median, the 99th
 // percentile and the maximum (counters p50_ns, p99_ns, max_ns): the worker cares
 // about the tail, not only the mean.
@@ -19,6 +23,7 @@
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/jacobian.hpp"
 #include "hexapod/kinematics/workspace.hpp"
+#include "peers/genhexkins_peer.hpp"
 
 namespace {
 
@@ -71,6 +76,57 @@ void BM_InverseKinematics(benchmark::State& state) {
 }
 BENCHMARK(BM_InverseKinematics);
 
+// What the device asks per sample: the motor-side deltas.
+void BM_InverseKinematicsDeltas(benchmark::State& state) {
+  const auto& g = m3().geometry;
+  const auto& poses = reachable_poses();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(kin::leg_deltas(g, poses[i++ & 4095], m3().pivot));
+  }
+}
+BENCHMARK(BM_InverseKinematicsDeltas);
+
+// A pivot off the plate origin (a mirror's surface centre): the API's general case.
+const kin::Vec3 kOffPivot(12.0, -30.0, 55.0);
+
+void BM_InverseKinematicsAboutPivot(benchmark::State& state) {
+  const auto& g = m3().geometry;
+  const auto& poses = reachable_poses();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(kin::leg_lengths(g, poses[i++ & 4095], kOffPivot));
+  }
+}
+BENCHMARK(BM_InverseKinematicsAboutPivot);
+
+namespace gk = peer::genhexkins;
+
+std::vector<gk::Pose> peer_poses() {
+  std::vector<gk::Pose> out;
+  for (const Pose& p : reachable_poses()) out.push_back(gk::from_hexapod(p));
+  return out;
+}
+
+// The peer gets its geometry with the pivot folded in once, outside the loop.
+void run_peer_inverse(benchmark::State& state, const kin::Vec3& pivot) {
+  const gk::Geometry g = gk::from_hexapod(m3().geometry, pivot);
+  const std::vector<gk::Pose> poses = peer_poses();
+  std::size_t i = 0;
+  double joints[gk::kStruts];
+  for (auto _ : state) {
+    gk::inverse(g, poses[i++ & 4095], joints);
+    benchmark::DoNotOptimize(joints);
+    benchmark::ClobberMemory();
+  }
+}
+
+void BM_PeerInverseKinematics(benchmark::State& state) { run_peer_inverse(state, m3().pivot); }
+BENCHMARK(BM_PeerInverseKinematics);
+
+void BM_PeerInverseKinematicsAboutPivot(benchmark::State& state) { run_peer_inverse(state, kOffPivot); }
+BENCHMARK(BM_PeerInverseKinematicsAboutPivot);
+
 void BM_InverseKinematicsWithJacobian(benchmark::State& state) {
   const auto& g = m3().geometry;
   const auto& poses = reachable_poses();
@@ -86,9 +142,15 @@ struct ForwardCase {
   Pose seed;
 };
 
+struct Solved {
+  bool ok;
+  int iterations;
+};
+
 // Times each call, so that the median and the tail are the per-call latency.
-void run_forward(benchmark::State& state, const std::vector<ForwardCase>& cases) {
-  const auto& c = m3();
+// `solve(case)` runs one forward kinematics and says whether and in how many steps.
+template <typename Solve>
+void run_forward(benchmark::State& state, const std::vector<ForwardCase>& cases, Solve solve) {
   std::vector<double> ns;
   ns.reserve(1 << 20);
   std::size_t i = 0, failures = 0;
@@ -96,10 +158,9 @@ void run_forward(benchmark::State& state, const std::vector<ForwardCase>& cases)
   for (auto _ : state) {
     const ForwardCase& fc = cases[i++ % cases.size()];
     const auto start = std::chrono::steady_clock::now();
-    const kin::ForwardResult r = kin::forward(c.geometry, fc.lengths, fc.seed, c.pivot);
+    const Solved r = solve(fc);
     const auto stop = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(r);
-    failures += !r.ok();
+    failures += !r.ok;
     iterations += r.iterations;
     if (ns.size() < ns.capacity()) ns.push_back(std::chrono::duration<double, std::nano>(stop - start).count());
   }
@@ -113,21 +174,49 @@ void run_forward(benchmark::State& state, const std::vector<ForwardCase>& cases)
   state.counters["failures"] = static_cast<double>(failures);
 }
 
-void BM_ForwardKinematicsWarm(benchmark::State& state) {
+std::vector<ForwardCase> warm_cases() {
   std::mt19937_64 rng(7);
   std::vector<ForwardCase> cases;
   for (const Pose& p : reachable_poses())
     cases.push_back({kin::leg_lengths(m3().geometry, p, m3().pivot), nearby(p, rng)});
-  run_forward(state, cases);
+  return cases;
 }
-BENCHMARK(BM_ForwardKinematicsWarm);
 
-void BM_ForwardKinematicsCold(benchmark::State& state) {
+std::vector<ForwardCase> cold_cases() {
   std::vector<ForwardCase> cases;
   for (const Pose& p : reachable_poses()) cases.push_back({kin::leg_lengths(m3().geometry, p, m3().pivot), Pose{}});
-  run_forward(state, cases);
+  return cases;
 }
+
+Solved library_forward(const ForwardCase& fc) {
+  const kin::ForwardResult r = kin::forward(m3().geometry, fc.lengths, fc.seed, m3().pivot);
+  benchmark::DoNotOptimize(r);
+  return {r.ok(), r.iterations};
+}
+
+// The peer gets the same lengths and seed; the seed's conversion (a copy of six
+// numbers) is inside the timing, as hexapod::kin's Pose is.
+auto peer_forward() {
+  return [g = gk::from_hexapod(m3().geometry, m3().pivot)](const ForwardCase& fc) {
+    gk::Pose pose = gk::from_hexapod(fc.seed);
+    int iterations = 0;
+    const int status = gk::forward(g, fc.lengths.data(), pose, &iterations);
+    benchmark::DoNotOptimize(pose);
+    return Solved{status == gk::ok, iterations};
+  };
+}
+
+void BM_ForwardKinematicsWarm(benchmark::State& state) { run_forward(state, warm_cases(), library_forward); }
+BENCHMARK(BM_ForwardKinematicsWarm);
+
+void BM_ForwardKinematicsCold(benchmark::State& state) { run_forward(state, cold_cases(), library_forward); }
 BENCHMARK(BM_ForwardKinematicsCold);
+
+void BM_PeerForwardKinematicsWarm(benchmark::State& state) { run_forward(state, warm_cases(), peer_forward()); }
+BENCHMARK(BM_PeerForwardKinematicsWarm);
+
+void BM_PeerForwardKinematicsCold(benchmark::State& state) { run_forward(state, cold_cases(), peer_forward()); }
+BENCHMARK(BM_PeerForwardKinematicsCold);
 
 void BM_MoveValidation(benchmark::State& state) {
   const auto& c = m3();

@@ -4,6 +4,10 @@
 
 namespace hexapod::kin {
 
+// Out of line on purpose: one compiled definition gives every caller the same bits
+// as lengths_and_jacobian, forward and check_pose (a header copy compiled with other
+// flags, e.g. FMA contraction, could differ in the last place); the call costs ~1 ns.
+
 std::array<Vec3, kLegs> leg_vectors(const Geometry& g, const Pose& pose, const Vec3& pivot) {
   detail::LegEvaluation legs;
   detail::evaluate_legs(g, pose, pivot, legs);
@@ -11,13 +15,15 @@ std::array<Vec3, kLegs> leg_vectors(const Geometry& g, const Pose& pose, const V
 }
 
 LegVector leg_lengths(const Geometry& g, const Pose& pose, const Vec3& pivot) {
-  detail::LegEvaluation legs;
-  detail::evaluate_legs(g, pose, pivot, legs);
-  return legs.lengths;
+  LegVector lengths;
+  detail::evaluate_lengths(g, pose, pivot, lengths);
+  return lengths;
 }
 
 LegVector leg_deltas(const Geometry& g, const Pose& pose, const Vec3& pivot) {
-  return leg_lengths(g, pose, pivot) - g.length_at_zero;
+  LegVector lengths;
+  detail::evaluate_lengths(g, pose, pivot, lengths);
+  return lengths - g.length_at_zero;
 }
 
 }  // namespace hexapod::kin

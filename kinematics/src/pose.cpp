@@ -14,17 +14,18 @@ std::array<double, 6> pose_to_mm_deg(const Pose& p) {
   return {p.x, p.y, p.z, rad_to_deg(p.theta), rad_to_deg(p.phi), rad_to_deg(p.psi)};
 }
 
+// The same sines, cosines and products as the leg evaluation, so that a caller
+// composing its own legs from R (the motion planner) agrees with leg_lengths.
 Mat3 rotation_matrix(double theta, double phi, double psi) {
-  return detail::rotation_from_trig(std::cos(theta), std::sin(theta), std::cos(phi), std::sin(phi), std::cos(psi),
-                                    std::sin(psi));
+  return detail::to_matrix(
+      detail::rotation_from(detail::sin_cos(theta), detail::sin_cos(phi), detail::sin_cos(psi)));
 }
 
 RotationDerivatives rotation_derivatives(double theta, double phi, double psi) {
-  const double ct = std::cos(theta), st = std::sin(theta);
-  const double cf = std::cos(phi), sf = std::sin(phi);
-  const double cp = std::cos(psi), sp = std::sin(psi);
+  const detail::SinCos t = detail::sin_cos(theta), f = detail::sin_cos(phi), p = detail::sin_cos(psi);
+  const double ct = t.cos, st = t.sin, cf = f.cos, sf = f.sin, cp = p.cos, sp = p.sin;
   RotationDerivatives d;
-  d.r = detail::rotation_from_trig(ct, st, cf, sf, cp, sp);
+  d.r = detail::to_matrix(detail::rotation_from(t, f, p));
   // Term by term derivatives of the expanded matrix.
   d.d_theta << -cp * st, cp * ct * sf, cp * ct * cf,
                -sp * st, sp * ct * sf, sp * ct * cf,
