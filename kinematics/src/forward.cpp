@@ -106,7 +106,15 @@ ForwardResult forward(const Geometry& g, const LegVector& lengths, const Pose& s
   double previous_residual = 0;
   for (int iteration = 0;; ++iteration) {
     const Pose pose = Pose::from_vector(x);
-    detail::evaluate_legs(g, pose, pivot, legs);
+    // Near where J was last inverted that inverse will most likely do again (below),
+    // and then only the lengths are needed: the arms and leg vectors that a fresh J
+    // takes are evaluated only when one is due (same lengths to the bit either way).
+    const bool near_inverse =
+        have_inverse && scaled_distance(x, inverse_at, length) <= options.jacobian_reuse_distance;
+    if (near_inverse)
+      detail::evaluate_lengths(g, pose, pivot, legs.lengths);
+    else
+      detail::evaluate_legs(g, pose, pivot, legs);
     const LegVector error = legs.lengths - lengths;
     result.residual = error.cwiseAbs().maxCoeff();
     result.iterations = iteration;
@@ -129,9 +137,9 @@ ForwardResult forward(const Geometry& g, const LegVector& lengths, const Pose& s
     // is as good (the step error is of order distance / leg length relative, i.e.
     // 1e-4 for 0.05 mm), and skipping the inversion halves the cost of a warm start.
     // A step that did not cut the residual tenfold asks for a fresh Jacobian.
-    const bool reuse = have_inverse && scaled_distance(x, inverse_at, length) <= options.jacobian_reuse_distance &&
-                       result.residual <= 0.1 * previous_residual;
+    const bool reuse = near_inverse && result.residual <= 0.1 * previous_residual;
     if (!reuse) {
+      if (near_inverse) detail::evaluate_legs(g, pose, pivot, legs);
       detail::jacobian_from(legs, j);
       invert_scaled(j, length, inverse);
       if (!(inverse.reciprocal_condition >= options.min_reciprocal_condition)) {
