@@ -37,6 +37,7 @@ using Clock = std::chrono::steady_clock;
 constexpr int kExitOk = 0;
 constexpr int kExitCommandFailed = 1;
 constexpr int kExitUsage = 2;
+constexpr int kExitInterrupted = 130;  // a script stopped by SIGINT, as a shell reports it (128 + 2)
 constexpr double kKeepAliveS = 5;  // s between pings of an idle interactive session
 
 const std::vector<std::string> kPose = {"x", "y", "z", "theta", "phi", "psi"};
@@ -97,7 +98,7 @@ struct Options {
   Credentials credentials;  // --token or HEXAPOD_TOKEN; none: the role of this computer's address
 };
 
-enum class Outcome { ok, failed, quit };
+enum class Outcome { ok, failed, quit, interrupted };
 
 // The terminal in single-key mode while `watch` runs; restored on destruction.
 class KeyMode {
@@ -127,6 +128,42 @@ int terminal_columns() {
   return 80;
 }
 
+// `fields` joined by `separator` into lines of at most `width` characters, a field
+// never split (one longer than `width` is cut).
+std::vector<std::string> pack_fields(const std::vector<std::string>& fields, const std::string& separator, int width) {
+  const std::size_t limit = static_cast<std::size_t>(std::max(width, 1));
+  std::vector<std::string> lines;
+  for (const auto& field : fields) {
+    if (!lines.empty() && lines.back().size() + separator.size() + field.size() <= limit)
+      lines.back() += separator + field;
+    else
+      lines.push_back(field);
+  }
+  for (auto& line : lines)
+    if (line.size() > limit) line.resize(limit);
+  return lines;
+}
+
+// The lines of a watch on a terminal `width` characters wide: the daemon's formats
+// when they take no more lines than the shorter ones, so that a narrow terminal (60
+// columns) shows every axis on two lines instead of cutting the last ones off.
+std::vector<std::string> watch_lines(const std::vector<std::string>& daemon_fields,
+                                     const std::vector<std::string>& short_fields, int width) {
+  auto full = pack_fields(daemon_fields, "  ", width);
+  auto compact = pack_fields(short_fields, " ", width);
+  return full.size() <= compact.size() ? full : compact;
+}
+
+// Text that redraws a watch in place: back to the first line of the last drawing
+// (`drawn` lines), each line cleared and rewritten, what is left below cleared.
+std::string redraw(const std::vector<std::string>& lines, std::size_t drawn) {
+  std::string text;
+  for (std::size_t i = 1; i < drawn; ++i) text += "\033[A";
+  for (std::size_t i = 0; i < lines.size(); ++i) text += (i == 0 ? "\r\033[K" : "\r\n\033[K") + lines[i];
+  if (lines.size() < drawn) text += "\033[J";
+  return text;
+}
+
 class Console {
  public:
   Console(Options options, bool interactive) : options_(std::move(options)), interactive_(interactive) {}
@@ -154,6 +191,8 @@ class Console {
   int run_interactive();
   int run_script(std::istream& in, const std::string& source);
   int run_commands(const std::vector<std::string>& lines);
+  // SIGINT in a script: Stop if the device moves, then the shell's status for it.
+  int interrupted_script();
 
  private:
   // What the daemon says about the device: its name, attributes and commands
@@ -171,7 +210,7 @@ class Console {
     auto state = connection_.request(Json{{"op", "state"}}, options_.timeout_s);
     if (state) {
       device_ = state.value().value("device", std::string());
-      state_ = state.value().value("state", std::string("UNKNOWN"));
+      note_state(state.value().value("state", std::string("UNKNOWN")));
     }
     auto info = connection_.request(Json{{"op", "info"}}, options_.timeout_s);
     if (info) displays_ = displays_from_info(info.value());
@@ -205,8 +244,10 @@ class Console {
     if (verb == "read" || verb == "r" || verb == "watch") return attributes_;
     if ((verb == "write" || verb == "w") && words.size() == 1) return attributes_;
     if (verb == "info") {
+      // State and Status are attributes and commands (as in Tango): each name once.
       std::vector<std::string> names = attributes_;
-      names.insert(names.end(), commands_.begin(), commands_.end());
+      for (const auto& command : commands_)
+        if (std::find(names.begin(), names.end(), command) == names.end()) names.push_back(command);
       return names;
     }
     if ((verb == "cmd" || verb == "command") && words.size() == 1) return commands_;
@@ -224,16 +265,27 @@ class Console {
   }
 
   // Events of the prompt's State subscription; others are a finished watch's.
-  void take_events() {
+  // `apply_state` false: the events are older than a state just read, which stands.
+  void take_events(bool apply_state = true) {
     connection_.poll_input();
     while (connection_.has_event()) {
       auto event = connection_.next_event(0);
       if (!event) break;
-      if (state_sub_ != 0 && event->value("sub", std::uint64_t{0}) == state_sub_ && event->value("attr", "") == "State" &&
-          event->contains("value") && (*event)["value"].is_string())
-        state_ = (*event)["value"].get<std::string>();
+      if (apply_state && state_sub_ != 0 && event->value("sub", std::uint64_t{0}) == state_sub_ &&
+          event->value("attr", "") == "State" && event->contains("value") && (*event)["value"].is_string())
+        note_state((*event)["value"].get<std::string>());
     }
   }
+
+  // The daemon refuses a move while one runs, so a move this console started is
+  // the one running until the device leaves MOVING.
+  void note_state(const std::string& state) {
+    state_ = state;
+    if (state_ != "MOVING") own_move_ = false;
+  }
+
+  void interrupt_motion();
+  bool confirm(const std::string& question);
 
   void subscribe_state() {
     if (state_sub_ != 0) connection_.unsubscribe(state_sub_, options_.timeout_s);
@@ -278,12 +330,68 @@ class Console {
   std::vector<std::string> locked_;  // devices this connection has locked
   std::string device_;
   std::string state_ = "UNKNOWN";
+  bool own_move_ = false;  // the move running (if one is) was started by this console
   std::uint64_t state_sub_ = 0;
   AttributeDisplays displays_;
   std::vector<std::string> attributes_, commands_, devices_;
   std::string source_ = "-";
   int line_number_ = 0;
 };
+
+// Ctrl-C (SIGINT) while the device moves sends Stop, as ^C does in SPEC. A move this
+// console did not start (another operator's, a scan's) is someone else's work: a
+// person is asked first; a script, which cannot be asked, stops it.
+void Console::interrupt_motion() {
+  if (!connection_.connected()) return;
+  auto state = connection_.state(options_.timeout_s);
+  if (!state) {
+    print_error(state.error());
+    return;
+  }
+  note_state(state.value());
+  if (state_ != "MOVING") return;
+  if (interactive_ && !own_move_ && !confirm("the move was started by another client: stop it? [y/N] ")) {
+    if (state_ == "MOVING") std::cout << "not stopped: the move goes on\n";
+    return;
+  }
+  if (auto stopped = connection_.command("Stop", nullptr, options_.timeout_s); !stopped) {
+    print_error(stopped.error());
+    return;
+  }
+  const std::string said = "Ctrl-C: Stop sent, the platform decelerates on its line";
+  if (interactive_)
+    std::cout << said << "\n";
+  else
+    std::cerr << "hexapod-console: " << said << "\n";
+}
+
+// A yes-or-no question answered with one key; anything but y (Ctrl-C included) is no.
+// A question about the move is moot once it has ended: then the answer is no.
+bool Console::confirm(const std::string& question) {
+  std::cout << question;
+  std::cout.flush();
+  KeyMode keys;
+  for (;;) {
+    pollfd fds[2] = {{STDIN_FILENO, POLLIN, 0}, {connection_.fd(), POLLIN, 0}};
+    const int ready = ::poll(fds, connection_.fd() >= 0 ? 2 : 1, 200);
+    if (ready < 0 && errno != EINTR) return false;
+    g_interrupted.store(false);  // a SIGINT from elsewhere while asking asks nothing new
+    if (fds[0].revents & (POLLIN | POLLHUP)) {
+      char key = 0;
+      if (::read(STDIN_FILENO, &key, 1) != 1) key = 0;
+      const bool yes = key == 'y' || key == 'Y';
+      std::cout << (yes ? "y" : "n") << "\n";
+      return yes;
+    }
+    if (connection_.fd() >= 0 && (fds[1].revents & (POLLIN | POLLHUP))) {
+      take_events();
+      if (!connection_.connected() || state_ != "MOVING") {
+        std::cout << "\n(the move has ended)\n";
+        return false;
+      }
+    }
+  }
+}
 
 Outcome Console::wait_for_motion(double timeout_s, bool quiet) {
   const auto start = Clock::now();
@@ -293,14 +401,16 @@ Outcome Console::wait_for_motion(double timeout_s, bool quiet) {
       print_error(state.error());
       return Outcome::failed;
     }
-    state_ = state.value();
+    note_state(state.value());
     if (state_ != "MOVING") break;
     if (seconds_since(start) > timeout_s) {
       print_error(Error{client_reason::kTimeout, fmt::format("still MOVING after {} s", timeout_s)});
       return Outcome::failed;
     }
+    if (!interactive_ && g_interrupted.load()) return Outcome::interrupted;  // the script's runner stops the move
     if (g_interrupted.exchange(false)) {
-      print_error(Error{"INTERRUPTED", "wait interrupted; the device is still MOVING"});
+      interrupt_motion();
+      print_error(Error{"INTERRUPTED", fmt::format("wait interrupted; the device is {}", state_)});
       return Outcome::failed;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -359,16 +469,21 @@ Outcome Console::watch(const std::string& line) {
   if (interactive_) {
     std::cout << "(press any key to return)\n";
     std::cout.flush();
-    KeyMode keys;
-    const int columns = terminal_columns();
+    bool interrupted = false;  // Ctrl-C: the watch ends and the move (if one runs) stops
+    std::size_t drawn = 0;     // lines of the last drawing
+    {
+    KeyMode keys;  // no ISIG: Ctrl-C arrives as a key
     bool done = false;
     while (!done) {
       pollfd fds[2] = {{STDIN_FILENO, POLLIN, 0}, {connection_.fd(), POLLIN, 0}};
       const int ready = ::poll(fds, connection_.fd() >= 0 ? 2 : 1, 200);
       if (ready < 0 && errno != EINTR) break;
+      if (g_interrupted.exchange(false)) interrupted = done = true;  // a SIGINT from elsewhere (kill -INT)
       if (fds[0].revents & (POLLIN | POLLHUP)) {
         char key[64];
-        (void)!::read(STDIN_FILENO, key, sizeof key);
+        const ssize_t n = ::read(STDIN_FILENO, key, sizeof key);
+        for (ssize_t i = 0; i < n; ++i)
+          if (key[i] == '\x03') interrupted = true;
         done = true;
       }
       if (!connection_.poll_input()) {
@@ -385,10 +500,10 @@ Outcome Console::watch(const std::string& line) {
         latest[attr] = event->contains("value") ? (*event)["value"] : Json();
         changed = true;
       }
-      if (changed) {
-        // The daemon's formats when the line fits the terminal, else 0.1 um and 0.01 urad-ish ones.
-        auto render = [&](bool compact) {
-          std::string text;
+      if (changed && !done) {
+        // The daemon's formats, or shorter ones (0.1 um, ~0.02 urad) when those take fewer lines.
+        auto fields = [&](bool compact) {
+          std::vector<std::string> out;
           for (const auto& attr : shown) {
             std::string value = "?";
             if (latest.contains(attr)) {
@@ -398,23 +513,32 @@ Outcome Console::watch(const std::string& line) {
                           ? fmt::format(fmt::runtime(attr == "x" || attr == "y" || attr == "z" ? "{:.4f}" : "{:.6f}"), v.get<double>())
                           : format_attribute_value(v, attr, displays_);
             }
-            text += fmt::format("{}{}={}", text.empty() ? "" : compact ? " " : "  ", attr, value);
+            out.push_back(fmt::format("{}={}", attr, value));
           }
-          if (with_state) text += (compact ? " [" : "  [") + state + "]";
-          return text;
+          if (with_state) out.push_back("[" + state + "]");
+          return out;
         };
-        std::string text = render(false);
-        if (static_cast<int>(text.size()) > columns - 1) text = render(true);
-        if (static_cast<int>(text.size()) > columns - 1) text.resize(static_cast<std::size_t>(std::max(columns - 1, 0)));
-        std::cout << "\r\033[K" << text;
+        // One column short of the width: a full last column would wrap the cursor.
+        const auto lines = watch_lines(fields(false), fields(true), terminal_columns() - 1);
+        std::cout << redraw(lines, drawn);
+        drawn = lines.size();
         std::cout.flush();
       }
     }
+    }
     std::cout << "\n";
+    if (interrupted) {
+      interrupt_motion();
+      state = state_;
+    }
   } else {
     // A script: the lines as the daemon prints them, until the device is not MOVING.
     for (;;) {
-      auto event = connection_.next_event(0.5);
+      if (g_interrupted.load()) {
+        connection_.unsubscribe(sub, options_.timeout_s);
+        return Outcome::interrupted;  // the script's runner stops the move
+      }
+      auto event = connection_.next_event(0.1);
       if (!event) {
         if (!connection_.connected()) {
           print_error(Error{client_reason::kConnection, "the daemon closed the connection"});
@@ -435,7 +559,7 @@ Outcome Console::watch(const std::string& line) {
       if (seconds_since(start) > options_.wait_timeout_s) break;
     }
   }
-  state_ = state;
+  note_state(state);
   connection_.unsubscribe(sub, options_.timeout_s);
   std::cout << "watch stopped\n";
   return Outcome::ok;
@@ -521,9 +645,17 @@ Outcome Console::execute(const std::string& raw_line) {
     std::erase(locked_, device);
     if (request.op == protocol::Op::Lock) locked_.push_back(device);
   }
+  if (is_motion(request)) own_move_ = true;
   std::cout << format_console_reply(request, reply_from_json(request, answer, displays_)) << "\n";
   if (options_.sync && is_motion(request)) return wait_for_motion(options_.wait_timeout_s, true);
   return Outcome::ok;
+}
+
+int Console::interrupted_script() {
+  std::cout.flush();
+  interrupt_motion();
+  std::cerr << fmt::format("hexapod-console: {}:{}: interrupted\n", source_, line_number_);
+  return kExitInterrupted;
 }
 
 int Console::run_commands(const std::vector<std::string>& lines) {
@@ -531,9 +663,11 @@ int Console::run_commands(const std::vector<std::string>& lines) {
   int status = kExitOk;
   for (const auto& line : lines) {
     ++line_number_;
+    if (g_interrupted.load()) return interrupted_script();
     if (options_.echo) std::cout << "> " << shown_line(line) << "\n";
     const Outcome outcome = execute(line);
     std::cout.flush();
+    if (outcome == Outcome::interrupted || g_interrupted.load()) return interrupted_script();
     if (outcome == Outcome::quit) break;
     if (outcome == Outcome::failed) {
       status = kExitCommandFailed;
@@ -547,28 +681,26 @@ int Console::run_script(std::istream& in, const std::string& source) {
   source_ = source;
   int status = kExitOk;
   std::string line;
-  while (std::getline(in, line)) {
+  // A SIGINT while the script waits for its next line ends the read (no SA_RESTART).
+  while (!g_interrupted.load() && std::getline(in, line)) {
     ++line_number_;
     const auto words = split_words(line);
     if (words.empty() || words[0][0] == '#') continue;
     if (options_.echo) std::cout << "> " << shown_line(line) << "\n";
     const Outcome outcome = execute(line);
     std::cout.flush();
+    if (outcome == Outcome::interrupted || g_interrupted.load()) return interrupted_script();
     if (outcome == Outcome::quit) break;
     if (outcome == Outcome::failed) {
       status = kExitCommandFailed;
       if (!options_.keep_going) break;
     }
   }
+  if (g_interrupted.load()) return interrupted_script();
   return status;
 }
 
 int Console::run_interactive() {
-  struct sigaction action {};
-  action.sa_handler = on_sigint;
-  sigemptyset(&action.sa_mask);
-  sigaction(SIGINT, &action, nullptr);
-
   const std::string as_user =
       identity_.user.empty() ? std::string() : fmt::format(" as {} ({})", identity_.user, identity_.role);
   std::cout << fmt::format("connected to {} on {}:{}{} ({}); type help, TAB completes, Ctrl-D quits\n", device_,
@@ -589,9 +721,11 @@ int Console::run_interactive() {
       take_events();
     }
     if (g_interrupted.exchange(false)) {
-      // Ctrl-C at the prompt drops the line being typed, as in a shell.
+      // Ctrl-C at the prompt drops the line being typed, as in a shell, and stops a move.
       editor.stop();
       std::cout << "\n";
+      interrupt_motion();
+      shown_prompt = prompt();
       editor.start(shown_prompt);
       continue;
     }
@@ -625,8 +759,13 @@ int Console::run_interactive() {
     std::cout.flush();
     if (outcome == Outcome::quit) break;
     if (connection_.connected()) {
-      if (auto state = connection_.state(options_.timeout_s); state) state_ = state.value();
-      take_events();
+      // The state read now stands; State events queued before its reply are older.
+      if (auto state = connection_.state(options_.timeout_s); state) {
+        note_state(state.value());
+        take_events(false);
+      } else {
+        take_events();
+      }
     } else {
       state_ = "DISCONNECTED";
     }
@@ -687,6 +826,12 @@ int main(int argc, char** argv) {
     }
   }
   const bool interactive = options.script.empty() && options.commands.empty() && ::isatty(STDIN_FILENO) == 1;
+  // SIGINT stops a move in every mode (Console::interrupt_motion). No SA_RESTART: a
+  // script blocked reading standard input sees the interruption at once.
+  struct sigaction action {};
+  action.sa_handler = on_sigint;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
   Console console(options, interactive);
   if (!console.connect()) return kExitUsage;
   if (!options.commands.empty()) return console.run_commands(options.commands);

@@ -3,9 +3,14 @@
 // interactive session through a pseudo-terminal.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <csignal>
 #include <cctype>
 #include <cmath>
+#include <cstring>
+#include <functional>
+#include <thread>
 
 #include "../integration/daemon_fixture.hpp"
 #include "client_support.hpp"
@@ -272,6 +277,193 @@ TEST(Console, InteractiveSessionOnAPseudoTerminal) {
   ASSERT_TRUE(again.expect("move z=100")) << again.since_mark();
   again.send("\025quit\r");
   EXPECT_EQ(again.wait(std::chrono::milliseconds(15000)), std::optional<int>(0)) << again.output();
+}
+
+std::string status_of(LineClient& c) {
+  const json r = ask(c, {{"id", 902}, {"op", "status"}});
+  return r.value("status", r.dump());
+}
+
+// Until the daemon says MOVING (bounded): a move started by another process is under way.
+bool becomes_moving(LineClient& c, std::chrono::milliseconds limit = std::chrono::milliseconds(10000)) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (state_of(c) == "MOVING") return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+// The move ended by Stop, short of its target z (mm).
+void expect_stopped_short_of(LineClient& c, double target_z) {
+  EXPECT_EQ(wait_not_moving(c), "ON");
+  const std::string status = status_of(c);
+  EXPECT_EQ(status.rfind("stopped", 0), 0u) << status;
+  EXPECT_LT(read_value(c, "z"), target_z - 0.5) << "the move ran to its end";
+}
+
+// A plant at the wall clock's pace: a 5 mm move takes ~6 s, time enough for Ctrl-C.
+constexpr double kRealTime = 1.0;
+
+TEST(ConsoleInterrupt, CtrlCStopsTheConsolesOwnMove) {
+  Daemon d("console_ctrl_c_own", {}, kRealTime);
+  LineClient c = d.client();
+  PtyProgram pty(console(), base_args(d), d.dir);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+  pty.send("move z=5\r");
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 MOVING> ")) << pty.output();
+  pty.mark();
+  pty.send("read ");  // a half-typed line is dropped, as in a shell
+  pty.drain(std::chrono::milliseconds(100));
+  pty.send("\x03");
+  ASSERT_TRUE(pty.expect("Ctrl-C: Stop sent")) << pty.since_mark();
+  EXPECT_EQ(pty.since_mark().find("another client"), std::string::npos) << "the console's own move needs no question";
+  expect_stopped_short_of(c, 5.0);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.since_mark();
+
+  // Idle, Ctrl-C only drops the line: nothing is sent.
+  pty.mark();
+  pty.send("read z");
+  pty.drain(std::chrono::milliseconds(100));
+  pty.send("\x03");
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.since_mark();
+  pty.drain(std::chrono::milliseconds(200));
+  EXPECT_EQ(pty.since_mark().find("Stop"), std::string::npos) << pty.since_mark();
+  pty.send("quit\r");
+  EXPECT_EQ(pty.wait(std::chrono::milliseconds(15000)), std::optional<int>(0)) << pty.output();
+}
+
+TEST(ConsoleInterrupt, CtrlCAsksBeforeStoppingAnotherClientsMove) {
+  Daemon d("console_ctrl_c_other", {}, kRealTime);
+  LineClient c = d.client();
+  PtyProgram pty(console(), base_args(d), d.dir);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+  ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 5}}}})["ok"].get<bool>());
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 MOVING> ")) << pty.output();
+
+  // No: the other client's move goes on.
+  pty.mark();
+  pty.send("\x03");
+  ASSERT_TRUE(pty.expect("the move was started by another client: stop it? [y/N] ")) << pty.since_mark();
+  pty.send("n");
+  ASSERT_TRUE(pty.expect("not stopped: the move goes on")) << pty.since_mark();
+  EXPECT_EQ(state_of(c), "MOVING");
+
+  // Yes: stopped.
+  pty.mark();
+  pty.send("\x03");
+  ASSERT_TRUE(pty.expect("stop it? [y/N] ")) << pty.since_mark();
+  pty.send("y");
+  ASSERT_TRUE(pty.expect("Ctrl-C: Stop sent")) << pty.since_mark();
+  expect_stopped_short_of(c, 5.0);
+}
+
+TEST(ConsoleInterrupt, CtrlCDuringWatchEndsTheWatchAndStopsTheMove) {
+  Daemon d("console_ctrl_c_watch", {}, kRealTime);
+  LineClient c = d.client();
+  PtyProgram pty(console(), base_args(d), d.dir);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+  pty.send("move z=5\r");
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 MOVING> ")) << pty.output();
+  pty.mark();
+  pty.send("watch\r");
+  ASSERT_TRUE(pty.expect("psi=")) << pty.since_mark();
+  pty.mark();
+  pty.send("\x03");
+  ASSERT_TRUE(pty.expect("Ctrl-C: Stop sent")) << pty.since_mark();
+  ASSERT_TRUE(pty.expect("watch stopped")) << pty.since_mark();
+  expect_stopped_short_of(c, 5.0);
+}
+
+TEST(ConsoleInterrupt, SigintStopsAScriptsMoveAndExits130) {
+  Daemon d("console_sigint_script", {}, kRealTime);
+  LineClient c = d.client();
+  // A script waiting for its move (-c), then one blocked reading standard input.
+  auto waiting = base_args(d);
+  for (const char* arg : {"-c", "move z=5", "-c", "wait"}) waiting.push_back(arg);
+  auto reading = base_args(d);
+  reading.push_back("-");
+  for (const auto& args : {waiting, reading}) {
+    PtyProgram pty(console(), args, d.dir);
+    if (args.back() == "-") pty.send("move z=5\n");
+    ASSERT_TRUE(becomes_moving(c)) << pty.output();
+    pty.drain(std::chrono::milliseconds(200));
+    pty.signal(SIGINT);
+    EXPECT_EQ(pty.wait(std::chrono::milliseconds(15000)), std::optional<int>(130)) << pty.output();
+    EXPECT_NE(pty.output().find("Ctrl-C: Stop sent"), std::string::npos) << pty.output();
+    expect_stopped_short_of(c, 5.0);
+    ASSERT_TRUE(ask(c, {{"id", 2}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0}}}})["ok"].get<bool>());
+    ASSERT_EQ(wait_not_moving(c), "ON");
+  }
+}
+
+TEST(Console, TabAfterInfoListsEachNameOnce) {
+  Daemon d("console_info_completion");
+  PtyProgram pty(console(), base_args(d), d.dir);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+  pty.mark();
+  pty.send("info Stat\t\t");  // State and Status: attributes and commands both
+  ASSERT_TRUE(pty.expect("Status")) << pty.since_mark();
+  pty.drain(std::chrono::milliseconds(300));
+  const std::string listed = pty.since_mark();
+  auto count = [&](const std::string& word) {
+    std::size_t n = 0;
+    for (auto at = listed.find(word); at != std::string::npos; at = listed.find(word, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("Status"), 1u) << listed;
+  EXPECT_EQ(count("State "), 1u) << listed;
+}
+
+// tmux, when installed: a terminal whose screen can be read back as a person sees it.
+std::optional<std::string> tmux_path() {
+  for (const char* path : {"/usr/bin/tmux", "/usr/local/bin/tmux"})
+    if (::access(path, X_OK) == 0) return std::string(path);
+  return std::nullopt;
+}
+
+TEST(Console, WatchShowsEveryAxisOnA60ColumnTerminal) {
+  const auto tmux = tmux_path();
+  if (!tmux) GTEST_SKIP() << "no tmux";
+  Daemon d("console_watch_60", {}, kRealTime);
+  const std::string socket = d.dir + "/tmux.socket";
+  auto tmux_run = [&](std::vector<std::string> args) {
+    args.insert(args.begin(), {"-S", socket});
+    return run_program(*tmux, args, "", std::chrono::milliseconds(10000));
+  };
+  const std::string command = console() + " --port " + std::to_string(d.port) + " --no-history";
+  ASSERT_EQ(tmux_run({"-f", "/dev/null", "new-session", "-d", "-x", "60", "-y", "24", command}).status, 0);
+  struct KillServer {
+    std::function<void()> kill;
+    ~KillServer() { kill(); }
+  } kill_server{[&] { tmux_run({"kill-server"}); }};
+  auto screen = [&] { return tmux_run({"capture-pane", "-p"}).out; };
+  auto wait_screen = [&](const std::string& text) {
+    for (int i = 0; i < 100; ++i) {
+      if (screen().find(text) != std::string::npos) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return false;
+  };
+  ASSERT_TRUE(wait_screen("ON>")) << screen();
+  tmux_run({"send-keys", "move z=5 theta=0.5", "Enter"});
+  ASSERT_TRUE(wait_screen("MOVING>")) << screen();
+  tmux_run({"send-keys", "watch", "Enter"});
+  ASSERT_TRUE(wait_screen("[MOVING]")) << screen();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const std::string shown = screen();
+  // Below "(press any key...)": every axis with a value, no line past the 60 columns.
+  const std::string watch = shown.substr(shown.find("(press any key to return)"));
+  for (const char* axis : {"x=", "y=", "z=", "theta=", "phi=", "psi="}) {
+    const auto at = watch.find(std::string(" ") + axis) != std::string::npos ? watch.find(std::string(" ") + axis) + 1
+                                                                                : watch.find(std::string("\n") + axis) + 1;
+    ASSERT_NE(at, 0u) << axis << " is not on the screen:\n" << shown;
+    EXPECT_TRUE(std::isdigit(static_cast<unsigned char>(watch[at + std::strlen(axis)])) || watch[at + std::strlen(axis)] == '-')
+        << axis << " has no value:\n" << shown;
+  }
+  for (const auto& line : lines_of(watch)) EXPECT_LT(line.size(), 60u) << line;
+  tmux_run({"send-keys", "q"});
+  ASSERT_TRUE(wait_screen("watch stopped")) << screen();
 }
 
 }  // namespace
