@@ -277,7 +277,14 @@ class Client:
         return f"Client({self.host!r}, {self.port}{who})"
 
     def close(self) -> None:
-        sock, self._sock = self._sock, None
+        """Ends the connection. Requests afterwards (and any still waiting for a reply)
+        raise HexapodConnectionError saying that this client closed it."""
+        with self._lock:
+            sock, self._sock = self._sock, None
+            if sock is not None:
+                # Said before the socket goes, so the reader thread's end of the
+                # connection (and every waiting request) names the real cause.
+                self._closed_reason = self._closed_by_client()
         if sock is not None:
             try:
                 sock.shutdown(socket.SHUT_RDWR)
@@ -287,6 +294,10 @@ class Client:
         if self._reader is not None and self._reader is not threading.current_thread():
             self._reader.join(timeout=5)
         self._reader = None
+
+    def _closed_by_client(self) -> str:
+        return (f"the connection to {self.host}:{self.port} was closed by this client (close()); "
+                f"create a new Client (or call connect())")
 
     @property
     def connected(self) -> bool:
@@ -348,6 +359,8 @@ class Client:
 
     def _connection_ended(self, reason: str) -> None:
         with self._lock:
+            if self._closed_reason == self._closed_by_client():
+                reason = self._closed_reason  # close(): not the daemon's doing
             self._closed_reason = reason
             pending, self._pending = self._pending, {}
             subs, self._subs = self._subs, {}

@@ -240,6 +240,42 @@ class ClientTest(unittest.TestCase):
             client.read("z")
         client.close()
 
+    def test_after_close_errors_say_this_client_closed_the_connection(self):
+        client = Client("127.0.0.1", PORT, timeout=5)
+        client.read("z")
+        client.close()
+        self.assertFalse(client.connected)
+        for call in (lambda: client.read("z"), client.state, lambda: client.move_to(z=0.1)):
+            with self.assertRaises(HexapodConnectionError) as closed:
+                call()
+            self.assertEqual(closed.exception.reason, "CONNECTION")
+            self.assertIn("was closed by this client (close()); create a new Client", closed.exception.desc)
+            self.assertNotIn("daemon", closed.exception.desc)
+        client.close()  # again: nothing to do, no error
+
+    def test_close_fails_a_waiting_request_with_the_same_reason(self):
+        silent = socket.socket()  # accepts, never answers: the request waits until close()
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        self.addCleanup(silent.close)
+        client = Client("127.0.0.1", silent.getsockname()[1], timeout=WAIT)
+        failure = {}
+
+        def read():
+            try:
+                client.read("z")
+            except HexapodError as e:
+                failure["error"] = e
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        time.sleep(0.2)
+        client.close()
+        reader.join(timeout=WAIT)
+        self.assertFalse(reader.is_alive())
+        self.assertIsInstance(failure.get("error"), HexapodConnectionError)
+        self.assertIn("was closed by this client (close())", failure["error"].desc)
+
 
 class DeviceTest(unittest.TestCase):
     """The ophyd-like device."""
