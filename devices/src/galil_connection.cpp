@@ -217,13 +217,14 @@ GalilCommandResult GalilConnection::exchange(const std::string& bytes, int repli
 }
 
 GalilCommandResult GalilConnection::command(const std::string& line, std::chrono::milliseconds timeout,
-                                            std::size_t binary_size) {
+                                            std::size_t binary_size, bool expected_rejection) {
   GalilCommandResult r = exchange(line + "\r", count_galil_commands(line), timeout, binary_size, line);
   if (r.status != GalilCommandResult::Status::rejected) return r;
   // Ask why: TC1 answers "code text" and clears it.
   GalilCommandResult why = exchange("TC1\r", 1, timeout, 0, "TC1");
   r.error = "'" + line + "' rejected" + (why.ok() ? ": TC1 " + why.text() : " (TC1 unanswered: " + why.error + ")");
-  spdlog::warn("galil: {}", r.error);
+  if (expected_rejection) spdlog::debug("galil: {}", r.error);
+  else spdlog::warn("galil: {}", r.error);
   return r;
 }
 

@@ -125,18 +125,28 @@ DriveResult GalilDrive::identify() {
   axes_ = static_cast<int>((*numbers)[0]);
   if (auto s = send("WH", &text); !s.ok()) return s;
   spdlog::info("galil: {} with {} axes on handle {}", identity_, axes_, text);
+  if (auto s = read_homed_flag(); !s.ok()) return s;
+  lost_ = false;
+  backoff_ = std::chrono::milliseconds(200);
+  return drive_ok();
+}
+
+DriveResult GalilDrive::read_homed_flag() {
+  const auto timeout = std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
   // Whether this controller was homed in this power cycle: its own variable, not our memory.
-  const auto homed = link_.command(std::string(galil_setup::kHomedVariable) + "=?", timeout);
+  const auto homed = link_.command(std::string("MG ") + galil_setup::kHomedVariable, timeout, 0,
+                                   /*expected_rejection=*/true);
   if (homed.ok()) {
     const auto v = protocol::parse_galil_numbers(homed.text());
     positions_known_ = v && !v->empty() && (*v)[0] == 1.0;
   } else if (homed.status == GalilCommandResult::Status::rejected) {
-    positions_known_ = false;  // the variable does not exist: never homed since power-up
+    if (positions_known_) spdlog::warn("galil: the controller no longer has {}: it was power-cycled, the platform "
+                                       "is not homed", galil_setup::kHomedVariable);
+    else spdlog::info("galil: no {} on the controller: not homed since its power-up", galil_setup::kHomedVariable);
+    positions_known_ = false;
   } else {
     return from(homed, "reading the homed flag");
   }
-  lost_ = false;
-  backoff_ = std::chrono::milliseconds(200);
   return drive_ok();
 }
 
@@ -173,7 +183,20 @@ DriveResult GalilDrive::ensure_connected() {
     lost_ = true;
     return s;
   }
-  if (was_lost) spdlog::warn("galil: link re-established; motion stopped and state re-read (homed: {})", positions_known_);
+  // Re-synchronised means set up as configure() and activate() left it: a controller
+  // that was power-cycled behind the link lost its setup and its motors are off.
+  if (configured_) {
+    DriveResult s = send_setup();
+    if (s.ok() && motors_on_) s = send(std::string("SH ") + galil_setup::kAxes);
+    if (!s.ok()) {
+      link_.close();
+      lost_ = true;
+      return s;
+    }
+  }
+  if (was_lost)
+    spdlog::warn("galil: link re-established; motion stopped, setup sent again and state re-read (homed: {})",
+                 positions_known_);
   return drive_ok();
 }
 
@@ -199,7 +222,17 @@ DriveResult GalilDrive::stop_leftover_motion() {
 DriveResult GalilDrive::configure(const config::HexapodConfig&) {
   std::lock_guard lock(mutex_);
   next_reconnect_ = {};
+  const bool was_connected = link_.connected();
   if (auto s = ensure_connected(); !s.ok()) return s;
+  // Init on a live link: the controller may have been homed (or power-cycled) since.
+  if (was_connected)
+    if (auto s = read_homed_flag(); !s.ok()) return s;
+  if (auto s = send_setup(); !s.ok()) return s;
+  configured_ = true;
+  return drive_ok();
+}
+
+DriveResult GalilDrive::send_setup() {
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   const double speed = config_.legs.max_speed * steps_per_mm;
   const double accel = config_.legs.max_acceleration * steps_per_mm;
@@ -217,13 +250,16 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
 DriveResult GalilDrive::activate() {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
-  return send(std::string("SH ") + galil_setup::kAxes);
+  const DriveResult r = send(std::string("SH ") + galil_setup::kAxes);
+  if (r.ok()) motors_on_ = true;
+  return r;
 }
 
 DriveResult GalilDrive::deactivate() {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
   sequence_.reset();
+  motors_on_ = false;
   return send(std::string("MO ") + galil_setup::kAxes);
 }
 

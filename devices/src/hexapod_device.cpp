@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <fmt/format.h>
 #include <optional>
 
@@ -59,6 +60,17 @@ std::optional<double> finite_number(const Json& value) {
   return v;
 }
 
+// The lowest speed and acceleration a move may be planned with: well above the
+// controller's granularity (SP 2 steps/s, AC 1024 steps/s^2), so that rounding to it
+// stays under 1 %, and a full-stroke move still ends within hours, not years.
+constexpr double kMinSpeedSteps = 200;           // steps/s
+constexpr double kMinAccelerationSteps = 10240;  // steps/s^2
+// Faults kept in the `faults` attribute, newest last.
+constexpr std::size_t kFaultHistory = 16;
+// A value beyond this (mm or deg) is no position of any hexapod: refused by name
+// before any unit conversion can turn it into inf.
+constexpr double kAbsurdCoordinate = 1e6;
+
 }  // namespace
 
 struct HexapodDevice::Impl {
@@ -102,6 +114,18 @@ struct HexapodDevice::Impl {
   std::uint64_t recoveries = 0;
   // The last drive read failed: readings show the last good values, INVALID.
   bool readings_stale = false;
+  struct FaultRecord {
+    double time = 0;    // s since the Unix epoch
+    std::string cause;  // the status text of the fault
+    bool link = false;  // a fault of the link to the controller (clears itself once it is back)
+  };
+  // The FAULT in force: the first cause stays in Status, later ones join the history.
+  std::deque<FaultRecord> fault_history;
+  bool fault_needs_init = false;  // a fault of the hexapod itself is among the causes
+  std::string first_fault;
+  // Set by whatever may have reset the platform (start, Init, Reset, a link back): the
+  // next valid estimate reconciles the set point with the measured pose.
+  std::optional<std::string> reconcile_pending = std::string("start-up");
 
   std::thread worker;
   std::atomic<bool> running{false};
@@ -121,9 +145,68 @@ struct HexapodDevice::Impl {
 
   bool homed() const { return drive->positions_known(); }
 
+  double min_speed() const { return kMinSpeedSteps / config.legs.motor_steps_per_mm; }
+  double min_acceleration() const { return kMinAccelerationSteps / config.legs.motor_steps_per_mm; }
+
+  // Enters FAULT with `cause`, or, when already in FAULT, keeps the first cause in
+  // Status and adds this one to the history: the root cause is what a person needs.
+  void raise_fault(const std::string& cause, bool link) {
+    fault_history.push_back({wall_now(), cause, link});
+    while (fault_history.size() > kFaultHistory) fault_history.pop_front();
+    if (!link) fault_needs_init = true;
+    if (state == DevState::FAULT) {
+      spdlog::error("{}: further fault while in FAULT ({}): {}", options.name, first_fault, cause);
+      return;
+    }
+    first_fault = cause;
+    set_state(DevState::FAULT, cause);
+  }
+
+  void leave_fault() {
+    fault_needs_init = false;
+    first_fault.clear();
+  }
+
+  Json faults_json() const {
+    Json out = Json::array();
+    for (const auto& f : fault_history)
+      out.push_back({{"time", f.time}, {"cause", f.cause}, {"kind", f.link ? "link" : "hexapod"}});
+    return out;
+  }
+
+  // A set point is the user's last request, valid only while it agrees with the
+  // platform: an axis whose measured value is beyond its static threshold from the set
+  // point takes the measured value (logged, with both); the others keep theirs, so
+  // that the axes a Stop did not concern keep their exact set point, not the noise.
+  void reconcile_set_point(const std::string& why) {
+    if (!have_estimate || !estimate.valid() || readings_stale) {
+      reconcile_pending = why;  // at the next valid estimate
+      return;
+    }
+    reconcile_pending.reset();
+    if (!set_pose_known) {
+      set_pose = estimate.pose;
+      set_pose_known = true;
+      spdlog::info("{}: set point = measured pose {} ({})", options.name, pose_json(set_pose).dump(), why);
+      return;
+    }
+    PoseVector set = set_pose.vector();
+    const PoseVector measured = estimate.pose.vector();
+    const PoseVector& tolerance = supervisor.static_thresholds().pose;
+    std::string replaced;
+    for (int a = 0; a < 6; ++a) {
+      if (std::abs(measured[a] - set[a]) <= tolerance[a]) continue;
+      replaced += fmt::format("{}{} {:.7g} -> {:.7g} {}", replaced.empty() ? "" : ", ", kin::kAxisNames[a],
+                              to_protocol(a, set[a]), to_protocol(a, measured[a]), kin::is_angular(a) ? "deg" : "mm");
+      set[a] = measured[a];
+    }
+    if (replaced.empty()) return;
+    set_pose = Pose::from_vector(set);
+    spdlog::warn("{}: set point replaced by the measured pose after {}: {}", options.name, why, replaced);
+  }
+
   Json properties() const {
-    return Json{{"set_position_mm_deg", pose_json(set_pose)},
-                {"pivot_mm", {pivot.x(), pivot.y(), pivot.z()}},
+    return Json{{"pivot_mm", {pivot.x(), pivot.y(), pivot.z()}},
                 {"velocity_mm_s", speed},
                 {"acceleration_mm_s2", acceleration},
                 {"thresholds", supervisor.thresholds_json()}};
@@ -137,34 +220,82 @@ struct HexapodDevice::Impl {
     return s;
   }
 
+  // Restores what the file holds, each value checked against the configuration: a
+  // bad value is named and left at the configuration's, the others still restored.
   void restore_properties() {
     if (options.properties_file.empty()) return;
     auto loaded = store.load();
     if (!loaded) {
-      spdlog::error("{}: {}", options.name, loaded.error().desc);
+      spdlog::error("{}: {}; using the configuration's values", options.name, loaded.error().desc);
       return;
     }
-    const Json& p = loaded.value();
-    try {
-      if (p.contains("pivot_mm")) {
-        const auto v = p.at("pivot_mm").get<std::array<double, 3>>();
-        pivot = kin::Vec3(v[0], v[1], v[2]);
-        pending_pivot = pivot;
-      }
-      if (p.contains("velocity_mm_s")) speed = std::clamp(p.at("velocity_mm_s").get<double>(), 1e-6, config.legs.max_speed);
-      if (p.contains("acceleration_mm_s2"))
-        acceleration = std::clamp(p.at("acceleration_mm_s2").get<double>(), 1e-6, config.legs.max_acceleration);
-      if (p.contains("set_position_mm_deg")) {
-        const auto v = p.at("set_position_mm_deg").get<std::array<double, 6>>();
-        set_pose = kin::pose_from_mm_deg(v);
-        set_pose_known = true;
-      }
-      if (p.contains("thresholds")) supervisor.restore_thresholds(p.at("thresholds"));
-      spdlog::info("{}: properties restored from {}", options.name, options.properties_file.string());
-    } catch (const std::exception& e) {
-      spdlog::error("{}: properties file {} has a bad field ({}); using defaults", options.name,
-                    options.properties_file.string(), e.what());
+    const LoadedProperties& file = loaded.value();
+    if (!file.warning.empty()) spdlog::error("{}: {}", options.name, file.warning);
+    if (file.from.empty()) {
+      spdlog::info("{}: no properties file {} yet: using the configuration's values", options.name,
+                   options.properties_file.string());
+      return;
     }
+    const Json& p = file.values;
+    const std::string where = file.from.string();
+    std::vector<std::string> restored;
+    auto refuse = [&](const char* key, const std::string& why) {
+      spdlog::error("{}: {}: '{}' refused ({}); the configuration's value stays", options.name, where, key, why);
+    };
+    auto number_in = [&](const char* key, double min, double max, const char* unit) -> std::optional<double> {
+      const Json& v = p.at(key);
+      if (!v.is_number() || !std::isfinite(v.get<double>())) {
+        refuse(key, "not a finite number: " + v.dump());
+        return std::nullopt;
+      }
+      const double x = v.get<double>();
+      if (x < min || x > max) {
+        refuse(key, fmt::format("{} {} is outside [{:.6g}, {:.6g}] {}", x, unit, min, max, unit));
+        return std::nullopt;
+      }
+      return x;
+    };
+    if (p.contains("pivot_mm")) {
+      const Json& v = p.at("pivot_mm");
+      bool good = v.is_array() && v.size() == 3;
+      for (std::size_t i = 0; good && i < 3; ++i)
+        good = v[i].is_number() && std::isfinite(v[i].get<double>()) && std::abs(v[i].get<double>()) <= 2000;
+      if (!good) {
+        refuse("pivot_mm", "must be 3 finite numbers within 2000 mm, got " + v.dump());
+      } else {
+        pivot = kin::Vec3(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
+        pending_pivot = pivot;
+        restored.push_back("pivot " + v.dump() + " mm");
+      }
+    }
+    if (p.contains("velocity_mm_s"))
+      if (auto v = number_in("velocity_mm_s", min_speed(), config.legs.max_speed, "mm/s")) {
+        speed = *v;
+        restored.push_back(fmt::format("velocity {} mm/s", *v));
+      }
+    if (p.contains("acceleration_mm_s2"))
+      if (auto v = number_in("acceleration_mm_s2", min_acceleration(), config.legs.max_acceleration, "mm/s^2")) {
+        acceleration = *v;
+        restored.push_back(fmt::format("acceleration {} mm/s^2", *v));
+      }
+    if (p.contains("thresholds")) {
+      try {
+        supervisor.restore_thresholds(p.at("thresholds"));
+        restored.push_back("thresholds");
+      } catch (const std::exception& e) {
+        refuse("thresholds", e.what());
+      }
+    }
+    // Files of earlier versions held the set point: it belonged to a pose the platform
+    // may have left since (a restart, another program, a power cycle), so it is never
+    // restored; the set point starts at the measured pose.
+    if (p.contains("set_position_mm_deg"))
+      spdlog::warn("{}: {}: the stored set point {} is ignored: a set point never outlives its pose; it starts at "
+                   "the measured pose",
+                   options.name, where, p.at("set_position_mm_deg").dump());
+    std::string list;
+    for (const auto& r : restored) list += (list.empty() ? "" : ", ") + r;
+    spdlog::info("{}: restored from {}: {}", options.name, where, list.empty() ? "nothing" : list);
   }
 
   // Why motion may not start now, or nothing.
@@ -192,7 +323,17 @@ struct HexapodDevice::Impl {
   // Parses {"x": 1, "z": -2} or [x, y, z, theta, phi, psi] (mm, deg) into a pose,
   // starting from `base` (absolute) or adding to it (relative).
   Result<Pose> target_from(const Json& arg, const Pose& base, bool relative) const {
-    PoseVector v = relative ? base.vector() : base.vector();
+    PoseVector v = base.vector();
+    // Named with the value as given: a unit conversion of 1e308 deg would say "inf".
+    auto absurd = [&](int a, double given) -> std::optional<Error> {
+      if (std::abs(given) <= kAbsurdCoordinate) return std::nullopt;
+      const auto& r = config.workspace.axes[a];
+      const char* unit = kin::is_angular(a) ? "deg" : "mm";
+      return Error{reason::kOutOfRange,
+                   fmt::format("{} {} {:g} {} is beyond the axis range [{:g}, {:g}] {}", kin::kAxisNames[a],
+                               relative ? "delta" : "=", given, unit, to_protocol(a, r.min), to_protocol(a, r.max),
+                               unit)};
+    };
     if (arg.is_array()) {
       if (arg.size() != 6)
         return Error{reason::kInvalidValue, "a position is 6 numbers (x, y, z mm, theta, phi, psi deg), got " +
@@ -200,6 +341,7 @@ struct HexapodDevice::Impl {
       for (int a = 0; a < 6; ++a) {
         auto n = finite_number(arg[a]);
         if (!n) return not_finite(std::string(kin::kAxisNames[a]), arg[a]);
+        if (auto e = absurd(a, *n)) return *e;
         v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
       }
       return Pose::from_vector(v);
@@ -213,6 +355,7 @@ struct HexapodDevice::Impl {
         return Error{reason::kUnknownAttribute, "'" + it.key() + "' is not an axis (x, y, z, theta, phi, psi)"};
       auto n = finite_number(it.value());
       if (!n) return not_finite(it.key(), it.value());
+      if (auto e = absurd(a, *n)) return *e;
       v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
     }
     return Pose::from_vector(v);
@@ -242,13 +385,36 @@ struct HexapodDevice::Impl {
     if (auto refusal = motion_refusal()) return *refusal;
     const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot);
     if (!check.reachable) return out_of_range(check);
+    const std::string below = below_resolution(target);
     auto started = supervisor.start_move(estimate, target, pivot, speed, acceleration);
     if (!started) return started.error();
     set_pose = target;
     set_pose_known = true;
     set_state(DevState::MOVING, started.value().description);
-    persist();
-    return started.value().to_json();
+    Json reply = started.value().to_json();
+    if (!below.empty()) {
+      reply["warning"] = below;
+      reply["message"] = reply["message"].get<std::string>() + "; warning: " + below;
+      spdlog::warn("{}: {}", options.name, below);
+    }
+    return reply;
+  }
+
+  // The axes whose requested change is below what the axis resolves: such a move runs
+  // (the closed loop still brings the platform inside the static thresholds) but the
+  // caller should know that the change itself cannot be seen. Empty when none.
+  std::string below_resolution(const Pose& target) const {
+    const PoseVector change = target.vector() - set_pose.vector();
+    std::string axes;
+    for (int a = 0; a < 6; ++a) {
+      const double c = std::abs(change[a]);
+      const double resolution = config.axes[a].resolution;
+      if (c == 0 || c >= 0.5 * resolution) continue;
+      axes += fmt::format("{}{} {:.3g} {} (resolution {:.3g} {})", axes.empty() ? "" : ", ", kin::kAxisNames[a],
+                          kin::is_angular(a) ? c * 1e6 : c * 1e3, kin::is_angular(a) ? "urad" : "um",
+                          kin::is_angular(a) ? resolution * 1e6 : resolution * 1e3, kin::is_angular(a) ? "urad" : "um");
+    }
+    return axes.empty() ? "" : "the change is below the axis resolution: " + axes;
   }
 
   Result<Json> check_move(const Json& arg) const {
@@ -260,10 +426,17 @@ struct HexapodDevice::Impl {
       if (auto refusal = motion_refusal()) {
         out["can_start_now"] = false;
         out["refusal"] = refusal->desc;
-      } else {
+      } else if (auto planned = supervisor.feasibility(estimate, target.value(), pivot, speed, acceleration)) {
         out["can_start_now"] = true;
-        if (auto estimate_s = supervisor.estimate_duration(estimate.pose, target.value(), pivot, speed, acceleration))
-          out["duration_s"] = *estimate_s;
+        out["duration_s"] = planned.value();
+      } else {
+        // The planner's own refusal, as MoveTo would meet it: reachable poses that no
+        // plan can reach with the limits in force are not reachable now.
+        out["reachable"] = false;
+        out["can_start_now"] = false;
+        out["reasons"].push_back(planned.error().desc);
+        out["details"].push_back({{"violation", "plan"}, {"index", -1}, {"value", nullptr}, {"limit", nullptr},
+                                  {"unit", ""}});
       }
     }
     out["leg_deltas_mm"] = legs_json(check.leg_deltas);
@@ -315,26 +488,43 @@ struct HexapodDevice::Impl {
       if (!r.ok()) {
         if (state != DevState::FAULT && recoveries_at_read == recoveries) {
           supervisor.abandon();
-          set_state(DevState::FAULT, std::string("drive: ") + to_string(r.status) + ": " + r.message +
-                                         ". Send Init once the controller answers again");
+          raise_fault(std::string("drive: ") + to_string(r.status) + ": " + r.message +
+                          ". The device recovers by itself once the controller answers again (or send Init)",
+                      /*link=*/true);
         }
       } else {
         estimate = *e;
         have_estimate = true;
-        if (!set_pose_known && estimate.valid()) {
-          set_pose = estimate.pose;
-          set_pose_known = true;
-        }
+        if (state == DevState::FAULT && !fault_needs_init && !first_fault.empty() && recoveries_at_read == recoveries)
+          link_back();
+        if (reconcile_pending && estimate.valid()) reconcile_set_point(*reconcile_pending);
+        if (!set_pose_known && estimate.valid()) reconcile_set_point("a pivot change");
         if (epoch_at_read == command_epoch) apply(supervisor.step(estimate, state));
       }
     }
     notify();
   }
 
+  // A fault of the link alone (the hexapod did nothing wrong) ends when the drive
+  // reads again: the drive has re-synchronised (stopped leftover motion, re-read its
+  // state), and the set point follows the pose the platform is at now.
+  void link_back() {
+    const std::string was = first_fault;
+    leave_fault();
+    reconcile_set_point("the link came back");
+    set_state(idle_state(), "link to the controller is back and re-synchronised: " +
+                                std::string(homed() ? "ready" : "ready, not homed: send Home before moving") +
+                                " (the fault was: " + was + ")");
+  }
+
   void apply(const SupervisorOutcome& outcome) {
-    if (!outcome.new_state) return;
-    if (outcome.adopt_estimate_as_set_point && estimate.valid()) set_pose = estimate.pose;
-    set_state(*outcome.new_state, outcome.status);
+    if (!outcome.new_state) {
+      if (outcome.progress && state == DevState::MOVING) status_text = *outcome.progress;
+      return;
+    }
+    if (*outcome.new_state == DevState::FAULT) raise_fault(outcome.status, !outcome.hexapod_fault);
+    else set_state(*outcome.new_state, outcome.status);
+    if (outcome.reconcile_set_point) reconcile_set_point(std::string("'") + outcome.status + "'");
     if (outcome.persist) persist();
   }
 
@@ -348,6 +538,19 @@ struct HexapodDevice::Impl {
   }
 
   DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
+
+  // An axis's quality bands (internal units): WARNING in the last 5 % of the range, as
+  // an operator wants before a limit; ALARM only beyond the static threshold past the
+  // limit, since a pose at its limit ends anywhere within that threshold of it.
+  struct AxisBands {
+    double min_warning, max_warning, min_alarm, max_alarm;
+  };
+  AxisBands bands(int a) const {
+    const auto& r = config.workspace.axes[a];
+    const double span = r.max - r.min;
+    const double tolerance = supervisor.static_thresholds().pose[a];
+    return {r.min + 0.05 * span, r.max - 0.05 * span, r.min - tolerance, r.max + tolerance};
+  }
 };
 
 HexapodDevice::HexapodDevice(config::HexapodConfig config, std::unique_ptr<Drive> drive, HexapodDeviceOptions options)
@@ -363,8 +566,10 @@ Status HexapodDevice::start() {
     DriveResult r = d.drive->configure(d.config);
     if (r.ok()) r = d.drive->activate();
     if (!r.ok()) {
-      d.set_state(DevState::FAULT, std::string("drive ") + d.drive->describe() + ": " + r.message +
-                                       ". Fix the connection or configuration, then send Init");
+      // Not a link fault that clears itself: the drive was never configured.
+      d.raise_fault(std::string("drive ") + d.drive->describe() + ": " + r.message +
+                        ". Fix the connection or configuration, then send Init",
+                    /*link=*/false);
     } else {
       d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     }
@@ -429,12 +634,11 @@ std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
     info.description = std::string(kDescriptions[a]) + " (estimate from the leg encoders); write to move";
     info.min_value = to_protocol(a, d.config.workspace.axes[a].min);
     info.max_value = to_protocol(a, d.config.workspace.axes[a].max);
-    // Warn in the last 5 % of the range, as an operator would want before a limit.
-    const double span = *info.max_value - *info.min_value;
-    info.min_warning = *info.min_value + 0.05 * span;
-    info.max_warning = *info.max_value - 0.05 * span;
-    info.min_alarm = info.min_value;
-    info.max_alarm = info.max_value;
+    const auto b = d.bands(a);
+    info.min_warning = to_protocol(a, b.min_warning);
+    info.max_warning = to_protocol(a, b.max_warning);
+    info.min_alarm = to_protocol(a, b.min_alarm);
+    info.max_alarm = to_protocol(a, b.max_alarm);
     out.push_back(info);
   }
   auto add = [&](std::string name, std::string type, bool writable, std::string unit, std::string description) {
@@ -454,20 +658,21 @@ std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
   add("leg_errors", "double[6]", false, "um", "encoder minus reference leg position");
   add("pivot", "double[3]", true, "mm", "rotation centre in the platform frame");
   auto* v = add("velocity", "double", true, "mm/s", "leg speed limit for moves");
-  v->min_value = 0;
+  v->min_value = d.min_speed();
   v->max_value = d.config.legs.max_speed;
   auto* a = add("acceleration", "double", true, "mm/s^2", "leg acceleration limit for moves");
-  a->min_value = 0;
+  a->min_value = d.min_acceleration();
   a->max_value = d.config.legs.max_acceleration;
   add("homed", "bool", false, "", "leg positions are known (homed in this power cycle)");
   add("State", "state", false, "", "device state");
   add("Status", "string", false, "", "device status text");
-  add("limit_switches", "string[6]", false, "", "per leg: '', 'reverse' or 'forward' when a switch is active");
+  add("limit_switches", "string[6]", false, "", "per leg: 'none', or 'reverse' or 'forward' when that switch is active");
   add("estimate_rate", "double", false, "Hz", "achieved rate of the forward-kinematics worker");
   add("fk_solve_time", "double", false, "us", "last forward-kinematics solve time (mean and max in diagnostics)");
   add("diagnostics", "json", false, "", "estimator, supervisor and drive statistics");
   add("sim_true_position", "double[6]", false, "mm,deg", "simulator only: the plant's true pose (null on real drives)");
   add("move", "json", false, "", "the active or last move: plan, phase, corrections");
+  add("faults", "json", false, "", "the last faults, oldest first: [{time, cause, kind: link|hexapod}]");
   return out;
 }
 
@@ -484,6 +689,7 @@ std::vector<CommandInfo> HexapodDevice::command_infos() const {
       {"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
       {"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
       {"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true},
+      {"AdoptPosition", "void", "{set_position, previous}", "make the measured pose the set point (at rest)", true},
       {"InjectFault", "{leg: 1-6, fault: name, value}", "string",
        "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear", true},
       {"State", "void", "string", "the device state", false},
@@ -500,24 +706,27 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   const bool valid = d.have_estimate && d.estimate.valid();
   // A drive that cannot be read leaves the last real values, marked INVALID: never a guess.
   const bool stale = d.readings_stale;
+  // Positions are unknown too while the platform is not homed (the encoders count from
+  // wherever they were at power-up): unknown means INVALID, never a plausible number.
+  const bool unknown = stale || !d.homed();
   const int a = axis_index(attribute);
   if (a >= 0) {
     const double v = to_protocol(a, d.estimate.pose.vector()[a]);
     out.value = valid ? Json(v) : Json(nullptr);
     out.w_value = to_protocol(a, d.set_pose.vector()[a]);
-    const auto& r = d.config.workspace.axes[a];
-    const double span = r.max - r.min;
+    const auto b = d.bands(a);
     const double internal = d.estimate.pose.vector()[a];
-    if (!valid || stale) out.quality = Quality::INVALID;
+    if (!valid || unknown) out.quality = Quality::INVALID;
     else if (moving) out.quality = Quality::CHANGING;
-    else if (internal > r.max || internal < r.min) out.quality = Quality::ALARM;
-    else if (internal > r.max - 0.05 * span || internal < r.min + 0.05 * span) out.quality = Quality::WARNING;
+    else if (internal > b.max_alarm || internal < b.min_alarm) out.quality = Quality::ALARM;
+    else if (internal > b.max_warning || internal < b.min_warning) out.quality = Quality::WARNING;
     return out;
   }
   auto quality_of_estimate = [&] {
-    return !valid || stale ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID;
+    return !valid || unknown ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID;
   };
-  auto quality_of_legs = [&] { return stale ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
+  // Leg readings are relative to wherever the encoders were at power-up until homed.
+  auto quality_of_legs = [&] { return unknown ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
   if (attribute == "position") {
     out.value = valid ? pose_json(d.estimate.pose) : Json(nullptr);
     out.w_value = pose_json(d.set_pose);
@@ -542,6 +751,7 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
     out.w_value = d.acceleration;
   } else if (attribute == "homed") {
     out.value = d.homed();
+    if (stale) out.quality = Quality::INVALID;  // the controller's flag cannot be read now
   } else if (attribute == "State") {
     out.value = to_string(d.state);
   } else if (attribute == "Status") {
@@ -549,8 +759,9 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   } else if (attribute == "limit_switches") {
     Json s = Json::array();
     for (int i = 0; i < 6; ++i)
-      s.push_back(d.estimate.legs.reverse_limit[i] ? "reverse" : d.estimate.legs.forward_limit[i] ? "forward" : "");
+      s.push_back(d.estimate.legs.reverse_limit[i] ? "reverse" : d.estimate.legs.forward_limit[i] ? "forward" : "none");
     out.value = s;
+    if (stale) out.quality = Quality::INVALID;
   } else if (attribute == "estimate_rate") {
     out.value = d.stats.rate_hz;
   } else if (attribute == "fk_solve_time") {
@@ -574,6 +785,8 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
     out.time = wall_now();
   } else if (attribute == "move") {
     out.value = d.supervisor.move_json();
+  } else if (attribute == "faults") {
+    out.value = d.faults_json();
   } else {
     return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name +
                                                 " (try: list, or x y z theta phi psi position leg_lengths ...)"};
@@ -606,8 +819,14 @@ Status HexapodDevice::write(const std::string& attribute, const Json& value) {
     std::lock_guard lock(d.mutex);
     const bool is_speed = attribute == "velocity";
     const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
+    const double min = is_speed ? d.min_speed() : d.min_acceleration();
     const char* unit = is_speed ? "mm/s" : "mm/s^2";
-    if (*n <= 0) return Error{reason::kOutOfRange, fmt::format("{} = {} {} must be above 0", attribute, *n, unit)};
+    if (*n < min)
+      return Error{reason::kOutOfRange,
+                   fmt::format("{} = {:g} {} is below the minimum {:g} {} ({:g} motor steps/s{}, well above the "
+                               "controller's granularity)",
+                               attribute, *n, unit, min, unit, is_speed ? kMinSpeedSteps : kMinAccelerationSteps,
+                               is_speed ? "" : "^2")};
     if (*n > max)
       return Error{reason::kOutOfRange,
                    fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
@@ -642,8 +861,10 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
     const bool was_moving = d.state == DevState::MOVING;
     d.supervisor.request_stop(abort);
     if (!r.ok()) {
-      d.set_state(DevState::FAULT, std::string(abort ? "Abort" : "Stop") + " failed: " + r.message);
-      return Error{reason::kDriveError, d.status_text};
+      const std::string failed = std::string(abort ? "Abort" : "Stop") + " failed: " + r.message;
+      // A link that is down already is the cause; a controller that refuses a stop is not.
+      d.raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
+      return Error{reason::kDriveError, failed + (d.status_text != failed ? " (device FAULT since: " + d.status_text + ")" : "")};
     }
     if (was_moving) d.set_state(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
     return Json(abort ? "aborted" : "stopping");
@@ -692,17 +913,29 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
       r = d.drive->configure(d.config);
       if (r.ok()) r = d.drive->activate();
     }
+    d.leave_fault();
     if (!r.ok()) {
-      d.set_state(DevState::FAULT, "Init failed: " + r.message);
+      d.raise_fault("Init failed: " + r.message, /*link=*/false);
       return Error{reason::kDriveError, d.status_text};
     }
     if (auto still = d.supervisor.standing_fault(d.estimate)) {
-      d.set_state(DevState::FAULT, *still);
+      d.raise_fault(*still, /*link=*/false);
       return Error{reason::kNotAllowed, "the cause is still there: " + *still};
     }
-    d.set_pose_known = false;
+    d.reconcile_pending = command;
     d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     return Json(d.status_text);
+  }
+  if (command == "AdoptPosition") {
+    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+    if (!d.have_estimate || !d.estimate.valid() || d.readings_stale)
+      return Error{reason::kNotAllowed, "the pose estimate is INVALID: there is no measured pose to adopt"};
+    const Json before = pose_json(d.set_pose);
+    d.set_pose = d.estimate.pose;
+    d.set_pose_known = true;
+    spdlog::info("{}: set point {} replaced by the measured pose {} (AdoptPosition)", d.options.name, before.dump(),
+                 pose_json(d.set_pose).dump());
+    return Json{{"set_position", pose_json(d.set_pose)}, {"previous", before}};
   }
   if (command == "InjectFault") {
     if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
@@ -727,7 +960,7 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
   }
   return Error{reason::kUnknownCommand, "no command '" + command + "' on " + d.options.name +
                                             " (commands: Init On Off MoveTo MoveRelative CheckMove Stop Abort Home "
-                                            "SetPivot Reset State Status)"};
+                                            "SetPivot Reset AdoptPosition InjectFault State Status)"};
 }
 
 }  // namespace hexapod::dev

@@ -53,6 +53,14 @@ std::string axis_error_text(int axis, double error) {
 }
 }  // namespace
 
+// A transition of the device's state, with its status text.
+SupervisorOutcome transition(DevState state, std::string status) {
+  SupervisorOutcome out;
+  out.new_state = state;
+  out.status = std::move(status);
+  return out;
+}
+
 const char* to_string(Phase p) {
   switch (p) {
     case Phase::idle: return "idle";
@@ -89,6 +97,13 @@ struct MoveSupervisor::Active {
   int corrections = 0;
   int recoveries = 0;
   bool stop_is_abort = false;
+  // The straight line the user asked for: every retry must start on it (within the
+  // dynamic thresholds), or the platform is not where any plan expects it.
+  kin::Pose line_from;
+  bool line_known = false;
+  std::string violation;   // the dynamic check that failed last, for the fault text
+  int violating_leg = -1;  // 0-based, the leg with the largest error then
+  double last_progress = -std::numeric_limits<double>::infinity();  // drive time (s)
   std::array<bool, 6> switch_active_at_start{};
   // Largest deviations from the reference during the move, in units of the axis
   // resolution (as the thesis' table 4.1), and of the legs in mm.
@@ -98,6 +113,8 @@ struct MoveSupervisor::Active {
   // Homing
   bool homing = false;
   double homing_step_start = kNaN;
+  HomingStep reported_step = HomingStep::none;  // the step the status text last named
+  LegVector step_start_legs = LegVector::Zero();  // mm, encoders when the present step began
 };
 
 MoveSupervisor::MoveSupervisor(const config::HexapodConfig& config, Drive& drive, const HexapodDeviceOptions& options)
@@ -132,17 +149,7 @@ void MoveSupervisor::restore_thresholds(const Json& j) {
   one(j.at("dynamic"), dynamic_);
 }
 
-std::optional<double> MoveSupervisor::estimate_duration(const kin::Pose& from, const kin::Pose& to,
-                                                        const kin::Vec3& pivot, double speed,
-                                                        double acceleration) const {
-  auto p = plan::make(config_, {.from = from, .to = to, .pivot = pivot, .speed = speed, .acceleration = acceleration,
-                                .last_direction = last_direction_, .band = band_, .motor_steps = std::nullopt});
-  if (!p) return std::nullopt;
-  return plan::duration(*p.value());
-}
-
-Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
-  Active& a = *active_;
+kin::Pose MoveSupervisor::plan_start(const Estimate& now) const {
   // A platform that ended a hair past an axis limit (inside the static threshold) must
   // not be stuck there: the plan starts from the limit, the closed loop absorbs the rest.
   kin::PoseVector from = now.pose.vector();
@@ -151,10 +158,59 @@ Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& t
     if (from[ax] > range.max && from[ax] - range.max <= static_.pose[ax]) from[ax] = range.max;
     if (from[ax] < range.min && range.min - from[ax] <= static_.pose[ax]) from[ax] = range.min;
   }
-  auto p = plan::make(config_, {.from = kin::Pose::from_vector(from), .to = target, .pivot = a.pivot, .speed = a.speed,
+  return kin::Pose::from_vector(from);
+}
+
+Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
+                                           double speed, double acceleration) const {
+  auto p = plan::make(config_, {.from = plan_start(now), .to = target, .pivot = pivot, .speed = speed,
+                                .acceleration = acceleration, .last_direction = last_direction_, .band = band_,
+                                .motor_steps = now.legs.motor_steps});
+  if (!p) return p.error();
+  return plan::duration(*p.value());
+}
+
+std::pair<double, int> MoveSupervisor::off_line(const Estimate& e) const {
+  const Active& a = *active_;
+  if (!a.line_known) return {0.0, 0};
+  // The nearest point of the segment, with each axis scaled by its threshold so that
+  // mm and rad weigh alike.
+  const kin::PoseVector from = a.line_from.vector();
+  const kin::PoseVector span = a.target.vector() - from;
+  const kin::PoseVector scaled_span = span.cwiseQuotient(dynamic_.pose);
+  const kin::PoseVector scaled_offset = (e.pose.vector() - from).cwiseQuotient(dynamic_.pose);
+  const double length2 = scaled_span.squaredNorm();
+  const double s = length2 > 0 ? std::clamp(scaled_offset.dot(scaled_span) / length2, 0.0, 1.0) : 0.0;
+  return pose_ratio(e.pose.vector() - (from + s * span), dynamic_.pose);
+}
+
+std::string MoveSupervisor::leg_fault_text(const Estimate& e) const {
+  const Active& a = *active_;
+  const auto [worst, axis] = off_line(e);
+  const kin::PoseVector threshold = dynamic_.pose;
+  const double off = worst * threshold[axis];
+  const std::string off_text = kin::is_angular(axis) ? fmt::format("{:.1f} urad", off * 1e6)
+                                                     : fmt::format("{:.1f} um", off * 1e3);
+  const std::string limit_text = kin::is_angular(axis) ? fmt::format("{:.1f} urad", threshold[axis] * 1e6)
+                                                       : fmt::format("{:.1f} um", threshold[axis] * 1e3);
+  return fmt::format("leg {} does not follow its motor ({}): all legs stopped at once, {} {} off the straight line "
+                     "(dynamic threshold {}), so no retry. Check leg {} (stall, missed steps, encoder), then Init "
+                     "and Home (the encoders may be wrong, so the platform counts as not homed)",
+                     a.violating_leg + 1, a.violation, kin::kAxisNames[axis], off_text, limit_text,
+                     a.violating_leg + 1);
+}
+
+Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
+  Active& a = *active_;
+  const kin::Pose from = plan_start(now);
+  auto p = plan::make(config_, {.from = from, .to = target, .pivot = a.pivot, .speed = a.speed,
                                 .acceleration = a.acceleration, .last_direction = last_direction_, .band = band_,
                                 .motor_steps = now.legs.motor_steps});
   if (!p) return p.error();
+  if (!a.line_known && !a.homing) {
+    a.line_from = from;
+    a.line_known = true;
+  }
   // Moving away from an active limit switch is allowed; further into it is not.
   const auto dirs = plan::directions(*p.value());
   for (int i = 0; i < 6; ++i) {
@@ -226,7 +282,10 @@ SupervisorOutcome MoveSupervisor::fail(const std::string& why, bool encoders_dou
   phase_ = Phase::idle;
   homing_step_ = HomingStep::none;
   active_.reset();
-  return SupervisorOutcome{DevState::FAULT, why, true, false};
+  SupervisorOutcome out = transition(DevState::FAULT, why);
+  out.reconcile_set_point = true;
+  out.hexapod_fault = true;
+  return out;
 }
 
 SupervisorOutcome MoveSupervisor::finish(DevState state, const std::string& status, bool adopt) {
@@ -235,7 +294,10 @@ SupervisorOutcome MoveSupervisor::finish(DevState state, const std::string& stat
   last_move_ = move_json();
   last_move_["result"] = status;
   active_.reset();
-  return SupervisorOutcome{state, status, adopt, true};
+  SupervisorOutcome out = transition(state, status);
+  out.reconcile_set_point = adopt;
+  out.persist = true;
+  return out;
 }
 
 std::optional<std::string> MoveSupervisor::standing_fault(const Estimate& e) const {
@@ -273,28 +335,30 @@ std::optional<std::string> MoveSupervisor::limit_problem(const Estimate& e) cons
 }
 
 SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
-  if (phase_ == Phase::homing) return step_homing(e);
-  if (phase_ != Phase::idle) return step_motion(e);
+  if (phase_ != Phase::idle) {
+    SupervisorOutcome out = phase_ == Phase::homing ? step_homing(e) : step_motion(e);
+    if (!out.new_state && active_ && active_->homing) out.progress = throttled_progress(e);
+    return out;
+  }
   // At rest: a switch that cannot be active is a fault; an active one is an alarm.
   if (state == DevState::FAULT || state == DevState::OFF || state == DevState::INIT) return {};
   if (auto f = standing_fault(e)) {
     ++counters_.faults;
-    return SupervisorOutcome{DevState::FAULT, *f, false, false};
+    SupervisorOutcome out = transition(DevState::FAULT, *f);
+    out.hexapod_fault = true;
+    return out;
   }
   bool any_switch = false;
   for (int i = 0; i < 6; ++i) any_switch = any_switch || e.legs.reverse_limit[i] || e.legs.forward_limit[i];
   if (any_switch && state != DevState::ALARM) {
     for (int i = 0; i < 6; ++i) {
       if (e.legs.reverse_limit[i] || e.legs.forward_limit[i])
-        return SupervisorOutcome{DevState::ALARM,
-                                 fmt::format("leg {} is on its {} limit switch: move away from it", i + 1,
-                                             e.legs.reverse_limit[i] ? "reverse" : "forward"),
-                                 false, false};
+        return transition(DevState::ALARM, fmt::format("leg {} is on its {} limit switch: move away from it", i + 1,
+                                                       e.legs.reverse_limit[i] ? "reverse" : "forward"));
     }
   }
   if (!any_switch && state == DevState::ALARM) {
-    return SupervisorOutcome{drive_.positions_known() ? DevState::ON : DevState::STANDBY,
-                             "limit switches clear: ready", false, false};
+    return transition(drive_.positions_known() ? DevState::ON : DevState::STANDBY, "limit switches clear: ready");
   }
   return {};
 }
@@ -332,24 +396,33 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
         a.max_dynamic_error[ax] = std::max(a.max_dynamic_error[ax], std::abs(pose_error[ax]) / config_.axes[ax].resolution);
       a.max_leg_error = std::max(a.max_leg_error, leg_worst(leg_error));
       const auto [pose_worst, axis] = pose_ratio(pose_error, dynamic_.pose);
+      const auto [line_worst, line_axis] = off_line(e);
       int worst_leg = 0;
       leg_error.cwiseAbs().maxCoeff(&worst_leg);
       const bool leg_bad = std::abs(leg_error[worst_leg]) > dynamic_.leg;
-      if (leg_bad || pose_worst > 1.0) {
-        const std::string what =
+      if (leg_bad || pose_worst > 1.0 || line_worst > 1.0) {
+        a.violation =
             leg_bad ? fmt::format("leg {} error {:.2f} um is beyond the dynamic threshold {:.2f} um", worst_leg + 1,
                                   leg_error[worst_leg] * 1e3, dynamic_.leg * 1e3)
-                    : fmt::format("{} is beyond the dynamic threshold", axis_error_text(axis, pose_error[axis]));
+            : pose_worst > 1.0
+                ? fmt::format("{} is beyond the dynamic threshold", axis_error_text(axis, pose_error[axis]))
+                : fmt::format("the platform is off the straight line beyond the dynamic threshold in {}",
+                              kin::kAxisNames[line_axis]);
+        a.violating_leg = worst_leg;
         ++a.recoveries;
         ++counters_.dynamic_recoveries;
+        // Every leg stops at once: a leg that does not follow its motor tilts the
+        // platform for as long as the others travel on (a decelerated stop would let them).
+        drive_.abort();
+        if (line_worst > 1.0) return fail(leg_fault_text(e), true);
         if (a.recoveries > options_.max_correction_tries)
-          return fail(fmt::format("{} again after {} stop-and-replan tries: a leg does not follow its motor (stalled "
-                                  "leg, missed steps or encoder fault). Check leg {}, then Init and Home (the "
-                                  "encoders may be wrong, so the platform counts as not homed)",
-                                  what, a.recoveries - 1, worst_leg + 1),
+          return fail(fmt::format("{} again after {} stop-and-replan tries: leg {} does not follow its motor "
+                                  "(stalled leg, missed steps or encoder fault). Check leg {}, then Init and Home "
+                                  "(the encoders may be wrong, so the platform counts as not homed)",
+                                  a.violation, a.recoveries - 1, worst_leg + 1, worst_leg + 1),
                       true);
-        spdlog::warn("{}: {}: stopping all legs to re-plan (try {})", options_.name, what, a.recoveries);
-        drive_.stop();
+        spdlog::warn("{}: {}: all legs stopped at once to re-plan (try {})", options_.name, a.violation,
+                     a.recoveries);
         phase_ = Phase::recovering;
         return {};
       }
@@ -361,6 +434,9 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
     }
     case Phase::recovering: {
       if (e.legs.any_moving()) return {};
+      // A retry starts only from where the line passes: from anywhere else its own
+      // straight line would not be the one the user asked for.
+      if (off_line(e).first > 1.0) return fail(leg_fault_text(e), true);
       auto relaunched = launch(e, a.target);
       if (!relaunched) return fail("re-planning after a stop failed: " + relaunched.error().desc);
       return {};
@@ -378,7 +454,9 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
         ++counters_.completed;
         const double elapsed = e.legs.time - a.command_time;
         return finish(drive_.positions_known() ? DevState::ON : DevState::STANDBY,
-                      fmt::format("move complete in {:.3f} s ({} corrections)", elapsed, a.corrections), false);
+                      fmt::format("{} in {:.3f} s ({} corrections)", a.homing ? "homed: at the home pose" : "move complete",
+                                  elapsed, a.corrections),
+                      false);
       }
       if (a.corrections >= options_.max_correction_tries)
         return fail(fmt::format("not inside the static thresholds after {} corrections: leg error {:.3f} um, {}. "
@@ -393,8 +471,14 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
       LegVector command = target_legs;
       for (int i = 0; i < 6; ++i) {
         const double d = target_legs[i] - e.legs.encoder[i];
-        if (std::isnan(band_[i]) || std::abs(d) < 0.5 / config_.legs.encoder_counts_per_mm) continue;
-        command[i] += d > 0 ? config_.legs.backlash[i] - band_[i] : -band_[i];
+        if (std::abs(d) < 0.5 / config_.legs.encoder_counts_per_mm) continue;
+        const double lash = config_.legs.backlash[i];
+        // Where the motor sits in its lash is not known yet (a move shorter than the
+        // lash since start-up): crossing all of it makes sure that the nut moves. It
+        // may overshoot by up to the lash, which the next correction, with the lash
+        // then known, takes back; without it the motor would only wander in the lash.
+        if (std::isnan(band_[i])) command[i] += d > 0 ? lash : -lash;
+        else command[i] += d > 0 ? lash - band_[i] : -band_[i];
       }
       const DriveResult r = drive_.move_legs(command, a.speed, a.acceleration);
       if (!r.ok()) return fail("a correction move was refused: " + r.message);
@@ -528,6 +612,77 @@ SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
       break;
   }
   return {};
+}
+
+std::string MoveSupervisor::homing_progress(const Estimate& e) const {
+  const Active& a = *active_;
+  const auto& legs = config_.legs;
+  const LegVector travelled = (e.legs.encoder - a.step_start_legs).cwiseAbs();
+  // Upper bounds of what each later step takes: its longest leg travel at its speed.
+  const LegVector switch_to_index = legs.index_position - legs.reverse_limit_switch;
+  kin::Pose gather;
+  gather.z = config_.workspace.axes[2].min * kHomingGatherFractionOfZMin;
+  const LegVector gather_legs = kin::leg_deltas(config_.geometry, gather, a.pivot);
+  const double index_s = switch_to_index.cwiseAbs().maxCoeff() / kHomingIndexSpeed;
+  const double gather_s = (gather_legs - legs.index_position).cwiseAbs().maxCoeff() / a.speed;
+  const double home_s = (kin::leg_deltas(config_.geometry, kin::Pose{}, a.pivot) - gather_legs).cwiseAbs().maxCoeff() / a.speed;
+  auto legs_where = [&](auto&& done) {
+    std::string list;
+    int n = 0;
+    for (int i = 0; i < 6; ++i)
+      if (done(i)) {
+        list += (list.empty() ? "" : " ") + std::to_string(i + 1);
+        ++n;
+      }
+    return fmt::format("{} of 6{}", n, n ? " (legs " + list + ")" : "");
+  };
+  switch (homing_step_) {
+    case HomingStep::move_down:
+    case HomingStep::to_reverse: {
+      const LegVector span = legs.forward_limit_switch - legs.reverse_limit_switch;
+      const double down_s = (span - travelled).cwiseMax(0.0).maxCoeff() / a.speed;
+      const auto at_switch = legs_where([&](int i) { return e.legs.reverse_limit[i] && !e.legs.moving[i]; });
+      return fmt::format("homing 1/4: legs down to their reverse limit switches: {} there, {:.3f} mm travelled; at "
+                         "most {:.0f} s left",
+                         at_switch, travelled.maxCoeff(), down_s + index_s + gather_s + home_s);
+    }
+    case HomingStep::find_index: {
+      const LegVector left = (switch_to_index.cwiseAbs() - travelled).cwiseMax(0.0);
+      const auto found = legs_where([&](int i) { return !e.legs.moving[i]; });
+      return fmt::format("homing 2/4: legs up to their encoder index marks at {} mm/s: {} found; at most {:.0f} s left",
+                         kHomingIndexSpeed, found, left.maxCoeff() / kHomingIndexSpeed + gather_s + home_s);
+    }
+    case HomingStep::index_to_home: {
+      const LegVector left = ((gather_legs - legs.index_position).cwiseAbs() - travelled).cwiseMax(0.0);
+      const auto there = legs_where([&](int i) { return !e.legs.moving[i]; });
+      return fmt::format("homing 3/4: legs from the index marks to z = {:.1f} mm: {} there; about {:.0f} s left",
+                         gather.z, there, left.maxCoeff() / a.speed + home_s);
+    }
+    case HomingStep::move_home: {
+      const double total = a.plan ? plan::duration(*a.plan) : home_s;
+      const double t = a.plan ? std::clamp(plan_clock(e), 0.0, total) : 0.0;
+      return fmt::format("homing 4/4: synchronized move to the home pose: {:.0f} %; about {:.0f} s left",
+                         total > 0 ? 100 * t / total : 100.0, total - t);
+    }
+    case HomingStep::none:
+      break;
+  }
+  return fmt::format("homing: settling at the home pose ({} corrections)", a.corrections);
+}
+
+std::optional<std::string> MoveSupervisor::throttled_progress(const Estimate& e) {
+  Active& a = *active_;
+  // A new step always shows; within a step, a few updates a second are what a person
+  // reads (and what Status change events should carry), not one per estimate.
+  constexpr double kProgressPeriod = 0.25;  // s of drive time
+  // Moving down and reaching the switches is one motion, shown as one step.
+  const HomingStep shown = homing_step_ == HomingStep::to_reverse ? HomingStep::move_down : homing_step_;
+  const bool new_step = shown != a.reported_step;
+  if (new_step) a.step_start_legs = e.legs.encoder;
+  if (!new_step && e.legs.time - a.last_progress < kProgressPeriod) return std::nullopt;
+  a.reported_step = shown;
+  a.last_progress = e.legs.time;
+  return homing_progress(e);
 }
 
 void MoveSupervisor::note_directions(const LegVector& travel) {

@@ -33,15 +33,28 @@ Error io_error(const std::string& what, const fs::path& path, int err) {
 }
 }  // namespace
 
-Result<Json> PropertyStore::load() const {
+Result<LoadedProperties> PropertyStore::load() const {
   std::error_code ec;
+  const fs::path backup = with_suffix(file_, ".bak");
   const bool exists = fs::exists(file_, ec);
-  const bool backup_exists = fs::exists(with_suffix(file_, ".bak"), ec);
-  if (!exists && !backup_exists) return Json::object();
-  if (auto j = read_json(file_)) return *j;
-  if (auto j = read_json(with_suffix(file_, ".bak"))) return *j;
-  return Error{reason::kInternal, "properties file " + file_.string() +
-                                      " and its .bak are unreadable or not JSON objects: fix or remove them"};
+  const bool backup_exists = fs::exists(backup, ec);
+  if (!exists && !backup_exists) return LoadedProperties{};
+  if (exists) {
+    if (auto j = read_json(file_)) return LoadedProperties{*j, file_, ""};
+  }
+  std::string warning = exists ? "properties file " + file_.string() + " is unreadable or not a JSON object"
+                               : "properties file " + file_.string() + " is missing";
+  if (exists) {
+    // Kept for whoever wants to see what went wrong; the next save replaces FILE.
+    fs::copy_file(file_, with_suffix(file_, ".corrupt"), fs::copy_options::overwrite_existing, ec);
+    warning += " (kept as " + with_suffix(file_, ".corrupt").string() + ")";
+  }
+  if (backup_exists) {
+    if (auto j = read_json(backup)) return LoadedProperties{*j, backup, warning + ": restored from " + backup.string()};
+  }
+  return Error{reason::kInternal, warning + ", and " + backup.string() +
+                                      (backup_exists ? " is unreadable too" : " does not exist") +
+                                      ": fix or remove them"};
 }
 
 Status PropertyStore::save(const Json& properties) const {
@@ -70,8 +83,9 @@ Status PropertyStore::save(const Json& properties) const {
     ::unlink(tmp.c_str());
     return io_error("cannot flush", tmp, flushed != 0 ? flushed : closed);
   }
-  if (fs::exists(file_, ec)) {
-    // Keep the version being replaced; a failure here only loses the backup.
+  if (fs::exists(file_, ec) && read_json(file_)) {
+    // Keep the version being replaced, when it is a good one: a corrupt file must not
+    // take the place of the last good copy. A failure here only loses the backup.
     fs::copy_file(file_, with_suffix(file_, ".bak"), fs::copy_options::overwrite_existing, ec);
   }
   if (::rename(tmp.c_str(), file_.c_str()) != 0) {

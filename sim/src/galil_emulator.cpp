@@ -545,6 +545,10 @@ GalilEmulator::Reply GalilEmulator::execute_command(int handle, std::string_view
   return run_variable(command);
 }
 
+void GalilEmulator::define_variable(const std::string& name, double value) {
+  variables_[name] = to_fixed_point(value);
+}
+
 GalilEmulator::Reply GalilEmulator::run_variable(std::string_view command) {
   // name=expression, name=?, or a bare operand query such as "_TPA=?" (not a DMC form).
   const std::size_t eq = command.find('=');

@@ -1,3 +1,3 @@
 hexapod_add_test(devices_tests
-  SOURCES property_store_test.cpp hexapod_device_test.cpp motion_control_test.cpp sim_drive_test.cpp
+  SOURCES property_store_test.cpp hexapod_device_test.cpp motion_control_test.cpp sim_drive_test.cpp safety_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion)

@@ -39,8 +39,9 @@ class GalilConnection {
   // Sends `line` (sub-commands separated by ';', at most 80 characters) and waits
   // for one reply per sub-command. `binary_size`: the (only) sub-command answers a
   // binary record of that many bytes (QR).
+  // `expected_rejection`: a refusal is an answer the caller expects (logged at debug).
   GalilCommandResult command(const std::string& line, std::chrono::milliseconds timeout,
-                             std::size_t binary_size = 0);
+                             std::size_t binary_size = 0, bool expected_rejection = false);
   // Raw bytes, for ^R^V.
   GalilCommandResult command_bytes(const std::string& bytes, int replies, std::chrono::milliseconds timeout);
 

@@ -51,6 +51,10 @@ class GalilDrive final : public Drive {
   DriveResult ensure_connected();
   DriveResult stop_leftover_motion();  // ST, wait until every axis stands, EB0
   DriveResult identify();
+  // The controller's homed flag (MG hxhomed): undefined after a power cycle, so a
+  // refusal means "not homed since power-up", not a fault.
+  DriveResult read_homed_flag();
+  DriveResult send_setup();  // the axis setup of configure() (MT, CN, SP, AC, ...)
   DriveResult load_cam(const motion::CamMove& cam);
   DriveResult prepare_master(const motion::CamMove& cam);  // DP, SP, AC, DC, PA of the master M
   DriveResult start_cam(const motion::CamMove& cam);       // EG and BGM
@@ -67,6 +71,8 @@ class GalilDrive final : public Drive {
   int axes_ = 8;          // from QZ
   bool positions_known_ = false;
   bool lost_ = false;     // the link dropped: re-synchronise before anything moves
+  bool configured_ = false;  // configure() succeeded: a reconnection sends the setup again
+  bool motors_on_ = false;   // activate() succeeded (and no deactivate since): a reconnection turns them on again
   std::chrono::steady_clock::time_point next_reconnect_{};
   std::chrono::milliseconds backoff_{200};
   std::unique_ptr<Sequence> sequence_;

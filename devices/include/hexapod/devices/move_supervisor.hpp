@@ -28,8 +28,12 @@ struct HexapodDeviceOptions;
 struct SupervisorOutcome {
   std::optional<DevState> new_state;         // a transition, when set
   std::string status;                        // the status text that goes with it
-  bool adopt_estimate_as_set_point = false;  // after Stop/Abort: the set point is where it stopped
-  bool persist = false;                      // properties changed (homed, set point)
+  // After Stop, Abort, a limit or a fault: the set point must agree with where the
+  // platform stopped (the device keeps the axes that still agree, replaces the rest).
+  bool reconcile_set_point = false;
+  bool persist = false;                      // properties changed (homed)
+  bool hexapod_fault = false;                // with FAULT: a fault of the hexapod (needs Init), not of the link
+  std::optional<std::string> progress;       // no transition: a new status text for the running motion
 };
 
 struct MoveStart {
@@ -82,9 +86,6 @@ class MoveSupervisor {
   // Plans a straight-line move from the estimate to `target` and starts it.
   Result<MoveStart> start_move(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot, double speed,
                                double acceleration);
-  // The duration a move would take, or nothing when it cannot be planned.
-  std::optional<double> estimate_duration(const kin::Pose& from, const kin::Pose& to, const kin::Vec3& pivot,
-                                          double speed, double acceleration) const;
   Result<std::string> start_homing(const Estimate& now, const kin::Vec3& pivot, double speed, double acceleration);
 
   void request_stop(bool abort);  // the drive was told already
@@ -105,6 +106,12 @@ class MoveSupervisor {
   Json thresholds_json() const;
   void restore_thresholds(const Json& thresholds);
   const SupervisorCounters& counters() const { return counters_; }
+  const config::Thresholds& static_thresholds() const { return static_; }
+
+  // Whether `target` can be planned from `now` exactly as start_move would plan it:
+  // the planned duration (s), or every reason it cannot.
+  Result<double> feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot, double speed,
+                             double acceleration) const;
 
  private:
   struct Active;
@@ -119,6 +126,17 @@ class MoveSupervisor {
   SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);
   std::optional<std::string> limit_problem(const Estimate& e) const;
   Result<MoveStart> launch(const Estimate& now, const kin::Pose& target);
+  // The planner's input for a move from `now` (its start clamped onto an axis limit it
+  // overshot within the static threshold), shared by launch() and feasibility().
+  kin::Pose plan_start(const Estimate& now) const;
+  // The largest |deviation| / dynamic threshold of the estimate from the move's
+  // original straight line, and the axis where it is largest.
+  std::pair<double, int> off_line(const Estimate& e) const;
+  // The FAULT text for a leg that did not follow its motor and left the line.
+  std::string leg_fault_text(const Estimate& e) const;
+  // The status text of the homing sequence now: step, per-leg progress, time left.
+  std::string homing_progress(const Estimate& e) const;
+  std::optional<std::string> throttled_progress(const Estimate& e);
   void note_directions(const LegVector& travel);  // the backlash state after a motor travel (mm)
   void note_plan(const motion::MovePlan& plan);   // ... after a planned move
 

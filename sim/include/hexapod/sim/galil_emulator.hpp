@@ -48,6 +48,9 @@ class GalilEmulator {
   // ---- State the host can see ----
   int error_code() const { return error_code_; }  // _TC
   std::optional<double> variable(const std::string& name) const;
+  // As a program or a host would leave it (name=value); for a controller that starts
+  // in a given state, e.g. homed in this power cycle.
+  void define_variable(const std::string& name, double value);
   bool program_running() const;
 
   Controller& controller() { return controller_; }
