@@ -11,6 +11,7 @@ add_library(hexapod_server
   src/device_locks.cpp
   src/dispatcher.cpp
   src/event_hub.cpp
+  src/instance_lock.cpp
   src/session.cpp
   src/server.cpp
   src/stats.cpp)

@@ -142,6 +142,15 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
     case Op::Select:
       if (request.device.empty()) return bad_request("select needs \"device\"");
       return std::nullopt;
+    case Op::Wait: {
+      std::optional<double> timeout;
+      if (auto error = read_number(root, "timeout", timeout)) return error;
+      if (timeout) {
+        if (auto error = check_wait_timeout(*timeout)) return error;
+        request.timeout = *timeout;
+      }
+      return std::nullopt;
+    }
     case Op::Login:
       if (auto error = read_string(root, "token", request.token, true)) return error;
       if (request.token.empty()) return bad_request("login needs a non-empty \"token\"");
@@ -150,6 +159,16 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
       return std::nullopt;
   }
 }
+
+}  // namespace
+
+std::optional<Error> check_wait_timeout(double timeout_s) {
+  if (std::isfinite(timeout_s) && timeout_s > 0 && timeout_s <= kMaxWaitTimeout) return std::nullopt;
+  return Error{reason::kInvalidValue,
+               fmt::format("wait timeout {} s is outside (0, {}] s", timeout_s, kMaxWaitTimeout)};
+}
+
+namespace {
 
 OrderedJson error_json(const Error& error) { return OrderedJson{{"reason", error.reason}, {"desc", error.desc}}; }
 

@@ -13,7 +13,7 @@ struct OpName {
   Op op;
   const char* name;
 };
-constexpr std::array<OpName, 17> kOps{{
+constexpr std::array<OpName, 18> kOps{{
     {Op::Read, "read"},
     {Op::Write, "write"},
     {Op::Command, "command"},
@@ -31,6 +31,7 @@ constexpr std::array<OpName, 17> kOps{{
     {Op::Login, "login"},
     {Op::Lock, "lock"},
     {Op::Unlock, "unlock"},
+    {Op::Wait, "wait"},
 }};
 }  // namespace
 

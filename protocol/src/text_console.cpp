@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <ctime>
+#include <limits>
 #include <fmt/format.h>
 #include <string>
 #include <utility>
@@ -190,7 +191,7 @@ Decoded parse_text(std::string_view line) {
     }
     const std::string usage = fmt::format("{} AXIS=VALUE... (axes x y z theta phi psi)", verb);
     const auto tokens = words(rest);
-    if (tokens.empty() && verb != "check") return fail(std::move(decoded), bad_request("usage: " + usage));
+    if (tokens.empty()) return fail(std::move(decoded), bad_request("usage: " + usage));
     auto arg = parse_pairs(tokens, usage);
     if (!arg) return fail(std::move(decoded), arg.error());
     request.arg = std::move(arg.value());
@@ -246,6 +247,23 @@ Decoded parse_text(std::string_view line) {
     request.op = Op::Stats;
   } else if (verb == "quit" || verb == "exit" || verb == "bye") {
     request.op = Op::Quit;
+  } else if (verb == "wait") {
+    request.op = Op::Wait;
+    const std::string_view word = next_word(rest);
+    const std::string usage = fmt::format("usage: wait [TIMEOUT_S]   (default {} s)", kDefaultWaitTimeout);
+    if (!rest.empty()) return fail(std::move(decoded), bad_request(usage));
+    if (!word.empty()) {
+      double timeout = 0;
+      const auto parsed = parse_number(word, timeout);
+      if (parsed == NumberParse::NotANumber && !is_non_finite_word(word))
+        return fail(std::move(decoded), bad_request(fmt::format("'{}' is not a number of seconds; {}", word, usage)));
+      if (parsed != NumberParse::Finite) timeout = std::numeric_limits<double>::infinity();
+      if (auto error = check_wait_timeout(timeout)) {
+        error->desc = fmt::format("wait timeout '{}' s is outside (0, {}] s", word, kMaxWaitTimeout);
+        return fail(std::move(decoded), *error);
+      }
+      request.timeout = timeout;
+    }
   } else if (verb == "login") {
     request.op = Op::Login;
     request.token = std::string(next_word(rest));
@@ -391,7 +409,14 @@ std::string format_command_result(const Request& request, const OrderedJson& bod
   if (!body.contains("result") || body["result"].is_null()) return "OK";
   const OrderedJson& result = body["result"];
   if (request.name == "CheckMove" && result.is_object() && result.contains("reachable")) {
-    if (result["reachable"] == true) return "reachable";
+    if (result["reachable"] == true) {
+      // What a person checks before moving: how long it takes, or why it cannot start.
+      if (result.contains("duration_s") && result["duration_s"].is_number())
+        return fmt::format("reachable, {:.2f} s", result["duration_s"].get<double>());
+      if (result.value("can_start_now", true) == false && result.contains("refusal") && result["refusal"].is_string())
+        return "reachable, but not now: " + result["refusal"].get<std::string>();
+      return "reachable";
+    }
     std::string out = "unreachable";
     if (result.contains("reasons") && result["reasons"].is_array())
       for (const auto& why : result["reasons"]) out += "\n  " + (why.is_string() ? why.get<std::string>() : dump_json(why));
@@ -451,6 +476,7 @@ std::string format_text_reply(const Request& request, const Reply& reply) {
     case Op::Login: return fmt::format("logged in as {} ({})", body.value("user", ""), body.value("role", ""));
     case Op::Lock: return fmt::format("locked {}", body.value("device", ""));
     case Op::Unlock: return fmt::format("unlocked {}", body.value("device", ""));
+    case Op::Wait: return fmt::format("{} {}", body.value("state", "UNKNOWN"), body.value("status", ""));
   }
   return "OK";
 }
@@ -476,6 +502,7 @@ const std::string& text_help() {
       "  stop | abort | home       Stop (orderly), Abort (now), Home\n"
       "  init | on | off           Init, On, Off\n"
       "  state | status            the device's state, its status text\n"
+      "  wait [TIMEOUT_S]          until the device stops moving (default 300 s): its state and status\n"
       "  watch ATTR... [PERIOD]    print values every PERIOD s (default 1) until the next line\n"
       "  watch ATTR change [abs=N] [rel=PERCENT]   print values when they change\n"
       "  unwatch                   stop watching\n"

@@ -57,7 +57,8 @@ void parse_access(const Fields& f, server::ServerOptions& s, const std::filesyst
 }
 
 void parse_server(const Fields& f, server::ServerOptions& s, const std::filesystem::path& file) {
-  f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions", "io_threads",
+  f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions",
+          "max_sessions_per_address", "reserved_sessions", "io_threads",
           "device_threads", "access", "socket_send_buffer", "max_queued_reply_bytes", "max_subscriptions_per_session"});
   if (auto access = f.optional_object("access")) parse_access(*access, s, file);
   s.bind_address = f.string_or("bind", s.bind_address);
@@ -67,6 +68,11 @@ void parse_server(const Fields& f, server::ServerOptions& s, const std::filesyst
   s.idle_timeout = f.number_or("idle_timeout_s", s.idle_timeout);
   if (s.idle_timeout < 0) f.fail("idle_timeout_s", "must be >= 0 (0: never)");
   s.max_sessions = static_cast<std::size_t>(f.integer_or("max_sessions", static_cast<long>(s.max_sessions), 1, 100000));
+  // One address may not take every slot, and a few slots beyond them serve Stop only.
+  s.max_sessions_per_address = static_cast<std::size_t>(
+      f.integer_or("max_sessions_per_address", static_cast<long>(s.max_sessions_per_address), 1, 100000));
+  s.reserved_sessions = static_cast<std::size_t>(
+      f.integer_or("reserved_sessions", static_cast<long>(s.reserved_sessions), 0, 1000));
   s.io_threads = static_cast<int>(f.integer_or("io_threads", s.io_threads, 1, 64));
   s.device_threads = static_cast<int>(f.integer_or("device_threads", s.device_threads, 1, 64));
   // What one client that stops reading may hold: the kernel's send buffer, then the queues.

@@ -9,6 +9,7 @@
 #include <iostream>
 
 #include "daemon_config.hpp"
+#include "instance_claims.hpp"
 #include "hexapod/devices/drive_spec.hpp"
 #include "hexapod/devices/hexapod_device.hpp"
 #include "hexapod/devices/registry.hpp"
@@ -80,8 +81,6 @@ int main(int argc, char** argv) {
   if (auto policy = hexapod::server::AccessPolicy::load(daemon.server.access); !policy)
     return fail("refusing to start: " + policy.error().desc);
 
-  hexapod::dev::Registry registry;
-  std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;
   for (auto& d : daemon.devices) {
     if (!drive_option.empty()) {
       auto spec = hexapod::dev::parse_drive_option(drive_option, d.drive);
@@ -89,6 +88,19 @@ int main(int argc, char** argv) {
       d.drive = spec.value();
     }
     if (time_scale > 0) d.drive.sim.time_scale = time_scale;
+  }
+
+  // The port, the state directory and the controllers are claimed before any drive
+  // is made: a second daemon fails here, having connected to nothing and written
+  // nothing (a drive's first connection stops leftover motion: the first daemon's move).
+  hexapod::dev::Registry registry;
+  hexapod::server::Server server(registry, daemon.server);
+  if (auto bound = server.bind(); !bound) return fail(bound.error().desc);
+  auto claims = hexapod::daemon::claim_instance(daemon, state_dir);
+  if (!claims) return fail(claims.error().desc);
+
+  std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;
+  for (auto& d : daemon.devices) {
     auto drive = hexapod::dev::make_drive(d.drive, d.hexapod);
     if (!drive) return fail(d.options.name + ": " + drive.error().desc);
     auto device = std::make_shared<hexapod::dev::HexapodDevice>(d.hexapod, std::move(drive.value()), d.options);
@@ -99,7 +111,6 @@ int main(int argc, char** argv) {
     devices.push_back(device);
   }
 
-  hexapod::server::Server server(registry, daemon.server);
   if (auto started = server.start(); !started) return fail(started.error().desc);
   std::printf("hexapodd listening on %s:%u\n", daemon.server.bind_address.c_str(), server.port());
   std::fflush(stdout);

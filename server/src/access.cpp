@@ -185,6 +185,7 @@ RequestNeeds needs_of(const Request& request, const dev::Registry& registry) {
     case Op::Login: needs.role = Role::None; return needs;
     case Op::Lock:
     case Op::Unlock: needs.role = Role::Operator; return needs;
+    case Op::Wait: return needs;  // watching a move end is a read: observer
     case Op::Write: needs.role = Role::Operator; needs.lock = true; break;
     case Op::Command: break;
     default: return needs;

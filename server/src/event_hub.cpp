@@ -1,5 +1,6 @@
 #include "hexapod/server/event_hub.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <boost/asio/post.hpp>
 #include <boost/asio/steady_timer.hpp>
@@ -68,6 +69,23 @@ struct EventHub::Channel {
   std::mutex listener_mutex;  // guards `alive` against a listener call racing stop()
   bool alive = true;
   std::vector<std::shared_ptr<Subscription>> change_subs;  // guarded by EventHub::mutex_
+  std::atomic<std::size_t> waiting{0};                     // waiters.size(), read by the listener
+  std::vector<std::shared_ptr<Waiter>> waiters;            // guarded by EventHub::mutex_
+};
+
+struct EventHub::Waiter {
+  explicit Waiter(asio::io_context& io) : timer(asio::make_strand(io)) {}
+
+  std::uint64_t id = 0;
+  std::uint64_t session = 0;
+  std::shared_ptr<Channel> channel;
+  std::function<void(const WaitOutcome&)> done;
+  double timeout_s = 0;
+  std::chrono::steady_clock::time_point since = std::chrono::steady_clock::now();
+  // False once the wait is finished or cancelled (set under EventHub::mutex_): the
+  // timer is not armed for a wait that already ended.
+  std::atomic<bool> registered{true};
+  asio::steady_timer timer;  // the timeout; its executor is a strand of the io_context
 };
 
 struct EventHub::Subscription {
@@ -136,18 +154,17 @@ struct EventHub::Subscription {
   }
 };
 
-EventHub::EventHub(asio::io_context& io, asio::thread_pool& device_pool, const dev::Registry& registry)
-    : io_(io), pool_(device_pool), registry_(registry) {}
+EventHub::EventHub(asio::io_context& io, const dev::Registry& registry) : io_(io), registry_(registry) {}
 
 EventHub::~EventHub() { stop(); }
 
-void EventHub::start() {
+void EventHub::start(asio::thread_pool& event_pool) {
   std::vector<std::shared_ptr<Channel>> channels;
   {
     std::lock_guard lock(mutex_);
     if (started_) return;
     started_ = true;
-    for (const auto& device : registry_.devices()) channels_.push_back(std::make_shared<Channel>(device, pool_));
+    for (const auto& device : registry_.devices()) channels_.push_back(std::make_shared<Channel>(device, event_pool));
     channels = channels_;
   }
   for (const auto& channel : channels) {
@@ -156,13 +173,15 @@ void EventHub::start() {
       // Called from the device's worker at up to its update rate: at most one
       // evaluation is queued per device, later updates fold into it.
       auto target = weak.lock();
-      if (!target || target->change_subscriptions.load(std::memory_order_relaxed) == 0) return;
+      if (!target || (target->change_subscriptions.load(std::memory_order_relaxed) == 0 &&
+                      target->waiting.load(std::memory_order_relaxed) == 0))
+        return;
       if (target->evaluation_queued.exchange(true, std::memory_order_acq_rel)) return;
       std::lock_guard lock(target->listener_mutex);
       if (!target->alive) return;
       asio::post(target->strand, [this, target] {
         target->evaluation_queued.store(false, std::memory_order_release);
-        evaluate_changes(*target);
+        evaluate(*target);
       });
     });
   }
@@ -176,6 +195,16 @@ void EventHub::stop() {
     started_ = false;
     for (auto& [id, sub] : subs_) cancel(sub);
     subs_.clear();
+    // A pending timeout would keep the io threads running: waits end with the server.
+    for (auto& [id, waiter] : waiters_) {
+      waiter->registered.store(false);
+      asio::post(waiter->timer.get_executor(), [waiter] { waiter->timer.cancel(); });
+    }
+    waiters_.clear();
+    for (const auto& channel : channels_) {
+      channel->waiters.clear();
+      channel->waiting.store(0);
+    }
     channels.swap(channels_);
   }
   for (const auto& channel : channels) {
@@ -290,6 +319,11 @@ void EventHub::send_periodic(const std::shared_ptr<Subscription>& sub) {
   for (std::size_t i = 0; i < sub->attrs.size(); ++i) sub->send(i, guarded_read(*sub->channel->device, sub->attrs[i]));
 }
 
+void EventHub::evaluate(Channel& channel) {
+  evaluate_changes(channel);
+  check_waiters(channel);
+}
+
 void EventHub::evaluate_changes(Channel& channel) {
   std::vector<std::shared_ptr<Subscription>> subs;
   {
@@ -310,6 +344,119 @@ void EventHub::evaluate_changes(Channel& channel) {
       }
     }
   }
+}
+
+dev::Result<std::uint64_t> EventHub::wait_until_stopped(std::uint64_t session, const std::string& device,
+                                                        double timeout_s, std::size_t max_per_session,
+                                                        std::function<void(const WaitOutcome&)> done) {
+  auto found = registry_.find(device);
+  if (!found) return found.error();
+  auto waiter = std::make_shared<Waiter>(io_);
+  waiter->session = session;
+  waiter->done = std::move(done);
+  waiter->timeout_s = timeout_s;
+  {
+    std::lock_guard lock(mutex_);
+    if (!started_) return dev::Error{reason::kNotAllowed, "the server is stopping"};
+    for (const auto& channel : channels_)
+      if (channel->device == found.value()) waiter->channel = channel;
+    if (!waiter->channel)
+      return dev::Error{reason::kUnknownDevice, fmt::format("{} was added after the server started", found.value()->name())};
+    std::size_t existing = 0;
+    for (const auto& [id, other] : waiters_) existing += other->session == session;
+    if (existing >= max_per_session)
+      return dev::Error{reason::kNotAllowed,
+                        fmt::format("this connection already has {} waits pending (the maximum)", existing)};
+    waiter->id = next_id_++;
+    waiters_.emplace(waiter->id, waiter);
+    waiter->channel->waiters.push_back(waiter);
+    waiter->channel->waiting.fetch_add(1);
+  }
+  asio::post(waiter->timer.get_executor(), [this, waiter] {
+    if (!waiter->registered.load()) return;
+    waiter->timer.expires_after(
+        std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(waiter->timeout_s)));
+    waiter->timer.async_wait([this, waiter](const boost::system::error_code& ec) {
+      if (ec || !waiter->registered.load()) return;
+      asio::post(waiter->channel->strand, [this, waiter] { finish_wait(waiter, true); });
+    });
+  });
+  // A device that is not moving answers at once; one that stops later fires its listener.
+  const auto channel = waiter->channel;
+  asio::post(channel->strand, [this, channel] { check_waiters(*channel); });
+  return waiter->id;
+}
+
+void EventHub::check_waiters(Channel& channel) {
+  // On the channel's strand.
+  if (channel.waiting.load() == 0) return;
+  try {
+    if (channel.device->state() == dev::DevState::MOVING) return;
+  } catch (...) {
+    // finish_wait reports the failure to read the state.
+  }
+  std::vector<std::shared_ptr<Waiter>> ready;
+  {
+    std::lock_guard lock(mutex_);
+    ready = channel.waiters;
+  }
+  for (const auto& waiter : ready) finish_wait(waiter, false);
+}
+
+void EventHub::finish_wait(const std::shared_ptr<Waiter>& waiter, bool timeout_came) {
+  // On the channel's strand.
+  WaitOutcome outcome;
+  outcome.wait = waiter->id;
+  outcome.device = waiter->channel->name;
+  try {
+    outcome.state = waiter->channel->device->state();
+    outcome.status = waiter->channel->device->status();
+  } catch (const std::exception& e) {
+    outcome.state = dev::DevState::UNKNOWN;
+    outcome.status = fmt::format("reading the state failed: {}", e.what());
+  } catch (...) {
+    outcome.state = dev::DevState::UNKNOWN;
+    outcome.status = "reading the state failed";
+  }
+  if (!timeout_came && outcome.state == dev::DevState::MOVING) return;  // moving again already
+  // The timeout and the end of the move may come together: a device at rest is no timeout.
+  outcome.timed_out = outcome.state == dev::DevState::MOVING;
+  {
+    std::lock_guard lock(mutex_);
+    if (waiters_.erase(waiter->id) == 0) return;  // cancelled, or finished a moment ago
+    auto& list = waiter->channel->waiters;
+    list.erase(std::remove(list.begin(), list.end(), waiter), list.end());
+    waiter->channel->waiting.fetch_sub(1);
+    waiter->registered.store(false);
+  }
+  asio::post(waiter->timer.get_executor(), [waiter] { waiter->timer.cancel(); });
+  outcome.waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - waiter->since).count();
+  waiter->done(outcome);
+}
+
+std::size_t EventHub::cancel_waits(std::uint64_t session) {
+  std::lock_guard lock(mutex_);
+  std::size_t removed = 0;
+  for (auto it = waiters_.begin(); it != waiters_.end();) {
+    const auto waiter = it->second;
+    if (waiter->session != session) {
+      ++it;
+      continue;
+    }
+    auto& list = waiter->channel->waiters;
+    list.erase(std::remove(list.begin(), list.end(), waiter), list.end());
+    waiter->channel->waiting.fetch_sub(1);
+    waiter->registered.store(false);
+    asio::post(waiter->timer.get_executor(), [waiter] { waiter->timer.cancel(); });
+    it = waiters_.erase(it);
+    ++removed;
+  }
+  return removed;
+}
+
+std::size_t EventHub::wait_count() const {
+  std::lock_guard lock(mutex_);
+  return waiters_.size();
 }
 
 void EventHub::cancel(const std::shared_ptr<Subscription>& sub) {

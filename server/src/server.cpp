@@ -1,5 +1,6 @@
 #include "hexapod/server/server.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <boost/asio/executor_work_guard.hpp>
 #include <boost/asio/ip/tcp.hpp>
@@ -14,6 +15,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <thread>
 
 #include "hexapod/server/event_hub.hpp"
@@ -30,8 +32,7 @@ struct Server::Impl {
       : registry(registry_),
         options(std::move(options_)),
         device_pool(static_cast<std::size_t>(std::max(1, options.device_threads))),
-        event_pool(std::max<std::size_t>(1, registry_.devices().size())),  // a slow device delays only its own events
-        hub(io, event_pool, registry),
+        hub(io, registry),
         context{options, registry, Dispatcher(registry), hub, device_pool, {}, {}, policy, locks},
         acceptor(asio::make_strand(io)),
         retry_timer(acceptor.get_executor()),
@@ -39,8 +40,21 @@ struct Server::Impl {
     context.server_stats = [this] { return stats(); };
     context.unregister = [this](std::uint64_t id) {
       std::lock_guard lock(sessions_mutex);
-      sessions.erase(id);
+      forget(id);
     };
+  }
+
+  // The caller holds sessions_mutex. A session evicted from a reserved slot is
+  // forgotten at once (its close comes later, on its strand).
+  void forget(std::uint64_t id) {
+    const auto it = sessions.find(id);
+    if (it == sessions.end()) return;
+    if (it->second.reserved) {
+      reserved_ids.erase(id);
+    } else if (--per_address[it->second.address] == 0) {
+      per_address.erase(it->second.address);
+    }
+    sessions.erase(it);
   }
 
   void accept_next() {
@@ -72,25 +86,73 @@ struct Server::Impl {
       accept_next();
       return;
     }
+    const std::string address = peer.address().to_string();
     std::shared_ptr<Session> session;
+    std::shared_ptr<Session> evicted;
+    std::string limit;  // why the connection gets no ordinary slot; empty: it does
     {
       std::lock_guard lock(sessions_mutex);
-      if (sessions.size() < options.max_sessions) {
+      const auto held = per_address.find(address);
+      const std::size_t of_address = held == per_address.end() ? 0 : held->second;
+      if (of_address >= options.max_sessions_per_address) {
+        limit = fmt::format("{} already has {} connections open, the most one address may hold "
+                            "(max_sessions_per_address = {})",
+                            address, of_address, options.max_sessions_per_address);
+      } else if (sessions.size() - reserved_ids.size() >= options.max_sessions) {
+        limit = fmt::format("the server has {} connections open, its maximum (max_sessions = {})",
+                            sessions.size() - reserved_ids.size(), options.max_sessions);
+      }
+      if (limit.empty() || options.reserved_sessions > 0) {
+        if (!limit.empty() && reserved_ids.size() >= options.reserved_sessions) evicted = make_room_in_reserve(address);
         const std::uint64_t id = next_session_id++;
-        session = std::make_shared<Session>(std::move(pending_socket), context, id, *role);
-        sessions.emplace(id, session);
+        session = std::make_shared<Session>(std::move(pending_socket), context, id, *role, limit);
+        sessions.emplace(id, Entry{session, address, !limit.empty()});
+        if (limit.empty()) {
+          ++per_address[address];
+        } else {
+          reserved_ids.insert(id);
+        }
         ++accepted;
       }
     }
+    if (evicted) {
+      spdlog::warn("connection {} closed: its reserved slot goes to a newer connection from {}", evicted->id(), address);
+      evicted->close_for_room();
+    }
     if (session) {
+      if (!limit.empty()) spdlog::warn("connection {} in a reserved slot (Stop, Abort, state and status only): {}", session->id(), limit);
       session->start();
     } else {
-      spdlog::warn("connection refused: {} connections open (the maximum)", options.max_sessions);
-      refuse(std::move(pending_socket),
-             fmt::format("ERROR {}: this server takes at most {} connections; try again later\n", reason::kNotAllowed,
-                         options.max_sessions));
+      spdlog::warn("connection from {} refused: {}", address, limit);
+      refuse(std::move(pending_socket), fmt::format("ERROR {}: {}; try again later\n", reason::kNotAllowed, limit));
     }
     accept_next();
+  }
+
+  // The caller holds sessions_mutex and the reserve is full. The newest connection
+  // is the likeliest to have a Stop to send, so a reserved slot is taken from the
+  // address that would hold the most of them, the newcomer counted (a flood from one
+  // client evicts its own), its oldest connection first.
+  std::shared_ptr<Session> make_room_in_reserve(const std::string& newcomer) {
+    std::map<std::string, std::size_t> by_address{{newcomer, 1}};
+    for (const std::uint64_t id : reserved_ids) ++by_address[sessions.at(id).address];
+    std::string crowded;
+    std::size_t most = 0;
+    for (const auto& [address, count] : by_address)
+      if (count > most || (count == most && address == newcomer)) {
+        most = count;
+        crowded = address;
+      }
+    if (std::none_of(reserved_ids.begin(), reserved_ids.end(),
+                     [&](std::uint64_t id) { return sessions.at(id).address == crowded; }))
+      crowded = sessions.at(*reserved_ids.begin()).address;  // the newcomer's first: the oldest goes
+    for (const std::uint64_t id : reserved_ids) {
+      if (sessions.at(id).address != crowded) continue;
+      auto session = sessions.at(id).session.lock();
+      forget(id);
+      return session;
+    }
+    return nullptr;
   }
 
   void refuse(tcp::socket socket, std::string why) {
@@ -113,8 +175,8 @@ struct Server::Impl {
     std::vector<std::shared_ptr<Session>> open;
     {
       std::lock_guard lock(sessions_mutex);
-      for (auto& [id, weak] : sessions)
-        if (auto session = weak.lock()) open.push_back(std::move(session));
+      for (auto& [id, entry] : sessions)
+        if (auto session = entry.session.lock()) open.push_back(std::move(session));
     }
     for (auto& session : open) session->close();
     work.reset();
@@ -132,11 +194,13 @@ struct Server::Impl {
     s.lines_too_long = context.lines_too_long.load();
     s.subscriptions = hub.count();
     s.periodic_ticks_skipped = hub.ticks_skipped();
+    s.waits = hub.wait_count();
     std::vector<std::shared_ptr<Session>> open;
     {
       std::lock_guard lock(sessions_mutex);
-      for (auto& [id, weak] : sessions)
-        if (auto session = weak.lock()) open.push_back(std::move(session));
+      s.sessions_reserved = reserved_ids.size();
+      for (auto& [id, entry] : sessions)
+        if (auto session = entry.session.lock()) open.push_back(std::move(session));
     }
     s.sessions_active = open.size();
     for (const auto& session : open) s.sessions.push_back(session->stats());
@@ -151,8 +215,14 @@ struct Server::Impl {
     // Device calls still queued finish here, before the hub and the sessions they
     // refer to are destroyed.
     device_pool.join();
-    event_pool.join();
+    if (event_pool) event_pool->join();
   }
+
+  struct Entry {
+    std::weak_ptr<Session> session;
+    std::string address;  // the client's, without the port
+    bool reserved = false;
+  };
 
   const dev::Registry& registry;
   const ServerOptions options;
@@ -162,7 +232,9 @@ struct Server::Impl {
   // everything that holds its sockets and timers.
   asio::io_context io;
   asio::thread_pool device_pool;
-  asio::thread_pool event_pool;  // the event hub's reads, apart from client requests
+  // The event hub's reads, apart from client requests; one thread per device (a slow
+  // device delays only its own events), made by start() once the devices are known.
+  std::unique_ptr<asio::thread_pool> event_pool;
   EventHub hub;
   ServerContext context;
   tcp::acceptor acceptor;
@@ -173,11 +245,14 @@ struct Server::Impl {
   std::mutex join_mutex;
 
   std::mutex sessions_mutex;
-  std::map<std::uint64_t, std::weak_ptr<Session>> sessions;
+  std::map<std::uint64_t, Entry> sessions;
+  std::map<std::string, std::size_t> per_address;  // open ordinary sessions by client address
+  std::set<std::uint64_t> reserved_ids;            // sessions in reserved slots, oldest first
   std::uint64_t next_session_id = 1;
   std::atomic<std::uint64_t> accepted{0};
   std::atomic<std::uint64_t> refused{0};
 
+  bool bound = false;  // by bind() or start(), on the caller's thread
   std::atomic<bool> started{false};
   std::atomic<bool> stopping{false};
   std::atomic<std::uint16_t> bound_port{0};
@@ -191,10 +266,10 @@ Server::~Server() {
   wait();
 }
 
-dev::Status Server::start() {
+dev::Status Server::bind() {
   Impl& s = *impl_;
   if (s.stopping.load()) return dev::Error{reason::kNotAllowed, "the server was stopped"};
-  if (s.started.exchange(true)) return dev::Error{reason::kNotAllowed, "the server is already started"};
+  if (s.bound) return dev::ok_status();
   if (auto allowed = check_bind(s.options.bind_address, s.options.access); !allowed) return allowed.error();
   auto policy = AccessPolicy::load(s.options.access);
   if (!policy) return policy.error();
@@ -207,12 +282,34 @@ dev::Status Server::start() {
   if (s.acceptor.open(endpoint.protocol(), ec); ec)
     return dev::Error{reason::kInternal, fmt::format("cannot open a socket for {}: {}", where, ec.message())};
   s.acceptor.set_option(tcp::acceptor::reuse_address(true), ec);
-  if (s.acceptor.bind(endpoint, ec); ec) return dev::Error{reason::kInternal, fmt::format("cannot bind {}: {}", where, ec.message())};
-  if (s.acceptor.listen(asio::socket_base::max_listen_connections, ec); ec)
+  if (s.acceptor.bind(endpoint, ec); ec) {
+    boost::system::error_code ignored;
+    s.acceptor.close(ignored);
+    if (ec == asio::error::address_in_use)
+      return dev::Error{reason::kNotAllowed, fmt::format("{} is in use: another program (another hexapodd?) listens "
+                                                         "there (cannot bind {}: {})",
+                                                         where, where, ec.message())};
+    return dev::Error{reason::kInternal, fmt::format("cannot bind {}: {}", where, ec.message())};
+  }
+  if (s.acceptor.listen(asio::socket_base::max_listen_connections, ec); ec) {
+    boost::system::error_code ignored;
+    s.acceptor.close(ignored);
     return dev::Error{reason::kInternal, fmt::format("cannot listen on {}: {}", where, ec.message())};
+  }
   s.bound_port = s.acceptor.local_endpoint(ec).port();
+  s.bound = true;
+  return dev::ok_status();
+}
 
-  s.hub.start();
+dev::Status Server::start() {
+  Impl& s = *impl_;
+  if (s.stopping.load()) return dev::Error{reason::kNotAllowed, "the server was stopped"};
+  if (s.started.load()) return dev::Error{reason::kNotAllowed, "the server is already started"};
+  if (auto bound = bind(); !bound) return bound;
+  if (s.started.exchange(true)) return dev::Error{reason::kNotAllowed, "the server is already started"};
+
+  s.event_pool = std::make_unique<asio::thread_pool>(std::max<std::size_t>(1, s.registry.devices().size()));
+  s.hub.start(*s.event_pool);
   s.work.emplace(s.io.get_executor());
   asio::post(s.acceptor.get_executor(), [&s] { s.accept_next(); });
   const int threads = std::max(1, s.options.io_threads);

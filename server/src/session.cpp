@@ -1,5 +1,6 @@
 #include "session.hpp"
 
+#include <algorithm>
 #include <boost/asio/post.hpp>
 #include <boost/asio/write.hpp>
 #include <cstring>
@@ -25,6 +26,11 @@ constexpr std::size_t kMaxBatchEntries = 64;
 constexpr std::size_t kMaxBatchBytes = 64 * 1024;
 // How long a closing session waits for a client to read its last lines.
 constexpr auto kCloseGrace = std::chrono::seconds(2);
+// A reserved slot is for a Stop in an emergency, not for staying: one idle this long
+// is closed, so that the few reserved slots come free again.
+constexpr double kReservedIdleTimeout = 10;
+// Waits one connection may have pending at once (each holds a timer until it ends).
+constexpr std::size_t kMaxWaitsPerSession = 16;
 
 bool looks_like_json(std::string_view text) {
   const auto first = text.find_first_not_of(" \t");
@@ -35,6 +41,21 @@ Request request_in_form(Form form) {
   Request request;
   request.form = form;
   return request;
+}
+
+// What a connection in a reserved slot may still do: stop (commands whose
+// CommandInfo says `stops`, checked by the caller), see the state, log in to get
+// the role that stops, and leave.
+bool served_in_reserved_slot(Op op) {
+  switch (op) {
+    case Op::State:
+    case Op::Status:
+    case Op::Ping:
+    case Op::Help:
+    case Op::Login:
+    case Op::Quit: return true;
+    default: return false;
+  }
 }
 
 // What a request asked for, for the log: "write z", "command MoveTo", "login".
@@ -48,11 +69,13 @@ std::string action_of(const Request& request) {
 
 }  // namespace
 
-Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role)
+Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role,
+                 std::string reserved_because)
     : socket_(std::move(socket)),
       timer_(socket_.get_executor()),
       context_(context),
       id_(id),
+      reserved_because_(std::move(reserved_because)),
       address_role_(role),
       role_(role) {
   boost::system::error_code ec;
@@ -64,7 +87,8 @@ Session::Session(asio::ip::tcp::socket socket, ServerContext& context, std::uint
 }
 
 void Session::start() {
-  spdlog::debug("connection {} from {} ({})", id_, peer_, to_string(role_));
+  spdlog::debug("connection {} from {} ({}{})", id_, peer_, to_string(role_),
+                reserved_because_.empty() ? "" : ", reserved slot");
   asio::post(socket_.get_executor(), [self = shared_from_this()] {
     self->last_input_ = Clock::now();
     self->arm_timer();
@@ -74,6 +98,20 @@ void Session::start() {
 
 void Session::close() {
   asio::post(socket_.get_executor(), [self = shared_from_this()] { self->do_close(); });
+}
+
+void Session::close_for_room() {
+  asio::post(socket_.get_executor(), [self = shared_from_this()] {
+    if (self->closed_ || self->closing_) return;
+    const std::string desc = "a newer connection took this reserved slot; closing the connection";
+    if (self->last_form_ == Form::Json) {
+      OrderedJson farewell{{"event", "closing"}, {"error", {{"reason", reason::kNotAllowed}, {"desc", desc}}}};
+      self->enqueue_reply(protocol::dump_json(farewell) + "\n");
+    } else {
+      self->enqueue_reply(fmt::format("ERROR {}: {}\n", reason::kNotAllowed, desc));
+    }
+    self->close_after_output(kCloseGrace);
+  });
 }
 
 void Session::push_event(std::uint64_t key, std::string line) {
@@ -122,6 +160,12 @@ void Session::on_read(const boost::system::error_code& ec, std::size_t bytes) {
     if (ec != asio::error::eof) {
       do_close();
       return;
+    }
+    // A half-close and a close look alike from here: a pending wait, which may last
+    // minutes, ends with the client's input rather than hold the slot for nobody.
+    if (!waits_.empty()) {
+      context_.hub.cancel_waits(id_);
+      waits_.clear();
     }
     if (!partial_line_.empty() && !discarding_) {
       lines_.push_back(Line{std::move(partial_line_), false, false});
@@ -271,6 +315,10 @@ void Session::execute(Request request) {
     case Op::Help:
       send_reply(request, context_.dispatcher.dispatch(request));
       return;
+    case Op::Wait:
+      if (request.device.empty()) request.device = selected_device_;
+      start_wait(request);
+      return;
     case Op::List:
       break;
     default:
@@ -356,6 +404,12 @@ std::optional<dev::Error> Session::authorize(const Request& request) const {
   Request resolved = request;
   if (resolved.device.empty()) resolved.device = selected_device_;
   const RequestNeeds needs = needs_of(resolved, context_.registry);
+  if (!reserved_because_.empty() && !needs.stops && !served_in_reserved_slot(request.op)) {
+    return dev::Error{reason::kNotAllowed,
+                      fmt::format("{}: this connection has one of the reserved slots, where only Stop, Abort, state and "
+                                  "status are served; close some connections and try {} again",
+                                  reserved_because_, action_of(request))};
+  }
   const Role needed = needs.role;
   if (role_ < needed) {
     return dev::Error{reason::kPermissionDenied,
@@ -409,6 +463,44 @@ void Session::lock_or_unlock(const Request& request) {
   Reply reply = protocol::ok_reply(request);
   reply.body["device"] = name;
   send_reply(request, reply);
+}
+
+// ---- wait --------------------------------------------------------------------
+
+void Session::start_wait(const Request& request) {
+  // The reply comes when the device stops; meanwhile this connection's other requests
+  // (a Stop above all) are served as usual. Nothing blocks: the event hub calls back.
+  auto started = context_.hub.wait_until_stopped(
+      id_, request.device, request.timeout, kMaxWaitsPerSession,
+      [weak = weak_from_this(), request](const WaitOutcome& outcome) {
+        auto self = weak.lock();
+        if (!self) return;
+        auto executor = self->socket_.get_executor();
+        asio::post(executor, [self = std::move(self), request, outcome] { self->finish_wait(request, outcome); });
+      });
+  if (!started) {
+    send_reply(request, protocol::error_reply(request, started.error()));
+    return;
+  }
+  waits_.insert(started.value());
+}
+
+void Session::finish_wait(const Request& request, const WaitOutcome& outcome) {
+  if (closed_ || waits_.erase(outcome.wait) == 0) return;  // cancelled while its answer was on the way
+  if (outcome.timed_out) {
+    send_reply(request, protocol::error_reply(request, {reason::kTimeout,
+                                                        fmt::format("{} still {} after {} s ({})", outcome.device,
+                                                                    dev::to_string(outcome.state), request.timeout,
+                                                                    outcome.status)}));
+  } else {
+    Reply reply = protocol::ok_reply(request);
+    reply.body["device"] = outcome.device;
+    reply.body["state"] = dev::to_string(outcome.state);
+    reply.body["status"] = outcome.status;
+    reply.body["waited_s"] = outcome.waited_s;
+    send_reply(request, reply);
+  }
+  maybe_finish();
 }
 
 // ---- output ------------------------------------------------------------------
@@ -513,7 +605,8 @@ void Session::close_after_output(Clock::duration grace) {
 
 void Session::maybe_finish() {
   // The client ended its input: close once every line is answered and written.
-  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_) close_after_output(kCloseGrace);
+  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_ && waits_.empty())
+    close_after_output(kCloseGrace);
 }
 
 void Session::arm_timer() {
@@ -521,8 +614,8 @@ void Session::arm_timer() {
   Clock::time_point deadline;
   if (closing_) {
     deadline = close_deadline_;
-  } else if (context_.options.idle_timeout > 0) {
-    deadline = last_input_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(context_.options.idle_timeout));
+  } else if (idle_limit() > 0) {
+    deadline = last_input_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(idle_limit()));
   } else {
     return;
   }
@@ -541,15 +634,18 @@ void Session::on_timer(const boost::system::error_code& ec) {
     }
     return;
   }
-  const auto idle = std::chrono::duration<double>(context_.options.idle_timeout);
-  if (now - last_input_ < idle || busy_) {
-    if (busy_) last_input_ = now;  // a slow device call is not the client's silence
+  const auto idle = std::chrono::duration<double>(idle_limit());
+  const bool waiting = busy_ || !waits_.empty();
+  if (now - last_input_ < idle || waiting) {
+    if (waiting) last_input_ = now;  // a slow device call or a pending wait is not the client's silence
     arm_timer();
     return;
   }
   ++context_.idle_closed;
-  spdlog::info("connection {} from {}: idle for {} s, closing", id_, peer_, context_.options.idle_timeout);
-  const std::string desc = fmt::format("no input for {} s; closing the connection", context_.options.idle_timeout);
+  spdlog::info("connection {} from {}: idle for {} s, closing", id_, peer_, idle_limit());
+  const std::string desc =
+      !reserved_because_.empty() ? fmt::format("no input for {} s in a reserved slot; closing the connection", idle_limit())
+                : fmt::format("no input for {} s; closing the connection", idle_limit());
   if (last_form_ == Form::Json) {
     OrderedJson farewell{{"event", "closing"}, {"error", {{"reason", reason::kTimeout}, {"desc", desc}}}};
     enqueue_reply(protocol::dump_json(farewell) + "\n");
@@ -559,12 +655,19 @@ void Session::on_timer(const boost::system::error_code& ec) {
   close_after_output(kCloseGrace);
 }
 
+double Session::idle_limit() const {
+  const double configured = context_.options.idle_timeout;
+  if (reserved_because_.empty()) return configured;
+  return configured > 0 ? std::min(configured, kReservedIdleTimeout) : kReservedIdleTimeout;
+}
+
 void Session::do_close() {
   if (closed_) return;
   closed_ = true;
   spdlog::debug("connection {} from {} closed: {} requests ({} errors), {} events sent, {} dropped", id_, peer_,
                 requests_.load(), errors_.load(), events_sent_.load(), events_dropped_.load());
   context_.hub.unsubscribe_all(id_);
+  context_.hub.cancel_waits(id_);
   for (const std::string& device : context_.locks.release_all(id_))
     spdlog::info("connection {} ({}) closed: its lock on {} is released", id_, who(), device);
   timer_.cancel();

@@ -55,10 +55,16 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
  public:
   // `socket`'s executor must be a strand: the session relies on it for ordering.
   // `role` is what the client's address gives (AccessPolicy::role_of).
-  Session(boost::asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role);
+  // `reserved_because` (a limit: "10.0.0.5 already has 32 connections open ...")
+  // makes it a session in a reserved slot: it serves only what stops motion or reads
+  // the state, and names that limit in every other refusal (docs/protocol.md,
+  // Connections and limits). Empty: an ordinary session.
+  Session(boost::asio::ip::tcp::socket socket, ServerContext& context, std::uint64_t id, Role role,
+          std::string reserved_because = {});
 
   void start();
   void close();  // thread-safe; immediate: pending output is discarded
+  void close_for_room();  // thread-safe: a last line saying a newer connection took the reserved slot, then close
   void push_event(std::uint64_t coalesce_key, std::string line) override;
   SessionStats stats() const;  // thread-safe
   std::uint64_t id() const { return id_; }
@@ -83,6 +89,9 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   void handle_line(Line line);
   void execute(protocol::Request request);
   std::optional<dev::Error> authorize(const protocol::Request& request) const;
+  void start_wait(const protocol::Request& request);
+  void finish_wait(const protocol::Request& request, const WaitOutcome& outcome);
+  double idle_limit() const;  // s without input before closing; 0: never
   void login(const protocol::Request& request);
   void lock_or_unlock(const protocol::Request& request);
   std::string who() const;  // "alice (operator) from 10.0.0.5:40122"
@@ -114,6 +123,7 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   bool input_ended_ = false;
   bool busy_ = false;        // a request is on the device pool
   bool paused_ = false;      // replies not read by the client fill the queue: stop taking requests
+  std::unordered_set<std::uint64_t> waits_;  // `wait`s not yet answered (they do not hold up other requests)
   Clock::time_point last_input_ = Clock::now();
 
   std::deque<Outgoing> queue_;          // waiting to be written
@@ -127,6 +137,7 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   Clock::time_point close_deadline_{};
   bool closed_ = false;
   std::string selected_device_;
+  const std::string reserved_because_;  // empty: an ordinary slot
   const Role address_role_;
   Role role_;
   std::string user_;         // set by a successful login

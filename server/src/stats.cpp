@@ -30,7 +30,9 @@ protocol::OrderedJson ServerStats::to_json() const {
                             {"events_dropped", events_dropped},
                             {"lines_too_long", lines_too_long},
                             {"subscriptions", subscriptions},
-                            {"periodic_ticks_skipped", periodic_ticks_skipped}};
+                            {"periodic_ticks_skipped", periodic_ticks_skipped},
+                            {"sessions_reserved", sessions_reserved},
+                            {"waits", waits}};
   protocol::OrderedJson list = protocol::OrderedJson::array();
   for (const auto& session : sessions) list.push_back(session.to_json());
   out["sessions"] = std::move(list);

@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <limits>
 
@@ -125,7 +127,7 @@ TEST(JsonDecode, EveryOpNameRoundTrips) {
     ASSERT_TRUE(op.has_value()) << name;
     EXPECT_EQ(to_string(*op), name);
   }
-  EXPECT_EQ(op_names().size(), 17u);  // the ops of docs/protocol.md
+  EXPECT_EQ(op_names().size(), 18u);  // the ops of docs/protocol.md
 }
 
 // ---- every error ----------------------------------------------------------------
@@ -159,6 +161,25 @@ TEST(JsonDecodeErrors, MissingOrBadOpKeepsTheId) {
   const dev::Error unknown = decode_error(R"({"op":"fly"})");
   EXPECT_THAT(unknown.desc, HasSubstr("unknown op \"fly\""));
   EXPECT_THAT(unknown.desc, HasSubstr("read, write, command, subscribe"));
+}
+
+TEST(JsonDecode, Wait) {
+  const Decoded plain = decode_json(R"({"id":4,"op":"wait","device":"sim/hexapod/m3"})");
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(plain.request.op, Op::Wait);
+  EXPECT_EQ(plain.request.device, "sim/hexapod/m3");
+  EXPECT_EQ(plain.request.timeout, kDefaultWaitTimeout);
+  const Decoded timed = decode_json(R"({"id":5,"op":"wait","timeout":10})");
+  ASSERT_TRUE(timed.ok());
+  EXPECT_EQ(timed.request.timeout, 10);
+  EXPECT_EQ(decode_error(R"({"op":"wait","timeout":"10"})").desc, "\"timeout\" must be a number (got a string)");
+  for (const char* bad : {"0", "86401"}) {
+    const dev::Error e = decode_error(fmt::format(R"({{"op":"wait","timeout":{}}})", bad));
+    EXPECT_EQ(e.reason, dev::reason::kInvalidValue) << bad;
+    EXPECT_EQ(e.desc, fmt::format("wait timeout {} s is outside (0, 86400] s", bad));
+  }
+  EXPECT_EQ(decode_error(R"({"op":"wait","timeout":-1})").reason, dev::reason::kInvalidValue);
+  EXPECT_THAT(decode_error(R"({"op":"fly"})").desc, HasSubstr("login, lock, unlock, wait)"));
 }
 
 TEST(JsonDecodeErrors, WrongTypesNameTheField) {

@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <limits>
 
 namespace hexapod::protocol {
@@ -79,7 +81,8 @@ TEST(TextParse, MoveMvrCheck) {
   const Request check = parse_ok("check x=1, theta=0.5");
   EXPECT_EQ(check.name, "CheckMove");
   EXPECT_EQ(check.arg, (Json{{"x", 1}, {"theta", 0.5}}));
-  EXPECT_EQ(parse_ok("check").arg, Json::object());
+  // Without axes a check asks nothing: the usage, as `move` gives.
+  EXPECT_EQ(parse_error("check").desc, "usage: check AXIS=VALUE... (axes x y z theta phi psi)");
   EXPECT_EQ(parse_ok("MOVE X=1").arg, (Json{{"X", 1}}));
 }
 
@@ -230,6 +233,14 @@ TEST(TextFormat, CommandResults) {
   Reply reachable = ok_reply(check);
   reachable.body["result"] = OrderedJson{{"reachable", true}, {"reasons", OrderedJson::array()}};
   EXPECT_EQ(format_text_reply(check, reachable), "reachable");
+  Reply timed = ok_reply(check);
+  timed.body["result"] = OrderedJson{{"reachable", true}, {"reasons", OrderedJson::array()}, {"can_start_now", true},
+                                     {"duration_s", 4.7212}};
+  EXPECT_EQ(format_text_reply(check, timed), "reachable, 4.72 s");
+  Reply busy = ok_reply(check);
+  busy.body["result"] = OrderedJson{{"reachable", true}, {"reasons", OrderedJson::array()}, {"can_start_now", false},
+                                    {"refusal", "a move is in progress"}};
+  EXPECT_EQ(format_text_reply(check, busy), "reachable, but not now: a move is in progress");
   const Request cmd = parse_ok("cmd Version");
   Reply version = ok_reply(cmd);
   version.body["result"] = "1.2";
@@ -267,6 +278,32 @@ TEST(TextFormat, WatchReplyAndEvent) {
   EXPECT_EQ(encode_event(Form::Text, event), "ERROR DRIVE_ERROR: z: no answer\n");
 }
 
+TEST(TextParse, Wait) {
+  const Request plain = parse_ok("wait");
+  EXPECT_EQ(plain.op, Op::Wait);
+  EXPECT_EQ(plain.timeout, kDefaultWaitTimeout);
+  EXPECT_EQ(parse_ok("WAIT 12.5").timeout, 12.5);
+  EXPECT_EQ(parse_error("wait soon").desc, "'soon' is not a number of seconds; usage: wait [TIMEOUT_S]   (default 300 s)");
+  EXPECT_EQ(parse_error("wait 1 2").reason, dev::reason::kBadRequest);
+  for (const char* bad : {"0", "-1", "nan", "inf", "1e999", "86401"}) {
+    const dev::Error e = parse_error(fmt::format("wait {}", bad));
+    EXPECT_EQ(e.reason, dev::reason::kInvalidValue) << bad;
+    EXPECT_EQ(e.desc, fmt::format("wait timeout '{}' s is outside (0, 86400] s", bad));
+  }
+}
+
+TEST(TextFormat, WaitShowsStateAndStatus) {
+  const Request wait = parse_ok("wait 10");
+  Reply done = ok_reply(wait);
+  done.body["device"] = "sim/hexapod/m3";
+  done.body["state"] = "ON";
+  done.body["status"] = "move complete in 4.8 s";
+  done.body["waited_s"] = 4.8;
+  EXPECT_EQ(format_text_reply(wait, done), "ON move complete in 4.8 s");
+  const Reply late = error_reply(wait, {dev::reason::kTimeout, "sim/hexapod/m3 still MOVING after 10 s"});
+  EXPECT_EQ(format_text_reply(wait, late), "ERROR TIMEOUT: sim/hexapod/m3 still MOVING after 10 s");
+}
+
 TEST(TextFormat, Numbers) {
   EXPECT_EQ(format_number(0.2, "%.6f"), "0.200000");
   EXPECT_EQ(format_number(1234.5, "%.2e"), "1.23e+03");
@@ -278,7 +315,7 @@ TEST(TextFormat, Numbers) {
 
 TEST(TextFormat, HelpNamesEveryVerb) {
   for (const char* verb : {"read", "write", "move", "mvr", "check", "stop", "abort", "home", "state", "status", "watch",
-                           "unwatch", "cmd", "info", "list", "device", "quit"})
+                           "unwatch", "cmd", "info", "list", "device", "quit", "wait"})
     EXPECT_THAT(text_help(), HasSubstr(verb));
 }
 

@@ -94,6 +94,7 @@ TEST(Limits, ActiveClientsOutliveTheIdleTimeout) {
 TEST(Limits, ConnectionsOverTheLimitAreRefusedWithAReason) {
   server::ServerOptions options;
   options.max_sessions = 3;
+  options.reserved_sessions = 0;  // no slots beyond the limit: refused outright
   ServerFixture f(options);
   std::vector<std::unique_ptr<LineClient>> clients;
   for (int i = 0; i < 3; ++i) {
@@ -101,13 +102,92 @@ TEST(Limits, ConnectionsOverTheLimitAreRefusedWithAReason) {
     ASSERT_EQ(clients.back()->text("ping"), "pong");
   }
   LineClient extra(f.port());
-  EXPECT_EQ(extra.read_line(), "ERROR NOT_ALLOWED: this server takes at most 3 connections; try again later");
+  EXPECT_EQ(extra.read_line(),
+            "ERROR NOT_ALLOWED: the server has 3 connections open, its maximum (max_sessions = 3); try again later");
   EXPECT_TRUE(extra.wait_closed());
   clients.pop_back();
   EXPECT_TRUE(eventually([&] { return f.server->stats().sessions_active == 2; }));
   LineClient later(f.port());
   EXPECT_EQ(later.text("ping"), "pong");
   EXPECT_EQ(f.server->stats().sessions_refused, 1u);
+}
+
+// ---- one address, reserved slots (a Stop is always served) ---------------------------
+
+TEST(Limits, OneAddressHoldsNoMoreThanItsCap) {
+  server::ServerOptions options;
+  options.max_sessions_per_address = 2;
+  options.reserved_sessions = 0;
+  ServerFixture f(options);
+  LineClient a(f.port(), 0, "127.0.0.2");
+  LineClient b(f.port(), 0, "127.0.0.2");
+  ASSERT_EQ(a.text("ping"), "pong");
+  ASSERT_EQ(b.text("ping"), "pong");
+  LineClient third(f.port(), 0, "127.0.0.2");
+  EXPECT_EQ(third.read_line(), "ERROR NOT_ALLOWED: 127.0.0.2 already has 2 connections open, the most one address may "
+                               "hold (max_sessions_per_address = 2); try again later");
+  EXPECT_TRUE(third.wait_closed());
+  LineClient other(f.port(), 0, "127.0.0.1");  // another address is not held back
+  EXPECT_EQ(other.text("ping"), "pong");
+  EXPECT_EQ(f.server->stats().sessions_refused, 1u);
+}
+
+TEST(Limits, AConnectionOverItsAddressCapIsServedStopAndStateOnly) {
+  server::ServerOptions options;
+  options.max_sessions_per_address = 2;
+  ServerFixture f(options);
+  LineClient a(f.port(), 0, "127.0.0.2");
+  LineClient b(f.port(), 0, "127.0.0.2");
+  ASSERT_EQ(a.text("ping"), "pong");
+  ASSERT_EQ(b.text("ping"), "pong");
+  LineClient third(f.port(), 0, "127.0.0.2");
+  EXPECT_EQ(third.text("read z"),
+            "ERROR NOT_ALLOWED: 127.0.0.2 already has 2 connections open, the most one address may hold "
+            "(max_sessions_per_address = 2): this connection has one of the reserved slots, where only Stop, Abort, "
+            "state and status are served; close some connections and try read again");
+  EXPECT_THAT(third.text("move z=1"), StartsWith("ERROR NOT_ALLOWED: 127.0.0.2 already has 2 connections open"));
+  EXPECT_EQ(third.text("stop"), "OK");
+  EXPECT_EQ(third.text("abort"), "OK");
+  EXPECT_EQ(third.text("state"), "ON");
+  const Json status = third.request(R"({"id":4,"op":"status"})");
+  EXPECT_EQ(status["ok"], true) << status.dump();
+  const auto commands = f.device().commands();
+  ASSERT_EQ(commands.size(), 2u);  // the move never reached the device
+  EXPECT_EQ(commands[0].first, "Stop");
+  EXPECT_EQ(commands[1].first, "Abort");
+  EXPECT_EQ(f.server->stats().sessions_reserved, 1u);
+}
+
+TEST(Limits, StopIsServedWhenEverySlotIsTaken) {
+  server::ServerOptions options;
+  options.max_sessions = 4;
+  options.max_sessions_per_address = 2;
+  options.reserved_sessions = 2;
+  ServerFixture f(options);
+  std::vector<std::unique_ptr<LineClient>> idle;
+  for (const char* from : {"127.0.0.2", "127.0.0.2", "127.0.0.3", "127.0.0.3"}) {
+    idle.push_back(std::make_unique<LineClient>(f.port(), 0, from));
+    ASSERT_EQ(idle.back()->text("ping"), "pong");
+  }
+  LineClient operator_console(f.port(), 0, "127.0.0.4");
+  EXPECT_EQ(operator_console.text("write z 1"),
+            "ERROR NOT_ALLOWED: the server has 4 connections open, its maximum (max_sessions = 4): this connection has "
+            "one of the reserved slots, where only Stop, Abort, state and status are served; close some connections "
+            "and try write z again");
+  EXPECT_EQ(operator_console.text("stop"), "OK");
+  // A flood of one address into the reserve evicts its own connections, not the console's.
+  std::vector<std::unique_ptr<LineClient>> flood;
+  for (int i = 0; i < 5; ++i) {
+    flood.push_back(std::make_unique<LineClient>(f.port(), 0, "127.0.0.5"));
+    ASSERT_EQ(flood.back()->text("ping"), "pong") << i;
+  }
+  EXPECT_EQ(operator_console.text("stop"), "OK");
+  EXPECT_EQ(flood.front()->read_line(),
+            "ERROR NOT_ALLOWED: a newer connection took this reserved slot; closing the connection");
+  EXPECT_TRUE(flood.front()->wait_closed());
+  EXPECT_EQ(flood.back()->text("ping"), "pong");
+  EXPECT_EQ(f.server->stats().sessions_reserved, 2u);
+  EXPECT_EQ(f.device().value("z"), Json(0.0));
 }
 
 TEST(Limits, RepliesAreNeverDroppedWhenTheClientReadsLate) {
@@ -203,6 +283,30 @@ TEST(Lifecycle, PortZeroPicksAFreePortAndBindErrorsAreReported) {
   const auto bad = third.start();
   ASSERT_FALSE(bad);
   EXPECT_THAT(bad.error().desc, HasSubstr("bad bind address 'not-an-address'"));
+}
+
+TEST(Lifecycle, BindHoldsThePortBeforeAnyoneIsServed) {
+  // hexapodd binds before it touches a drive: a second daemon fails on the port first.
+  dev::Registry registry;
+  server::ServerOptions options;
+  options.port = 0;
+  server::Server server(registry, options);
+  ASSERT_TRUE(server.bind());
+  ASSERT_GT(server.port(), 0);
+  options.port = server.port();
+  server::Server second(registry, options);
+  const auto taken = second.bind();
+  ASSERT_FALSE(taken);
+  EXPECT_EQ(taken.error().reason, dev::reason::kNotAllowed);
+  EXPECT_THAT(taken.error().desc, StartsWith(fmt::format("127.0.0.1:{} is in use", server.port())));
+  LineClient early(server.port());  // in the backlog: connected, not yet served
+  ASSERT_TRUE(early.connected());
+  EXPECT_FALSE(early.read_line(0.1).has_value());
+  auto device = std::make_shared<FakeDevice>();
+  registry.add(device);  // devices come after the bind
+  ASSERT_TRUE(server.start());
+  EXPECT_TRUE(device->has_listener());
+  EXPECT_EQ(early.text("read z"), "z = 0.000000 mm VALID");
 }
 
 TEST(Lifecycle, DestroyingARunningServerStopsIt) {

@@ -79,7 +79,7 @@ TEST(ServerJson, InfoListStatePingHelp) {
   const Json ping = c.request(R"({"id":5,"op":"ping"})");
   EXPECT_EQ(ping["pong"], true);
   EXPECT_GT(ping["time"].get<double>(), 1.6e9);
-  EXPECT_EQ(c.request(R"({"id":6,"op":"help"})")["ops"].size(), 17u);  // the ops of docs/protocol.md
+  EXPECT_EQ(c.request(R"({"id":6,"op":"help"})")["ops"].size(), 18u);  // the ops of docs/protocol.md
 }
 
 TEST(ServerJson, BadJsonIsAnsweredAndTheConnectionGoesOn) {
@@ -211,7 +211,7 @@ TEST(ServerText, HelpListsTheVerbsAndQuitCloses) {
   c.send_line("help");
   EXPECT_THAT(c.read_line().value_or(""), StartsWith("commands"));
   std::string help;
-  for (int i = 0; i < 18; ++i) help += c.read_line().value_or("") + "\n";
+  for (int i = 0; i < 19; ++i) help += c.read_line().value_or("") + "\n";
   EXPECT_THAT(help, HasSubstr("watch ATTR"));
   EXPECT_THAT(help, HasSubstr("login TOKEN"));
   EXPECT_THAT(help, HasSubstr("ping | stats | help | quit"));
@@ -256,7 +256,9 @@ TEST(ServerDevices, SeveralDevicesNeedANameOrASelection) {
 }
 
 TEST(ServerClients, FiftyClientsAtOnce) {
-  ServerFixture f;
+  server::ServerOptions options;
+  options.max_sessions_per_address = 64;  // all fifty come from 127.0.0.1, beyond the default cap of one address
+  ServerFixture f(options);
   constexpr int kClients = 50;
   constexpr int kRequests = 20;
   std::vector<std::unique_ptr<LineClient>> clients;

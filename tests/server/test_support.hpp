@@ -195,6 +195,16 @@ class FakeDevice : public dev::Device {
     }
     if (listener) listener();
   }
+  // A move starting or ending, as the device's worker reports it.
+  void set_state(dev::DevState state) {
+    std::function<void()> listener;
+    {
+      std::lock_guard lock(mutex_);
+      state_ = state;
+      listener = listener_;
+    }
+    if (listener) listener();
+  }
   void set_broken(const std::string& attr, bool broken) {
     std::function<void()> listener;
     {

@@ -26,6 +26,10 @@ bool json_nesting_exceeds(std::string_view text, int max_depth = kMaxJsonDepth);
 // Unknown fields are ignored so that clients may send newer requests.
 Decoded decode_json(std::string_view line);
 
+// A wait's timeout (s) must be finite, > 0 and at most kMaxWaitTimeout: the
+// INVALID_VALUE error naming the value and the range, or nothing. Both forms use it.
+std::optional<dev::Error> check_wait_timeout(double timeout_s);
+
 // One line, without the terminating '\n'.
 std::string encode_json_reply(const Reply& reply);
 std::string encode_json_event(const Event& event);

@@ -37,6 +37,7 @@ enum class Op {
   Login,        // token: take the role the token gives (docs/security.md)
   Lock,         // device: only this connection may write or move it until unlock or disconnect
   Unlock,       // device
+  Wait,         // device, timeout: the reply comes when the device is no longer MOVING
 };
 
 // The JSON spelling of an op ("read", "unsubscribe", ...).
@@ -60,6 +61,11 @@ struct SubscriptionParams {
   double period = 1.0;               // s, periodic events only
 };
 
+// wait: how long a wait may last, in s. Long enough for a homing of the M3, short
+// enough that a forgotten wait does not hold a connection's slot for a day.
+inline constexpr double kDefaultWaitTimeout = 300;
+inline constexpr double kMaxWaitTimeout = 86400;
+
 struct Request {
   Json id;                         // echoed in the reply; null when absent (text lines)
   Form form = Form::Json;
@@ -76,6 +82,7 @@ struct Request {
   bool all = false;                // unsubscribe: every subscription of the session
   bool watch = false;              // text `watch`: ends at the next line the client sends
   std::string token;               // login; never logged nor echoed
+  double timeout = kDefaultWaitTimeout;  // wait: s before giving up with TIMEOUT
 };
 
 struct Reply {

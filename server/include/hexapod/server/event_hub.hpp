@@ -7,6 +7,7 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/thread_pool.hpp>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -35,16 +36,27 @@ class EventSink {
   virtual void push_event(std::uint64_t coalesce_key, std::string line) = 0;
 };
 
+// How a wait (the `wait` op) ended.
+struct WaitOutcome {
+  std::uint64_t wait = 0;  // what wait_until_stopped returned
+  std::string device;
+  dev::DevState state = dev::DevState::UNKNOWN;
+  std::string status;
+  bool timed_out = false;  // still MOVING when the timeout came
+  double waited_s = 0;
+};
+
 class EventHub {
  public:
-  // `event_pool` runs the reads of events only: client requests on their own pool
-  // do not delay a periodic tick (64 busy readers held 1 kHz events to 220 Hz).
-  EventHub(boost::asio::io_context& io, boost::asio::thread_pool& event_pool, const dev::Registry& registry);
+  EventHub(boost::asio::io_context& io, const dev::Registry& registry);
   ~EventHub();
   EventHub(const EventHub&) = delete;
   EventHub& operator=(const EventHub&) = delete;
 
-  void start();  // installs every device's update listener
+  // Installs every device's update listener. `event_pool` runs the reads of events
+  // only: client requests on their own pool do not delay a periodic tick (64 busy
+  // readers held 1 kHz events to 220 Hz). It must outlive the hub's use (stop()).
+  void start(boost::asio::thread_pool& event_pool);
   void stop();   // removes them and cancels every subscription
 
   // Checks the device and attributes by reading each once. Blocking: call it on a
@@ -59,24 +71,39 @@ class EventHub {
   std::size_t unsubscribe_all(std::uint64_t session, bool watch_only = false);
   std::size_t count(std::uint64_t session) const;
   std::size_t count() const;
+  // Calls `done` once, on the event pool, when `device` is not MOVING (at once when
+  // it is not) or when `timeout_s` has passed. Nothing blocks meanwhile: the
+  // device's update listener and a timer wake it. Never blocks; the error names an
+  // unknown device, or too many waits of this session (`max_per_session`).
+  dev::Result<std::uint64_t> wait_until_stopped(std::uint64_t session, const std::string& device, double timeout_s,
+                                                std::size_t max_per_session,
+                                                std::function<void(const WaitOutcome&)> done);
+  // Ends the session's waits without calling their `done` (the connection closed).
+  std::size_t cancel_waits(std::uint64_t session);
+  std::size_t wait_count() const;
+
   // Periodic ticks skipped because the previous read of that subscription still ran.
   std::uint64_t ticks_skipped() const { return ticks_skipped_.load(); }
 
   struct Subscription;
   struct Channel;
+  struct Waiter;
 
  private:
+  void evaluate(Channel& channel);
   void evaluate_changes(Channel& channel);
+  void check_waiters(Channel& channel);
+  void finish_wait(const std::shared_ptr<Waiter>& waiter, bool timeout_came);
   void send_periodic(const std::shared_ptr<Subscription>& sub);
   void arm_timer(const std::shared_ptr<Subscription>& sub);
   void cancel(const std::shared_ptr<Subscription>& sub);
 
   boost::asio::io_context& io_;
-  boost::asio::thread_pool& pool_;
   const dev::Registry& registry_;
   mutable std::mutex mutex_;
   std::uint64_t next_id_ = 1;
   std::unordered_map<std::uint64_t, std::shared_ptr<Subscription>> subs_;
+  std::unordered_map<std::uint64_t, std::shared_ptr<Waiter>> waiters_;
   std::vector<std::shared_ptr<Channel>> channels_;  // one per device, in registry order
   bool started_ = false;
   std::atomic<std::uint64_t> ticks_skipped_{0};

@@ -5,6 +5,8 @@
 //   hexapod::dev::Registry registry;  registry.add(device);
 //   hexapod::server::ServerOptions options;  options.port = 0;
 //   hexapod::server::Server server(registry, options);
+//   if (auto bound = server.bind(); !bound) { /* bound.error().desc: the port is taken */ }
+//   ... create and start the devices, registry.add(device) ...
 //   if (auto started = server.start(); !started) { /* started.error().desc */ }
 //   log("listening on port {}", server.port());
 //   server.wait();     // returns after stop()
@@ -30,7 +32,9 @@ struct ServerOptions {
   std::size_t max_queued_events = 256;      // per session; beyond, events are coalesced or dropped
   std::size_t max_queued_reply_bytes = 1 << 20;  // per session; beyond, the session stops reading requests
   double idle_timeout = 0;                  // s without any byte from the client before closing; 0: never
-  std::size_t max_sessions = 256;           // further connections get an error line and are closed
+  std::size_t max_sessions = 256;           // ordinary connections; beyond, the reserved slots
+  std::size_t max_sessions_per_address = 32;  // one client address may hold no more; further ones are refused
+  std::size_t reserved_sessions = 8;        // beyond max_sessions: served Stop, Abort, state and status only
   std::size_t max_subscriptions_per_session = 64;
   int socket_send_buffer = 0;               // bytes (SO_SNDBUF of client sockets); 0: the system's default
   int io_threads = 1;                       // threads running the io_context
@@ -48,10 +52,17 @@ class Server {
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
 
-  // Binds, listens and starts the io and device threads; returns at once.
-  // Fails (reason INTERNAL, desc naming the address) when the address cannot be bound;
+  // Binds and listens, serving nobody yet: clients that connect wait in the backlog
+  // until start(). hexapodd binds before it touches any drive, so that a second
+  // daemon on a taken port fails before it disturbs the first one's controller.
+  // Fails with reason NOT_ALLOWED and "127.0.0.1:5025 is in use" when another
+  // program listens there, INTERNAL (naming the address) for other socket errors,
   // PERMISSION_DENIED or INVALID_VALUE when the access options do not allow it
   // (a non-loopback address without rules, a bad rule, an unsafe tokens file).
+  dev::Status bind();
+  // Binds (unless bind() did) and starts serving: the io, device and event threads
+  // and each registered device's update listener. Returns at once. The devices of
+  // the registry are those present now.
   dev::Status start();
   // The port actually bound (the chosen one when options.port was 0); 0 before start().
   std::uint16_t port() const;

@@ -29,7 +29,7 @@ struct SessionStats {
 
 struct ServerStats {
   std::uint64_t sessions_accepted = 0;
-  std::uint64_t sessions_refused = 0;  // over max_sessions, or not in the access list
+  std::uint64_t sessions_refused = 0;  // over a connection limit without a reserved slot, or not in the access list
   std::uint64_t sessions_active = 0;
   std::uint64_t idle_closed = 0;       // sessions closed by the idle timeout
   std::uint64_t requests = 0;
@@ -39,6 +39,8 @@ struct ServerStats {
   std::uint64_t lines_too_long = 0;
   std::size_t subscriptions = 0;
   std::uint64_t periodic_ticks_skipped = 0;  // a periodic read still ran when the next tick came
+  std::uint64_t sessions_reserved = 0;  // open sessions in reserved slots (Stop, Abort, state, status only)
+  std::size_t waits = 0;                // `wait` requests not yet answered
   std::vector<SessionStats> sessions;  // the open sessions
   protocol::OrderedJson to_json() const;
 };
