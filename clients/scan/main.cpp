@@ -11,6 +11,7 @@
 #include <ctime>
 #include <fmt/format.h>
 #include <iostream>
+#include <map>
 #include <thread>
 
 #include "hexapod/clients/connection.hpp"
@@ -89,7 +90,23 @@ struct Options {
 struct Columns {
   std::vector<std::string> labels;
   std::vector<std::size_t> widths;  // per attribute: how many numbers it gives
+  std::vector<double> steps;        // per label: the decimal step it is written to (data_step of its unit)
 };
+
+// The unit of each of an attribute's `width` numbers: "mm,deg" (position) names one
+// per group of three, a single unit holds for all.
+std::vector<std::string> units_of(const std::string& unit, std::size_t width) {
+  std::vector<std::string> parts;
+  for (std::size_t at = 0; at <= unit.size();) {
+    const std::size_t comma = std::min(unit.find(',', at), unit.size());
+    parts.push_back(unit.substr(at, comma - at));
+    at = comma + 1;
+  }
+  std::vector<std::string> units(width, parts.size() == 1 ? parts[0] : std::string());
+  if (parts.size() > 1 && width % parts.size() == 0)
+    for (std::size_t i = 0; i < width; ++i) units[i] = parts[i / (width / parts.size())];
+  return units;
+}
 
 // ---- progress ----------------------------------------------------------------
 
@@ -223,14 +240,22 @@ class Scanner {
     Columns columns;
     auto values = c_.read(options_.attrs, options_.request_timeout_s);
     if (!values) return values.error();
+    // Units from the daemon's descriptions; without them, every digit.
+    std::map<std::string, std::string> units;
+    if (auto info = c_.request(Json{{"op", "info"}}, options_.request_timeout_s); info)
+      for (const auto& a : info.value().value("attributes", Json::array()))
+        if (a.contains("name") && a["name"].is_string() && a.contains("unit") && a["unit"].is_string())
+          units[a["name"].get<std::string>()] = a["unit"].get<std::string>();
     for (const auto& attr : options_.attrs) {
       const Json& value = values.value()[attr]["value"];
       if (value.is_array()) {
         for (std::size_t i = 0; i < value.size(); ++i) columns.labels.push_back(fmt::format("{}_{}", attr, i + 1));
         columns.widths.push_back(value.size());
+        for (const auto& unit : units_of(units[attr], value.size())) columns.steps.push_back(data_step(unit));
       } else if (value.is_number() || value.is_null() || value.is_boolean()) {
         columns.labels.push_back(attr);
         columns.widths.push_back(1);
+        columns.steps.push_back(data_step(units[attr]));
       } else {
         return Error{hexapod::dev::reason::kInvalidValue,
                      fmt::format("attribute '{}' is not a number or an array of numbers; it cannot be a data column", attr)};
@@ -496,8 +521,10 @@ int Scanner::run(const ScanSpec& spec) {
   header.start_epoch = wall_epoch();
   header.motor_names = kSixAxes;
   header.motor_positions = motor_positions;
+  for (const auto& axis : kSixAxes) header.motor_steps.push_back(data_step(axis_unit(axis)));
   header.scanned_axes = axes;
   header.data_labels = columns.value().labels;
+  header.data_steps = columns.value().steps;
   header.comments.push_back(fmt::format("settle {} s, attributes {}", data_number(options_.settle_s), fmt::join(options_.attrs, " ")));
   if (!options_.session_note.empty()) header.comments.push_back(options_.session_note);
   header.number = 1;

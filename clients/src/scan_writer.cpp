@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -33,10 +34,25 @@ std::string join(const std::vector<std::string>& items, const char* separator) {
   return out;
 }
 
-std::string join_numbers(const std::vector<double>& values, const char* separator) {
+// Each value at its own step (`steps[i]`; a missing one: every digit).
+std::string join_numbers(const std::vector<double>& values, const std::vector<double>& steps, const char* separator) {
   std::string out;
-  for (std::size_t i = 0; i < values.size(); ++i) out += (i ? separator : "") + data_number(values[i]);
+  for (std::size_t i = 0; i < values.size(); ++i)
+    out += (i ? separator : "") + data_number(values[i], i < steps.size() ? steps[i] : 0.0);
   return out;
+}
+
+// One data line's numbers: the positions asked for, Time, Seconds, the measured means.
+std::string point_numbers(const std::vector<double>& positions, const ScanPoint& p, const std::vector<double>& data_steps,
+                          const char* separator) {
+  std::vector<double> values = positions;
+  std::vector<double> steps(positions.size(), kSetPositionStep);
+  values.push_back(p.time_s);
+  values.push_back(p.counted_s);
+  steps.insert(steps.end(), {kTimeStep, kTimeStep});
+  values.insert(values.end(), p.data.begin(), p.data.end());
+  for (std::size_t i = 0; i < p.data.size(); ++i) steps.push_back(i < data_steps.size() ? data_steps[i] : 0.0);
+  return join_numbers(values, steps, separator);
 }
 
 bool has_content(const std::filesystem::path& file) {
@@ -65,22 +81,17 @@ class SpecWriter final : public ScanWriter {
   Status begin(const ScanHeader& h) override {
     std::string text = fmt::format("\n#S {}  {}\n#D {}\n#T {}  (Seconds)\n", h.number, h.command, spec_date(h.start_epoch),
                                    data_number(h.dwell_s));
-    if (!h.motor_positions.empty()) text += "#P0 " + join_numbers(h.motor_positions, " ") + "\n";
+    if (!h.motor_positions.empty()) text += "#P0 " + join_numbers(h.motor_positions, h.motor_steps, " ") + "\n";
     for (const auto& c : h.comments) text += "#C " + c + "\n";
     // Labels may hold single spaces in SPEC: two separate them.
     const auto labels = spec_labels(h);
     text += fmt::format("#N {}\n#L {}\n", labels.size(), join(labels, "  "));
     last_scan_ = h.number;
+    data_steps_ = h.data_steps;
     return write_and_sync(text);
   }
 
-  Status point(const ScanPoint& p) override {
-    std::vector<double> values = p.requested;
-    values.push_back(p.time_s);
-    values.push_back(p.counted_s);
-    values.insert(values.end(), p.data.begin(), p.data.end());
-    return write_and_sync(join_numbers(values, " ") + "\n");
-  }
+  Status point(const ScanPoint& p) override { return write_and_sync(point_numbers(p.requested, p, data_steps_, " ") + "\n"); }
 
   Status comment(const std::string& text) override { return write_and_sync("#C " + text + "\n"); }
 
@@ -102,6 +113,7 @@ class SpecWriter final : public ScanWriter {
   }
 
   int last_scan_ = 0;
+  std::vector<double> data_steps_;
 };
 
 class CsvWriter final : public ScanWriter {
@@ -129,6 +141,7 @@ class CsvWriter final : public ScanWriter {
   Status begin(const ScanHeader& h) override {
     scan_ = h.number;
     point_ = 0;
+    data_steps_ = h.data_steps;
     const std::string header = join(csv_labels(h), ",");
     if (!existing_header_.empty()) {
       if (existing_header_ != header)
@@ -141,11 +154,7 @@ class CsvWriter final : public ScanWriter {
   }
 
   Status point(const ScanPoint& p) override {
-    std::vector<double> values = p.set_pose;
-    values.push_back(p.time_s);
-    values.push_back(p.counted_s);
-    values.insert(values.end(), p.data.begin(), p.data.end());
-    return write_and_sync(fmt::format("{},{},{}\n", scan_, ++point_, join_numbers(values, ",")));
+    return write_and_sync(fmt::format("{},{},{}\n", scan_, ++point_, point_numbers(p.set_pose, p, data_steps_, ",")));
   }
 
   Status comment(const std::string&) override { return dev::ok_status(); }  // CSV has no comment lines
@@ -157,6 +166,7 @@ class CsvWriter final : public ScanWriter {
   int last_scan_ = 0;
   int scan_ = 0;
   int point_ = 0;
+  std::vector<double> data_steps_;
 };
 
 }  // namespace
@@ -214,6 +224,27 @@ std::string data_number(double value) {
   if (std::isnan(value)) return "nan";
   if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
   return fmt::format("{}", value);
+}
+
+std::string data_number(double value, double step) {
+  if (!(step > 0) || !std::isfinite(value)) return data_number(value);
+  const int decimals = std::clamp(static_cast<int>(std::lround(-std::log10(step))), 0, 17);
+  std::string text = fmt::format("{:.{}f}", value, decimals);
+  if (text.find('.') != std::string::npos) {
+    text.erase(text.find_last_not_of('0') + 1);
+    if (text.back() == '.') text.pop_back();
+  }
+  if (text == "-0") text = "0";
+  return text;
+}
+
+double data_step(const std::string& unit) {
+  if (unit == "mm") return 1e-4;
+  if (unit == "um") return 1e-1;
+  if (unit == "deg") return 1e-6;
+  if (unit == "urad") return 1e-2;
+  if (unit == "s") return kTimeStep;
+  return 0.0;
 }
 
 }  // namespace hexapod::clients

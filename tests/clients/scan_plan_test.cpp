@@ -257,5 +257,41 @@ TEST(ScanWriter, CsvFilesHoldEveryScanOfACampaignUnderOneHeader) {
   EXPECT_EQ(clients::data_format_of("a.csv"), clients::DataFormat::csv);
 }
 
+TEST(ScanWriter, MeasuredNumbersAreRoundedToTheirQuantitysResolution) {
+  EXPECT_EQ(clients::data_number(753.9997999999999, clients::data_step("mm")), "753.9998");
+  EXPECT_EQ(clients::data_number(-1.1e-13, clients::data_step("mm")), "0");  // not "-0", not "-1.1e-13"
+  EXPECT_EQ(clients::data_number(754.0, clients::data_step("mm")), "754");
+  EXPECT_EQ(clients::data_number(-7.718033695851864e-06, clients::data_step("deg")), "-0.000008");
+  EXPECT_EQ(clients::data_number(0.5000000000000001, clients::data_step("deg")), "0.5");
+  EXPECT_EQ(clients::data_number(0.1 + 0.2, 0.0), "0.30000000000000004");  // no step: every digit
+  EXPECT_EQ(clients::data_step("mm"), 1e-4);
+  EXPECT_EQ(clients::data_step("deg"), 1e-6);
+  EXPECT_EQ(clients::data_step("Hz"), 0.0);
+
+  const std::string dir = scratch_dir("scan_writer_rounding");
+  clients::ScanHeader h = header_for(1, {"z", "phi", "leg_lengths_1", "estimate_rate"});
+  h.motor_positions = {-1.1e-13, 9.367736844789991e-05, 0.30000000000000004, 1.6e-15, -7.718033695851864e-06, 0};
+  h.motor_steps = {1e-4, 1e-4, 1e-4, 1e-6, 1e-6, 1e-6};
+  h.data_steps = {1e-4, 1e-6, 1e-4, 0};
+  clients::ScanPoint p = point_at(0.05000000000000002, 0.029529723456, {0.30000000000000004, 1.6e-15, 753.9997999999999, 999.5});
+  p.counted_s = 0.10010011;
+  p.set_pose = {1.3552527156068805e-20, 9.367736844789991e-05, 0.05000000000000002, 0, 0, 0};
+  {
+    auto spec = clients::open_scan_writer(dir + "/data.spec", "");
+    auto csv = clients::open_scan_writer(dir + "/data.csv", "");
+    ASSERT_TRUE(spec.ok() && csv.ok());
+    for (auto* writer : {spec.value().get(), csv.value().get()}) {
+      ASSERT_TRUE(writer->begin(h).ok());
+      ASSERT_TRUE(writer->point(p).ok());
+    }
+  }
+  const std::string spec_text = read_text(dir + "/data.spec");
+  EXPECT_NE(spec_text.find("\n#P0 0 0.0001 0.3 0 -0.000008 0\n"), std::string::npos) << spec_text;
+  EXPECT_NE(spec_text.find("\n0.05 0.02953 0.1001 0.3 0 753.9998 999.5\n"), std::string::npos) << spec_text;
+  EXPECT_NE(read_text(dir + "/data.csv").find("\n1,1,0,0.000093677,0.05,0,0,0,0.02953,0.1001,0.3,0,753.9998,999.5\n"),
+            std::string::npos)
+      << read_text(dir + "/data.csv");
+}
+
 }  // namespace
 }  // namespace hexapod::test

@@ -6,6 +6,7 @@
 
 #include <csignal>
 #include <filesystem>
+#include <sstream>
 
 #include "../integration/daemon_fixture.hpp"
 #include "../kinematics/test_support.hpp"
@@ -122,6 +123,54 @@ TEST(Scan, AscanWritesSpecAndCsvFilesThatAgreeWithTheReadback) {
   const CsvFile longer = read_csv(csv);
   ASSERT_EQ(longer.rows.size(), 7u);
   EXPECT_EQ(longer.column(6, "scan"), 2.0);
+}
+
+// The decimals of a number as written ("753.9998": 4); -1 when it has an exponent.
+int decimals_of(const std::string& number) {
+  if (number.find_first_of("eE") != std::string::npos) return -1;
+  const auto dot = number.find('.');
+  return dot == std::string::npos ? 0 : static_cast<int>(number.size() - dot - 1);
+}
+
+TEST(Scan, DataFilesHoldNumbersAtTheirQuantitysResolution) {
+  Daemon d("scan_rounding");
+  const std::string spec = d.dir + "/run.spec";
+  const ProgramRun run = scan(d, {"-o", spec, "ascan", "z", "0", "0.03", "3", "0.05"});
+  ASSERT_EQ(run.status, 0) << run.out << run.err;
+  const SpecFile file = read_spec(spec);
+  ASSERT_EQ(file.scans.size(), 1u);
+  const auto& labels = file.scans[0].labels;
+  // At most: 1e-9 for the requested position, 1 us for times, 0.1 um (1e-4 mm) and 1e-6 deg for readings.
+  auto most_decimals = [](const std::string& label) {
+    if (label == "z_set") return 9;
+    if (label == "Time" || label == "Seconds") return 6;
+    if (label == "theta" || label == "phi" || label == "psi") return 6;
+    return 4;  // mm: x y z leg_lengths_N
+  };
+  std::size_t rows = 0;
+  for (const auto& line : lines_of(read_text(spec))) {
+    if (line.empty() || line[0] == '#') {
+      if (line.rfind("#P0 ", 0) == 0) {
+        std::istringstream numbers(line.substr(4));
+        std::string number;
+        for (int axis = 0; numbers >> number; ++axis) {
+          const int most = axis < 3 ? 4 : 6;
+          EXPECT_TRUE(decimals_of(number) >= 0 && decimals_of(number) <= most) << "#P0 axis " << axis << ": " << number;
+        }
+      }
+      continue;
+    }
+    ++rows;
+    std::istringstream numbers(line);
+    std::string number;
+    for (std::size_t column = 0; numbers >> number; ++column) {
+      ASSERT_LT(column, labels.size()) << line;
+      const int decimals = decimals_of(number);
+      EXPECT_TRUE(decimals >= 0 && decimals <= most_decimals(labels[column])) << labels[column] << ": " << number;
+    }
+  }
+  EXPECT_EQ(rows, 4u);
+  expect_rows(file.scans[0], {"z"}, column_points({0, 0.01, 0.02, 0.03}));
 }
 
 TEST(Scan, DscanIsRelativeAndReturnsToItsStart) {

@@ -26,8 +26,11 @@ struct ScanHeader {
   double start_epoch = 0;                 // s since the Unix epoch, when the scan started
   std::vector<std::string> motor_names;   // #O0: x y z theta phi psi
   std::vector<double> motor_positions;    // #P0: where they were at the start (mm, deg)
+  std::vector<double> motor_steps;        // per motor: the decimal step its #P0 number is rounded to (see data_step)
   std::vector<std::string> scanned_axes;  // the axes the scan moves, in its order
   std::vector<std::string> data_labels;   // the measured columns ("x", "leg_lengths_1", ...)
+  std::vector<double> data_steps;         // per data label: the decimal step its numbers are rounded to;
+                                          // 0 (or no entry): every digit
   std::vector<std::string> comments;      // #C lines after the header
 };
 
@@ -75,5 +78,20 @@ Result<std::unique_ptr<ScanWriter>> open_scan_writer(const std::filesystem::path
 
 // A number as data files hold it: the shortest text that reads back the same double.
 std::string data_number(double value);
+// `value` rounded to `step` (a power of ten: 1e-4 writes at most four decimals),
+// without trailing zeros, "-0" written "0"; `step` 0: data_number(value).
+std::string data_number(double value, double step);
+
+// The step a measured quantity in `unit` is written to: a tenth of the platform's
+// resolution or finer, so the file shows what the hexapod resolves and no float
+// noise (753.9998, not 753.9997999999999). mm: 1e-4 (0.1 um, one encoder count of
+// the M3 legs, a tenth of the axes' 1 um); um: 0.1; deg: 1e-6 (17 nrad, under a
+// tenth of the finest 0.5 urad); urad: 0.01; s: 1e-6. Other units: 0 (every digit).
+double data_step(const std::string& unit);
+
+// Requested and set positions (mm, deg) are written to 1e-9: what was asked, far
+// below any resolution, without float noise. Time and Seconds to 1 us.
+inline constexpr double kSetPositionStep = 1e-9;
+inline constexpr double kTimeStep = 1e-6;
 
 }  // namespace hexapod::clients
