@@ -41,6 +41,10 @@ Json legs_json(const LegVector& v, double scale = 1.0) {
   return out;
 }
 
+// `v` on a grid of `step`: no float noise digits (753.9998, not 753.9997999999999),
+// and no -0.
+double on_grid(double v, double step) { return std::round(v / step) * step + 0.0; }
+
 int axis_index(const std::string& name) {
   for (int a = 0; a < 6; ++a)
     if (kin::kAxisNames[a] == name) return a;
@@ -539,6 +543,23 @@ struct HexapodDevice::Impl {
 
   DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
 
+  // What readings report: an axis to a tenth of its resolution (finer digits are below
+  // anything the axis resolves), a leg to one encoder count.
+  double reported(int a, double internal) const {
+    return on_grid(to_protocol(a, internal), to_protocol(a, config.axes[a].resolution / 10));
+  }
+  Json reported_pose(const Pose& p) const {
+    const PoseVector v = p.vector();
+    Json out = Json::array();
+    for (int a = 0; a < 6; ++a) out.push_back(reported(a, v[a]));
+    return out;
+  }
+  Json reported_legs(const LegVector& v) const {
+    Json out = Json::array();
+    for (int i = 0; i < 6; ++i) out.push_back(on_grid(v[i], 1.0 / config.legs.encoder_counts_per_mm));
+    return out;
+  }
+
   // An axis's quality bands (internal units): WARNING in the last 5 % of the range, as
   // an operator wants before a limit; ALARM only beyond the static threshold past the
   // limit, since a pose at its limit ends anywhere within that threshold of it.
@@ -711,9 +732,8 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   const bool unknown = stale || !d.homed();
   const int a = axis_index(attribute);
   if (a >= 0) {
-    const double v = to_protocol(a, d.estimate.pose.vector()[a]);
-    out.value = valid ? Json(v) : Json(nullptr);
-    out.w_value = to_protocol(a, d.set_pose.vector()[a]);
+    out.value = valid ? Json(d.reported(a, d.estimate.pose.vector()[a])) : Json(nullptr);
+    out.w_value = d.reported(a, d.set_pose.vector()[a]);
     const auto b = d.bands(a);
     const double internal = d.estimate.pose.vector()[a];
     if (!valid || unknown) out.quality = Quality::INVALID;
@@ -728,14 +748,14 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   // Leg readings are relative to wherever the encoders were at power-up until homed.
   auto quality_of_legs = [&] { return unknown ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
   if (attribute == "position") {
-    out.value = valid ? pose_json(d.estimate.pose) : Json(nullptr);
-    out.w_value = pose_json(d.set_pose);
+    out.value = valid ? d.reported_pose(d.estimate.pose) : Json(nullptr);
+    out.w_value = d.reported_pose(d.set_pose);
     out.quality = quality_of_estimate();
   } else if (attribute == "leg_lengths") {
-    out.value = legs_json(d.estimate.legs.encoder + d.config.geometry.length_at_zero);
+    out.value = d.reported_legs(d.estimate.legs.encoder + d.config.geometry.length_at_zero);
     out.quality = quality_of_legs();
   } else if (attribute == "leg_deltas") {
-    out.value = legs_json(d.estimate.legs.encoder);
+    out.value = d.reported_legs(d.estimate.legs.encoder);
     out.quality = quality_of_legs();
   } else if (attribute == "leg_errors") {
     out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot), 1e3);
@@ -781,7 +801,7 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
                      {"drive", d.drive->describe()}};
   } else if (attribute == "sim_true_position") {
     const auto truth = d.drive->true_pose();
-    out.value = truth ? pose_json(*truth) : Json(nullptr);
+    out.value = truth ? d.reported_pose(*truth) : Json(nullptr);
     out.time = wall_now();
   } else if (attribute == "move") {
     out.value = d.supervisor.move_json();
@@ -930,12 +950,12 @@ Result<Json> HexapodDevice::command(const std::string& command, const Json& argu
     if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
     if (!d.have_estimate || !d.estimate.valid() || d.readings_stale)
       return Error{reason::kNotAllowed, "the pose estimate is INVALID: there is no measured pose to adopt"};
-    const Json before = pose_json(d.set_pose);
+    const Pose before = d.set_pose;
     d.set_pose = d.estimate.pose;
     d.set_pose_known = true;
-    spdlog::info("{}: set point {} replaced by the measured pose {} (AdoptPosition)", d.options.name, before.dump(),
-                 pose_json(d.set_pose).dump());
-    return Json{{"set_position", pose_json(d.set_pose)}, {"previous", before}};
+    spdlog::info("{}: set point {} replaced by the measured pose {} (AdoptPosition)", d.options.name,
+                 pose_json(before).dump(), pose_json(d.set_pose).dump());
+    return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
   }
   if (command == "InjectFault") {
     if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())

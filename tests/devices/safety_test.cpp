@@ -108,8 +108,11 @@ TEST(SetPoint, AdoptPositionMakesTheMeasuredPoseTheSetPoint) {
   ASSERT_TRUE(r.ok()) << r.error().desc;
   const AttributeReading position = sim.device->read("position").value();
   EXPECT_EQ(position.w_value, r.value()["set_position"]);
+  // Both are reported on a grid of a tenth of the resolution; a later estimate may
+  // fall one step away.
   for (int a = 0; a < 6; ++a)
-    EXPECT_NEAR(position.w_value[a].get<double>(), position.value[a].get<double>(), 1e-9) << kin::kAxisNames[a];
+    EXPECT_NEAR(position.w_value[a].get<double>(), position.value[a].get<double>(), 0.11 * static_limits()[a])
+        << kin::kAxisNames[a];
 }
 
 // --- 2. a stalled leg ------------------------------------------------------------
@@ -226,6 +229,21 @@ TEST(Qualities, APoseAtItsLimitWithinTheStaticThresholdIsAWarningNotAnAlarm) {
 }
 
 // --- 15. small ones ------------------------------------------------------------
+
+TEST(SmallOnes, ReadingsCarryNoFloatNoise) {
+  SimDevice sim(20.0);
+  const Json legs = sim.device->read("leg_lengths").value().value;
+  const double counts_per_mm = test::m3().legs.encoder_counts_per_mm;
+  for (const auto& l : legs) {
+    const std::string text = l.dump();
+    const auto dot = text.find('.');
+    ASSERT_NE(dot, std::string::npos) << text;
+    EXPECT_LE(text.size() - dot - 1, 4u) << "leg length " << text << " has more digits than a count (1e-4 mm)";
+    EXPECT_NEAR(l.get<double>() * counts_per_mm, std::round(l.get<double>() * counts_per_mm), 1e-6);
+  }
+  const Json x = sim.device->read("x").value().value;
+  EXPECT_LE(x.dump().size(), 8u) << "x at home reads " << x.dump();
+}
 
 TEST(SmallOnes, LimitSwitchesReadInWords) {
   SimDevice sim(20.0);
