@@ -9,3 +9,5 @@ target_link_libraries(hexapod_galil_server PUBLIC hexapod_sim Boost::headers Thr
 
 add_executable(galil-sim src/galil_sim_main.cpp)
 target_link_libraries(galil-sim PRIVATE hexapod_galil_server CLI11::CLI11 fmt::fmt)
+# As hexapodd's: the source tree's M3, so that galil-sim starts from any working directory.
+target_compile_definitions(galil-sim PRIVATE HEXAPOD_DEFAULT_HEXAPOD_CONFIG="${PROJECT_SOURCE_DIR}/config/m3.json")

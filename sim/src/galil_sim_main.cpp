@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
       "galil-sim: emulates a Galil DMC-4080 controlling the simulated M3 hexapod (six stepper legs on\n"
       "axes A-F, virtual axes M and N), speaking the DMC ASCII protocol on TCP. The first line on stdout\n"
       "is `listening ADDRESS:PORT`. Legs are numbered 1-6 in the options below. See docs/galil.md."};
-  std::string config_path = "config/m3.json";
+  std::string config_path = HEXAPOD_DEFAULT_HEXAPOD_CONFIG;
   std::string bind = "127.0.0.1";
   int port = 23;
   std::optional<int> control_port;

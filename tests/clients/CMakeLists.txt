@@ -46,3 +46,12 @@ if(TARGET hexapodd AND TARGET hexapod-token)
     LABELS clients integration)
   add_dependencies(clients_access_tests hexapodd hexapod-token hexapod-console hexapod-scan)
 endif()
+
+# The example configurations and galil-sim's default configuration, from another working directory.
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(example_config_tests
+    SOURCES example_config_test.cpp client_support.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json util
+    LABELS clients integration)
+  add_dependencies(example_config_tests hexapodd galil-sim)
+endif()
