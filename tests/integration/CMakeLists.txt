@@ -28,3 +28,20 @@ if(TARGET hexapodd AND TARGET galil-sim)
     LABELS integration)
   add_dependencies(hostile_input_tests hexapodd galil-sim)
 endif()
+
+# The safety issue's items 3 and 4: a second daemon disturbs nothing; a Stop is always served.
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(second_instance_tests
+    SOURCES second_instance_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json fmt::fmt
+    LABELS integration)
+  add_dependencies(second_instance_tests hexapodd galil-sim)
+endif()
+
+if(TARGET hexapodd)
+  hexapod_add_test(stop_always_served_tests
+    SOURCES stop_always_served_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(stop_always_served_tests hexapodd)
+endif()
