@@ -41,9 +41,13 @@ Json legs_json(const LegVector& v, double scale = 1.0) {
   return out;
 }
 
-// `v` on a grid of `step`: no float noise digits (753.9998, not 753.9997999999999),
-// and no -0.
-double on_grid(double v, double step) { return std::round(v / step) * step + 0.0; }
+// `v` on the grid of 1/`per_unit` (an integer such as 10000): dividing by it, not
+// multiplying by a step, gives the double nearest the decimal (753.9998, not
+// 753.9997999999999; 0.02 stays 0.02), and no -0.
+double on_grid(double v, double per_unit) { return std::round(v * per_unit) / per_unit + 0.0; }
+
+// The finest power of ten not finer than `step`, as its inverse (1e-4 -> 10000).
+double decimal_grid(double step) { return std::pow(10.0, std::ceil(-std::log10(step) - 1e-9)); }
 
 int axis_index(const std::string& name) {
   for (int a = 0; a < 6; ++a)
@@ -543,10 +547,11 @@ struct HexapodDevice::Impl {
 
   DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
 
-  // What readings report: an axis to a tenth of its resolution (finer digits are below
-  // anything the axis resolves), a leg to one encoder count.
+  // What readings report: an axis on the decimal grid just finer than a tenth of its
+  // resolution (0.1 um, 1e-6 deg on the M3: finer digits are below anything the axis
+  // resolves, and a value typed by a user stays as typed), a leg to one encoder count.
   double reported(int a, double internal) const {
-    return on_grid(to_protocol(a, internal), to_protocol(a, config.axes[a].resolution / 10));
+    return on_grid(to_protocol(a, internal), decimal_grid(to_protocol(a, config.axes[a].resolution / 10)));
   }
   Json reported_pose(const Pose& p) const {
     const PoseVector v = p.vector();
@@ -556,7 +561,7 @@ struct HexapodDevice::Impl {
   }
   Json reported_legs(const LegVector& v) const {
     Json out = Json::array();
-    for (int i = 0; i < 6; ++i) out.push_back(on_grid(v[i], 1.0 / config.legs.encoder_counts_per_mm));
+    for (int i = 0; i < 6; ++i) out.push_back(on_grid(v[i], config.legs.encoder_counts_per_mm));
     return out;
   }
 
