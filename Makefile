@@ -6,6 +6,18 @@ JOBS ?= $(shell nproc)
 CONFIG ?= config/m3.json
 ARGS ?=
 
+# bash for pipefail: a build seen through a filter still fails when the build fails.
+SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
+
+# A build says what it compiles, links and reports (errors, warnings, a rerun of
+# cmake), not the targets already up to date nor the directories make walks through:
+# a build with nothing to do prints nothing.
+QUIET_BUILD = -- --no-print-directory 2>&1 | sed -u -E \
+  -e '/^\[ *[0-9]+%\] Built target /d' \
+  -e '/^Consolidate compiler generated dependencies of target /d' \
+  -e '/^g?make(\[[0-9]+\])?: (Entering|Leaving) directory /d'
+
 .PHONY: all deps configure build asan test test-fast test-fuzz run bench clean
 
 all: build
@@ -23,10 +35,10 @@ $(ASAN_DIR)/CMakeCache.txt: | deps
 	  -DHEXAPOD_SANITIZE=ON -DHEXAPOD_BUILD_BENCH=OFF > /dev/null
 
 build: deps $(BUILD_DIR)/CMakeCache.txt
-	@cmake --build $(BUILD_DIR) -j $(JOBS)
+	@cmake --build $(BUILD_DIR) -j $(JOBS) $(QUIET_BUILD)
 
 asan: deps $(ASAN_DIR)/CMakeCache.txt
-	@cmake --build $(ASAN_DIR) -j $(JOBS)
+	@cmake --build $(ASAN_DIR) -j $(JOBS) $(QUIET_BUILD)
 
 # Every test twice: the release build, then the address+undefined sanitizer build;
 # then each libFuzzer target for a bounded time (clang, fuzz/run-bounded.sh).
@@ -43,9 +55,14 @@ test-fuzz: deps
 test-fast: build
 	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(JOBS)
 
+# hexapodd's first line on stdout says where it listens; a line after it says how to
+# talk to it, so that it stands out from the log on stderr. The filter (sed -u: line
+# by line) ignores SIGINT: Ctrl-C stops hexapodd, which is exec'd and shuts down in
+# order, and the filter ends with hexapodd's output.
 run: build
 	@if [ -x $(BUILD_DIR)/server/hexapodd ]; then \
-	  exec $(BUILD_DIR)/server/hexapodd --config $(CONFIG) $(ARGS); \
+	  exec $(BUILD_DIR)/server/hexapodd --config $(CONFIG) $(ARGS) > >(trap '' INT; exec sed -u -E \
+	    's|^hexapodd listening on (.*):([0-9]+)$$|&\ntalk to it: telnet \1 \2, or $(BUILD_DIR)/clients/hexapod-console --host \1 --port \2|'); \
 	else \
 	  $(BUILD_DIR)/tools/hexapod-kin --config $(CONFIG) ik 0 0 4 0 0 0; \
 	fi
