@@ -55,7 +55,8 @@ TEST(StopAlwaysServed, ThreeHundredIdleConnectionsFromOneAddressDoNotHoldBackASt
     ASSERT_LT(std::chrono::steady_clock::now(), settled_by) << stats.dump();
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  EXPECT_LE(stats["server"]["sessions_active"].get<int>(), 32 + 8 + 1) << stats.dump();
+  // The defaults: 64 ordinary slots for one address, 8 reserved ones.
+  EXPECT_LE(stats["server"]["sessions_active"].get<int>(), 64 + 8 + 1) << stats.dump();
 
   ASSERT_TRUE(ask(c, {{"id", 2}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 3}}}}).value("ok", false));
   EXPECT_EQ(state_of(c), "MOVING");

@@ -257,7 +257,7 @@ TEST(ServerDevices, SeveralDevicesNeedANameOrASelection) {
 
 TEST(ServerClients, FiftyClientsAtOnce) {
   server::ServerOptions options;
-  options.max_sessions_per_address = 64;  // all fifty come from 127.0.0.1, beyond the default cap of one address
+  options.max_sessions_per_address = 64;  // all fifty come from one address, 127.0.0.1
   ServerFixture f(options);
   constexpr int kClients = 50;
   constexpr int kRequests = 20;

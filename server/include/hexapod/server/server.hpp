@@ -33,7 +33,7 @@ struct ServerOptions {
   std::size_t max_queued_reply_bytes = 1 << 20;  // per session; beyond, the session stops reading requests
   double idle_timeout = 0;                  // s without any byte from the client before closing; 0: never
   std::size_t max_sessions = 256;           // ordinary connections; beyond, the reserved slots
-  std::size_t max_sessions_per_address = 32;  // one client address may hold no more; further ones are refused
+  std::size_t max_sessions_per_address = 64;  // ordinary slots one client address may hold; beyond, the reserved slots
   std::size_t reserved_sessions = 8;        // beyond max_sessions: served Stop, Abort, state and status only
   std::size_t max_subscriptions_per_session = 64;
   int socket_send_buffer = 0;               // bytes (SO_SNDBUF of client sockets); 0: the system's default
