@@ -582,7 +582,8 @@ Outcome Console::execute(const std::string& raw_line) {
                  "  wait [TIMEOUT_S]          wait until the device is no longer MOVING; fails on FAULT or ALARM\n"
                  "  sleep SECONDS             pause a script\n"
                  "  watch                     the pose, live, until a key is pressed (in scripts: until not MOVING)\n"
-                 "  TAB completes commands and attribute names; history is kept between sessions\n";
+                 "  TAB completes commands and attribute names; history is kept between sessions\n"
+                 "  Ctrl-C stops a move (Stop; asks first when another client started it), also during watch\n";
     return Outcome::ok;
   }
   if (verb == "wait") {
