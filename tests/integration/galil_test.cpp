@@ -208,5 +208,103 @@ TEST(GalilDrive, AControllerRejectionComesBackWithItsTcText) {
   EXPECT_NE(state_of(c), "MOVING");
 }
 
+// --- the safety issue on galil-sim ------------------------------------------------
+
+json read_full(LineClient& c, const std::string& attr) {
+  return ask(c, {{"id", 40}, {"op", "read"}, {"attrs", {attr}}})["values"][attr];
+}
+
+std::string wait_for_state(LineClient& c, const std::string& wanted, std::chrono::milliseconds limit) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  std::string state = state_of(c);
+  while (state != wanted && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    state = state_of(c);
+  }
+  return state;
+}
+
+std::string file_text(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(GalilSafety, AControllerStartedHomedIsHomedAndItsFlagIsReadWithoutARefusal) {
+  GalilRig rig("galil_start_homed", {"--start-homed"});
+  LineClient c = rig.daemon->client();
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_EQ(read_full(c, "homed")["value"], true);
+  EXPECT_EQ(file_text(rig.daemon->dir + "/hexapodd.log").find("rejected"), std::string::npos)
+      << "reading the homed flag was refused: " << rig.daemon->dir << "/hexapodd.log";
+}
+
+TEST(GalilSafety, InitOnALiveLinkReReadsTheHomedFlagAndUnhomedPositionsAreInvalid) {
+  GalilRig rig("galil_init_homed");
+  LineClient c = rig.daemon->client();
+  EXPECT_EQ(state_of(c), "STANDBY");
+  EXPECT_EQ(read_full(c, "x")["quality"], "INVALID") << "the encoders count from power-up: x is unknown";
+  EXPECT_EQ(read_full(c, "position")["quality"], "INVALID");
+  // Someone homed the controller by hand (or another tool did): Init must see it.
+  raw_galil(rig.sim->port, "hxhomed=1");
+  json init = ask(c, {{"id", 41}, {"op", "command"}, {"name", "Init"}}, std::chrono::milliseconds(8000));
+  ASSERT_TRUE(init["ok"].get<bool>()) << init.dump();
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_EQ(read_full(c, "homed")["value"], true);
+  EXPECT_EQ(read_full(c, "x")["quality"], "VALID");
+}
+
+TEST(GalilSafety, ASigtermMidMoveLeavesNoSetPointToMoveOtherAxesLater) {
+  GalilRig rig("galil_stale_set_point");
+  {
+    LineClient c = rig.daemon->client();
+    home(c);
+    ASSERT_TRUE(ask(c, {{"id", 42}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 10}, {"y", -0.4}, {"phi", 0.25}}}})
+                    ["ok"].get<bool>());
+    // galil-sim runs at x20: the move takes about 0.6 s of wall-clock time.
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  }
+  rig.daemon->process->signal(SIGTERM);
+  ASSERT_TRUE(rig.daemon->process->wait(std::chrono::milliseconds(10000)).has_value());
+  rig.start_daemon("galil_stale_set_point", /*fresh=*/false);
+  LineClient c = rig.daemon->client();
+  ASSERT_EQ(state_of(c), "ON");
+  const auto before = position(c);
+  ASSERT_GT(before[2], 0.01) << "the move should have been stopped part way";
+  ASSERT_LT(before[2], 9.99);
+  json r = ask(c, {{"id", 43}, {"op", "command"}, {"name", "MoveRelative"}, {"arg", {{"x", 0.001}}}});
+  ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
+  ASSERT_EQ(wait_not_moving(c), "ON");
+  const auto after = position(c);
+  EXPECT_NEAR(after[0], before[0] + 0.001, 2 * kStatic[0]);
+  for (int a = 1; a < 6; ++a)
+    EXPECT_NEAR(after[a], before[a], 2 * kStatic[a]) << "axis " << a << " moved, nobody asked it to";
+}
+
+TEST(GalilSafety, ALinkFaultKeepsItsFirstCauseAndClearsItselfOnceTheLinkIsBack) {
+  GalilRig rig("galil_link_fault");
+  LineClient c = rig.daemon->client();
+  home(c);
+  rig.sim->process->signal(SIGSTOP);
+  ASSERT_EQ(wait_for_state(c, "FAULT", std::chrono::seconds(5)), "FAULT");
+  const std::string cause = read_full(c, "Status")["value"].get<std::string>();
+  EXPECT_EQ(read_full(c, "homed")["quality"], "INVALID") << "the homed flag cannot be read while the link is down";
+  // A later failure (Stop with the link down) is refused, and does not hide the cause.
+  json stop = ask(c, {{"id", 44}, {"op", "command"}, {"name", "Stop"}}, std::chrono::milliseconds(8000));
+  EXPECT_FALSE(stop["ok"].get<bool>()) << stop.dump();
+  EXPECT_EQ(read_full(c, "Status")["value"], cause);
+  const json faults = read_full(c, "faults")["value"];
+  ASSERT_GE(faults.size(), 2u) << faults.dump();
+  EXPECT_EQ(faults[0]["cause"], cause);
+  EXPECT_EQ(faults[0]["kind"], "link");
+  rig.sim->process->signal(SIGCONT);
+  // No Init: the link is back, the drive re-synchronised, the fault clears itself.
+  ASSERT_EQ(wait_for_state(c, "ON", std::chrono::seconds(15)), "ON") << read_full(c, "Status").dump();
+  const std::string now = read_full(c, "Status")["value"].get<std::string>();
+  EXPECT_NE(now.find("link to the controller is back"), std::string::npos) << now;
+  EXPECT_EQ(read_full(c, "homed")["value"], true);
+  ASSERT_TRUE(ask(c, {{"id", 45}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 0.5}}}})["ok"].get<bool>());
+  EXPECT_EQ(wait_not_moving(c), "ON");
+}
+
 }  // namespace
 }  // namespace hexapod::test
