@@ -182,6 +182,8 @@ int main(int argc, char** argv) {
   sim::ControllerOptions controller_options;
   controller_options.factory_defaults = factory_defaults;
   sim::GalilEmulator emulator(sim::Controller(std::move(plant), controller_options));
+  // Homed in this power cycle, as hexapodd's Galil drive records it (docs/galil.md).
+  if (start_homed) emulator.define_variable("hxhomed", 1);
 
   boost::asio::io_context io;
   sim::GalilServerOptions server_options;
