@@ -236,7 +236,7 @@ Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& t
   phase_ = Phase::executing;
   MoveStart start;
   start.plan = plan::to_json(*a.plan);
-  start.description = fmt::format("moving to {} in {:.3f} s", pose_text(target), plan::duration(*a.plan));
+  start.description = fmt::format("moving to {} in {}", pose_text(target), duration_text(plan::duration(*a.plan)));
   return start;
 }
 
@@ -334,7 +334,30 @@ std::optional<std::string> MoveSupervisor::limit_problem(const Estimate& e) cons
   return std::nullopt;
 }
 
+void MoveSupervisor::note_clock(const Estimate& e) {
+  constexpr double kSamplePeriod = 0.2;  // s of wall-clock time between samples of the rate
+  if (clock_wall_ == 0 || e.wall_time < clock_wall_ || e.legs.time < clock_drive_) {
+    clock_wall_ = e.wall_time;
+    clock_drive_ = e.legs.time;
+    return;
+  }
+  if (e.wall_time - clock_wall_ < kSamplePeriod) return;
+  const double rate = (e.legs.time - clock_drive_) / (e.wall_time - clock_wall_);
+  clock_rate_ = std::isnan(clock_rate_) ? rate : 0.7 * clock_rate_ + 0.3 * rate;
+  clock_wall_ = e.wall_time;
+  clock_drive_ = e.legs.time;
+}
+
+std::string MoveSupervisor::duration_text(double drive_seconds) const {
+  // Within 10 % of wall-clock speed (a loaded host, a late sample) it is wall-clock.
+  if (std::isnan(clock_rate_) || clock_rate_ <= 0 || std::abs(clock_rate_ - 1.0) < 0.1)
+    return fmt::format("{:.3f} s", drive_seconds);
+  return fmt::format("{:.3f} s of controller time ({:.3f} s wall-clock at x{:.3g})", drive_seconds,
+                     drive_seconds / clock_rate_, clock_rate_);
+}
+
 SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
+  note_clock(e);
   if (phase_ != Phase::idle) {
     SupervisorOutcome out = phase_ == Phase::homing ? step_homing(e) : step_motion(e);
     if (!out.new_state && active_ && active_->homing) out.progress = throttled_progress(e);
@@ -454,8 +477,8 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
         ++counters_.completed;
         const double elapsed = e.legs.time - a.command_time;
         return finish(drive_.positions_known() ? DevState::ON : DevState::STANDBY,
-                      fmt::format("{} in {:.3f} s ({} corrections)", a.homing ? "homed: at the home pose" : "move complete",
-                                  elapsed, a.corrections),
+                      fmt::format("{} in {} ({} corrections)", a.homing ? "homed: at the home pose" : "move complete",
+                                  duration_text(elapsed), a.corrections),
                       false);
       }
       if (a.corrections >= options_.max_correction_tries)

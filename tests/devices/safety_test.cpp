@@ -245,6 +245,23 @@ TEST(SmallOnes, ReadingsCarryNoFloatNoise) {
   EXPECT_LE(x.dump().size(), 8u) << "x at home reads " << x.dump();
 }
 
+TEST(SmallOnes, DurationsSayWallClockWhenTheControllerClockRunsFaster) {
+  SimDevice fast(20.0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // long enough to see the clock's rate
+  auto r = fast.device->command("MoveTo", Json{{"z", 0.5}});
+  ASSERT_TRUE(r.ok());
+  EXPECT_NE(r.value()["message"].get<std::string>().find("wall-clock at x20"), std::string::npos)
+      << r.value()["message"];
+  ASSERT_EQ(fast.wait_idle(), DevState::ON);
+  EXPECT_NE(fast.device->status().find("wall-clock at x20"), std::string::npos) << fast.device->status();
+  SimDevice real_time(1.0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  auto slow = real_time.device->command("MoveTo", Json{{"z", 0.01}});
+  ASSERT_TRUE(slow.ok());
+  EXPECT_EQ(slow.value()["message"].get<std::string>().find("wall-clock"), std::string::npos) << slow.value()["message"];
+  real_time.wait_idle();
+}
+
 TEST(SmallOnes, LimitSwitchesReadInWords) {
   SimDevice sim(20.0);
   EXPECT_EQ(sim.device->read("limit_switches").value().value, Json(std::vector<std::string>(6, "none")));

@@ -137,6 +137,12 @@ class MoveSupervisor {
   // The status text of the homing sequence now: step, per-leg progress, time left.
   std::string homing_progress(const Estimate& e) const;
   std::optional<std::string> throttled_progress(const Estimate& e);
+  // Follows how fast the drive's clock runs against the wall clock: an emulator at a
+  // time scale (galil-sim --time-scale 20) runs its controller clock 20 times faster.
+  void note_clock(const Estimate& e);
+  // "4.820 s", or "4.820 s of controller time (0.241 s wall-clock at x20)" when the
+  // drive's clock does not run at wall-clock speed.
+  std::string duration_text(double drive_seconds) const;
   void note_directions(const LegVector& travel);  // the backlash state after a motor travel (mm)
   void note_plan(const motion::MovePlan& plan);   // ... after a planned move
 
@@ -153,6 +159,8 @@ class MoveSupervisor {
   config::Thresholds dynamic_;
   SupervisorCounters counters_;
   Json last_move_ = Json::object();
+  double clock_rate_ = std::numeric_limits<double>::quiet_NaN();  // drive s per wall-clock s
+  double clock_drive_ = 0, clock_wall_ = 0;                         // s, the last pair sampled
 };
 
 }  // namespace hexapod::dev
