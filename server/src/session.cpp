@@ -44,12 +44,13 @@ Request request_in_form(Form form) {
 }
 
 // What a connection in a reserved slot may still do: stop (commands whose
-// CommandInfo says `stops`, checked by the caller), see the state, log in to get
-// the role that stops, and leave.
+// CommandInfo says `stops`, checked by the caller), see the state, pick the device
+// to stop, log in to get the role that stops, and leave.
 bool served_in_reserved_slot(Op op) {
   switch (op) {
     case Op::State:
     case Op::Status:
+    case Op::Select:
     case Op::Ping:
     case Op::Help:
     case Op::Login:

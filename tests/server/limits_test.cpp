@@ -149,6 +149,7 @@ TEST(Limits, AConnectionOverItsAddressCapIsServedStopAndStateOnly) {
   EXPECT_EQ(third.text("stop"), "OK");
   EXPECT_EQ(third.text("abort"), "OK");
   EXPECT_EQ(third.text("state"), "ON");
+  EXPECT_EQ(third.text("device sim/hexapod/m3"), "device sim/hexapod/m3");  // which device to stop
   const Json status = third.request(R"({"id":4,"op":"status"})");
   EXPECT_EQ(status["ok"], true) << status.dump();
   const auto commands = f.device().commands();
