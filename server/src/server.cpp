@@ -95,12 +95,13 @@ struct Server::Impl {
       const auto held = per_address.find(address);
       const std::size_t of_address = held == per_address.end() ? 0 : held->second;
       if (of_address >= options.max_sessions_per_address) {
-        limit = fmt::format("{} already has {} connections open, the most one address may hold "
+        limit = fmt::format("{} already has {} connection{} open, the most one address may hold "
                             "(max_sessions_per_address = {})",
-                            address, of_address, options.max_sessions_per_address);
+                            address, of_address, of_address == 1 ? "" : "s", options.max_sessions_per_address);
       } else if (sessions.size() - reserved_ids.size() >= options.max_sessions) {
-        limit = fmt::format("the server has {} connections open, its maximum (max_sessions = {})",
-                            sessions.size() - reserved_ids.size(), options.max_sessions);
+        const std::size_t open = sessions.size() - reserved_ids.size();
+        limit = fmt::format("the server has {} connection{} open, its maximum (max_sessions = {})", open,
+                            open == 1 ? "" : "s", options.max_sessions);
       }
       if (limit.empty() || options.reserved_sessions > 0) {
         if (!limit.empty() && reserved_ids.size() >= options.reserved_sessions) evicted = make_room_in_reserve(address);

@@ -8,6 +8,9 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <fstream>
+#include <iterator>
+
 #include "daemon_fixture.hpp"
 
 namespace hexapod::test {
@@ -67,6 +70,38 @@ TEST(StopAlwaysServed, ThreeHundredIdleConnectionsFromOneAddressDoNotHoldBackASt
   const json status = ask(c, {{"id", 4}, {"op", "status"}});
   EXPECT_THAT(status.value("status", ""), HasSubstr("stop")) << status.dump();
   for (const int fd : idle) ::close(fd);
+}
+
+TEST(StopAlwaysServed, TheLimitsComeFromTheServerSection) {
+  const std::string dir = scratch_dir("limits_config");
+  std::ifstream in(source_path("config/hexapodd.json"));
+  json config = json::parse(in);
+  config["devices"][0]["hexapod"] = source_path("config/m3.json");
+  config["server"]["max_sessions_per_address"] = 1;
+  config["server"]["reserved_sessions"] = 0;
+  std::ofstream(dir + "/hexapodd.json") << config.dump(2);
+  Daemon daemon("limits_config_daemon", {"--config", dir + "/hexapodd.json"});
+  ASSERT_GT(daemon.port, 0);
+  const int first = connect_from("127.0.0.2", daemon.port);
+  const int second = connect_from("127.0.0.2", daemon.port);
+  ASSERT_GE(first, 0);
+  ASSERT_GE(second, 0);
+  char line[512] = {};
+  const ssize_t n = ::recv(second, line, sizeof line - 1, 0);  // the refusal, then the close
+  EXPECT_THAT(std::string(line, n > 0 ? static_cast<std::size_t>(n) : 0),
+              StartsWith("ERROR NOT_ALLOWED: 127.0.0.2 already has 1 connection open, the most one address may hold "
+                         "(max_sessions_per_address = 1); try again later"));
+  ::close(first);
+  ::close(second);
+
+  config["server"]["max_sessions_per_address"] = 0;
+  std::ofstream(dir + "/bad.json") << config.dump(2);
+  ChildProcess bad(hexapodd_path(), {"--config", dir + "/bad.json", "--port", "0", "--state-dir", dir},
+                   dir + "/bad.log");
+  EXPECT_EQ(bad.wait(std::chrono::milliseconds(10000)), 2);
+  std::ifstream log(dir + "/bad.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(text, HasSubstr("server.max_sessions_per_address"));
 }
 
 TEST(StopAlwaysServed, WaitAnswersWhenTheMoveEnds) {
