@@ -46,18 +46,29 @@ enable_testing()
 include(cmake/HexapodTesting.cmake)
 
 # Libraries depend downward only: kinematics <- config <- motion <- devices <- server;
-# sim and protocol sit beside them. A folder is built once it has a CMakeLists.txt.
+# sim and protocol sit beside them (docs/architecture.md). Every module is part of the
+# build: a missing one is an error here, not a library that silently goes unbuilt.
 foreach(module kinematics config motion sim protocol devices server clients tools)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
-    add_subdirectory(${module})
-  endif()
+  add_subdirectory(${module})
 endforeach()
 
+# The device model (devices/include/hexapod/devices/device.hpp, error.hpp, registry.hpp
+# and devices/src/device.cpp): the plain types a request or a reply carries (Json, Error,
+# Result, Quality, AttributeInfo...) without the drives, the motion planner or the
+# simulator. The protocol library needs only these, so the console, which links the
+# protocol, links no motion, sim or Galil code.
+# device.cpp is compiled here, not in hexapod_devices, which links this library instead.
+# (Until devices/CMakeLists.txt lists device.cpp no more, it is taken out of its sources
+# here: one definition of each function in any program that links both.)
+add_library(hexapod_device_model devices/src/device.cpp)
+target_include_directories(hexapod_device_model PUBLIC devices/include)
+target_link_libraries(hexapod_device_model PUBLIC nlohmann_json::nlohmann_json)
+set_source_files_properties(devices/src/device.cpp DIRECTORY devices PROPERTIES HEADER_FILE_ONLY ON)
+target_link_libraries(hexapod_devices PUBLIC hexapod_device_model)
+
 # The daemon's main sits beside the server library it wires to the devices.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/hexapodd/CMakeLists.txt AND TARGET hexapod_server)
-  # Its build files live apart: build/server/hexapodd is the executable.
-  add_subdirectory(server/hexapodd ${PROJECT_BINARY_DIR}/hexapodd-build)
-endif()
+# Its build files live apart: build/server/hexapodd is the executable.
+add_subdirectory(server/hexapodd ${PROJECT_BINARY_DIR}/hexapodd-build)
 
 add_subdirectory(tests)
 if(HEXAPOD_BUILD_BENCH AND NOT HEXAPOD_SANITIZE)

@@ -1,9 +1,5 @@
 # The clients of hexapodd: the console (people), the scan client (scans from the
 # command line or a JSON file) and, in python/, a pure-Python client package.
-if(NOT TARGET hexapod_protocol)
-  include(${PROJECT_SOURCE_DIR}/protocol/codec.cmake)
-endif()
-
 # What the programs share: the JSON-lines connection, the console's bridge to the
 # daemon's text console, scan definitions and data files.
 add_library(hexapod_clients

@@ -50,12 +50,16 @@ add_library(fuzz_config STATIC ${CONFIG_SOURCES})
 target_include_directories(fuzz_config PUBLIC ${HEXAPOD_ROOT}/config/include)
 target_link_libraries(fuzz_config PUBLIC fuzz_kinematics nlohmann_json::nlohmann_json)
 
-# protocol/ needs the device interface's headers and its to_string(Quality), which
-# lives in devices/src/device.cpp; the rest of devices/ (drives, motion) is not needed.
+# The device model (what requests and replies carry), as hexapod_device_model in the
+# main build: protocol/ needs it, not the rest of devices/ (drives, motion).
+add_library(fuzz_device_model STATIC ${HEXAPOD_ROOT}/devices/src/device.cpp)
+target_include_directories(fuzz_device_model PUBLIC ${HEXAPOD_ROOT}/devices/include)
+target_link_libraries(fuzz_device_model PUBLIC nlohmann_json::nlohmann_json)
+
 file(GLOB PROTOCOL_SOURCES CONFIGURE_DEPENDS ${HEXAPOD_ROOT}/protocol/src/*.cpp)
-add_library(fuzz_protocol STATIC ${PROTOCOL_SOURCES} ${HEXAPOD_ROOT}/devices/src/device.cpp)
-target_include_directories(fuzz_protocol PUBLIC ${HEXAPOD_ROOT}/protocol/include ${HEXAPOD_ROOT}/devices/include)
-target_link_libraries(fuzz_protocol PUBLIC nlohmann_json::nlohmann_json ${HEXAPOD_FUZZ_FMT})
+add_library(fuzz_protocol STATIC ${PROTOCOL_SOURCES})
+target_include_directories(fuzz_protocol PUBLIC ${HEXAPOD_ROOT}/protocol/include)
+target_link_libraries(fuzz_protocol PUBLIC fuzz_device_model nlohmann_json::nlohmann_json ${HEXAPOD_FUZZ_FMT})
 
 # The emulator without its TCP server and its main.
 file(GLOB SIM_SOURCES CONFIGURE_DEPENDS ${HEXAPOD_ROOT}/sim/src/*.cpp)

@@ -4,4 +4,4 @@ add_library(hexapod_protocol
   ${CMAKE_CURRENT_LIST_DIR}/src/json_codec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/text_console.cpp)
 target_include_directories(hexapod_protocol PUBLIC ${CMAKE_CURRENT_LIST_DIR}/include)
-target_link_libraries(hexapod_protocol PUBLIC hexapod_devices nlohmann_json::nlohmann_json PRIVATE fmt::fmt)
+target_link_libraries(hexapod_protocol PUBLIC hexapod_device_model nlohmann_json::nlohmann_json PRIVATE fmt::fmt)
