@@ -1,6 +1,14 @@
-# The stepper plant, the DMC-4080 controller model, its command interpreter and the
-# galil-sim TCP server (with its control port).
-add_library(hexapod_sim src/plant.cpp src/controller.cpp src/pacing.cpp src/galil_emulator.cpp)
+# The stepper plant, the DMC-4080 controller model (with its cam table and PVT buffers),
+# its command interpreter (with its expressions) and the galil-sim TCP server (with its
+# control port).
+add_library(hexapod_sim
+  src/plant.cpp
+  src/cam_memory.cpp
+  src/pvt_buffer.cpp
+  src/controller.cpp
+  src/pacing.cpp
+  src/galil_expression.cpp
+  src/galil_emulator.cpp)
 target_include_directories(hexapod_sim PUBLIC include)
 target_link_libraries(hexapod_sim PUBLIC hexapod_config hexapod_kinematics hexapod_protocol_galil PRIVATE fmt::fmt)
 

@@ -305,42 +305,23 @@ void Controller::update_pvt(int axis) {
     if (m.mode == MotionMode::position) m.mode = MotionMode::pvt;
     return;
   }
-  if (m.pvt_next >= m.pvt_buffer.size()) {
-    finish_pvt(axis, m.pvt_end_marked ? StopCode::pvt_done : StopCode::pvt_buffer_empty);
-    return;
+  const PvtBuffer::Sample sample = m.pvt.step();
+  if (sample.moved) {
+    m.reference = sample.position;
+    m.velocity = sample.velocity;
   }
-  const PvtSegment& seg = m.pvt_buffer[m.pvt_next];
-  ++m.pvt_sample;
-  const double duration = seg.samples * kDt;
-  const double t = m.pvt_sample * kDt;
-  const double v0 = m.pvt_start_velocity;
-  const double v1 = static_cast<double>(seg.end_velocity);
-  const double dp = static_cast<double>(seg.distance);
-  // The cubic with p(0) = 0, p(T) = dp, p'(0) = v0, p'(T) = v1.
-  const double c2 = (3.0 * dp - (2.0 * v0 + v1) * duration) / (duration * duration);
-  const double c3 = (-2.0 * dp + (v0 + v1) * duration) / (duration * duration * duration);
-  if (m.pvt_sample >= seg.samples) {
-    m.reference = m.pvt_start_position + dp;
-    m.velocity = v1;
-    m.pvt_start_position = m.reference;
-    m.pvt_start_velocity = v1;
-    m.pvt_sample = 0;
-    ++m.pvt_next;
-    ++m.pvt_executed;
-    if (m.pvt_next >= m.pvt_buffer.size() && m.pvt_end_marked) finish_pvt(axis, StopCode::pvt_done);
-    return;
+  if (sample.outcome == PvtBuffer::Sample::Outcome::done) {
+    finish_pvt(axis, StopCode::pvt_done);
+  } else if (sample.outcome == PvtBuffer::Sample::Outcome::buffer_empty) {
+    finish_pvt(axis, StopCode::pvt_buffer_empty);
   }
-  m.reference = m.pvt_start_position + v0 * t + c2 * t * t + c3 * t * t * t;
-  m.velocity = v0 + 2.0 * c2 * t + 3.0 * c3 * t * t;
 }
 
 void Controller::finish_pvt(int axis, StopCode code) {
   AxisModel& m = axes_[idx(axis)];
   finish(axis, code);
   // The move is consumed: the next PV segments start a new one (_BT keeps its count).
-  m.pvt_buffer.clear();
-  m.pvt_next = 0;
-  m.pvt_end_marked = false;
+  m.pvt.clear();
 }
 
 void Controller::define_zero_here(int axis, double reference_zero, std::int64_t encoder_zero) {
@@ -666,7 +647,7 @@ bool Controller::cam_running() const {
 }
 
 Status Controller::cam_set_master(int axis) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   if (cam_running()) return fail(GalilError::ecam_running);
   cam_.master = axis;
@@ -674,7 +655,7 @@ Status Controller::cam_set_master(int axis) {
 }
 
 Status Controller::cam_set_cycle(int axis, std::int64_t value) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   if (cam_running()) return fail(GalilError::ecam_running);
   const bool is_master = cam_.master && *cam_.master == axis;
@@ -682,26 +663,26 @@ Status Controller::cam_set_cycle(int axis, std::int64_t value) {
     if (value < 0) return fail(GalilError::number_out_of_range);
     if (cam_.interval > 0 && value > 256 * cam_.interval) return fail(GalilError::ecam_modulus_too_large);
   }
-  cam_.em[idx(axis)] = value;
+  cam_.cycle[idx(axis)] = value;
   return kOk;
 }
 
 Status Controller::cam_set_interval(std::int64_t interval, std::int64_t start) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (cam_running()) return fail(GalilError::ecam_running);
   if (interval < 1 || interval > 32767) return fail(GalilError::number_out_of_range);
-  if (cam_.master && cam_.em[idx(*cam_.master)] > 256 * interval) return fail(GalilError::ecam_modulus_too_large);
+  if (cam_.master && cam_.cycle[idx(*cam_.master)] > 256 * interval) return fail(GalilError::ecam_modulus_too_large);
   cam_.interval = interval;
   cam_.start = start;
   return kOk;
 }
 
 Status Controller::cam_set_point(int index, int axis, std::int64_t steps) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (cam_running()) return fail(GalilError::ecam_running);
   if (index < 0 || index > 256) return fail(GalilError::ecam_bad_table_index);
   if (axis < 0 || axis >= kRealAxes) return fail(GalilError::unrecognized_command);
-  cam_.table[static_cast<std::size_t>(index)][idx(axis)] = steps;
+  cam_.set_point(index, axis, steps);
   return kOk;
 }
 
@@ -712,22 +693,22 @@ Status Controller::cam_set_counter(int index) {
 }
 
 Status Controller::cam_append_point(const std::array<std::optional<std::int64_t>, kRealAxes>& steps) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (cam_running()) return fail(GalilError::ecam_running);
   if (cam_.counter < 0 || cam_.counter > 256) return fail(GalilError::ecam_bad_table_index);
   for (int a = 0; a < kRealAxes; ++a) {
-    if (steps[idx(a)]) cam_.table[static_cast<std::size_t>(cam_.counter)][idx(a)] = *steps[idx(a)];
+    if (steps[idx(a)]) cam_.set_point(cam_.counter, a, *steps[idx(a)]);
   }
   ++cam_.counter;
   return kOk;
 }
 
 Status Controller::cam_widen(int segment, std::int64_t width) {
-  cam_.shape_known = false;
+  cam_.shape_changed();
   if (cam_running()) return fail(GalilError::ecam_running);
   if (segment < 0 || segment > 255) return fail(GalilError::ecam_bad_table_index);
   if (width < 1 || width > 256 * 32767) return fail(GalilError::number_out_of_range);
-  cam_.widths[static_cast<std::size_t>(segment)] = width;
+  cam_.widen(segment, width);
   return kOk;
 }
 
@@ -738,11 +719,11 @@ Status Controller::cam_enable(bool enabled) {
     return kOk;
   }
   if (!cam_.master) return fail(GalilError::ecam_no_master);
-  if (cam_.interval > 0 && cam_.em[idx(*cam_.master)] > 256 * cam_.interval) {
+  if (cam_.interval > 0 && cam_.cycle[idx(*cam_.master)] > 256 * cam_.interval) {
     return fail(GalilError::ecam_modulus_too_large);
   }
   if (cam_.interval == 0) cam_.interval = 1;
-  cam_.shape_known = false;
+  cam_.shape_changed();
   cam_.enabled = true;
   return kOk;
 }
@@ -786,17 +767,17 @@ Status Controller::load_cam(const CamTable& table) {
   if (table.master_cycle < 0) return fail(GalilError::number_out_of_range);
   if (table.master_cycle > 256 * table.interval) return fail(GalilError::ecam_modulus_too_large);
   if (has_axis(table.slaves, table.master)) return fail(GalilError::number_out_of_range);
-  cam_ = CamState{};
+  cam_ = CamMemory{};
   cam_.master = table.master;
-  cam_.em[idx(table.master)] = table.master_cycle;
+  cam_.cycle[idx(table.master)] = table.master_cycle;
   for (int a = 0; a < kRealAxes; ++a) {
-    if (a != table.master) cam_.em[idx(a)] = table.slave_change_per_cycle[idx(a)];
+    if (a != table.master) cam_.cycle[idx(a)] = table.slave_change_per_cycle[idx(a)];
   }
   cam_.interval = table.interval;
   cam_.start = table.start;
   for (std::size_t i = 0; i < table.points.size(); ++i) {
     for (int a = 0; a < kRealAxes; ++a) {
-      if (has_axis(table.slaves, a)) cam_.table[i][idx(a)] = table.points[i][idx(a)];
+      if (has_axis(table.slaves, a)) cam_.set_point(static_cast<int>(i), a, table.points[i][idx(a)]);
     }
   }
   cam_.counter = static_cast<int>(table.points.size());
@@ -804,85 +785,13 @@ Status Controller::load_cam(const CamTable& table) {
   return kOk;
 }
 
-int Controller::cam_last_index() const {
-  if (cam_.shape_known) return cam_.last_index;
-  cam_.uniform = std::all_of(cam_.widths.begin(), cam_.widths.end(), [](std::int64_t w) { return w == 0; });
-  const std::int64_t cycle = cam_.master ? cam_.em[idx(*cam_.master)] : 0;
-  int last = 0;
-  if (cycle > 0) {
-    // The table covers one master cycle.
-    std::int64_t covered = 0;
-    while (covered < cycle && last < 256) {
-      const std::int64_t width = cam_.widths[static_cast<std::size_t>(last)];
-      covered += width > 0 ? width : std::max<std::int64_t>(cam_.interval, 1);
-      ++last;
-    }
-  } else {
-    for (int i = 0; i <= 256; ++i) {
-      for (const auto& entry : cam_.table[static_cast<std::size_t>(i)]) {
-        if (entry) last = i;
-      }
-    }
-  }
-  cam_.last_index = last;
-  cam_.shape_known = true;
-  return last;
-}
-
-double Controller::cam_point_master(int index) const {
-  (void)cam_last_index();  // refreshes `uniform`
-  if (cam_.uniform) return static_cast<double>(cam_.start) + static_cast<double>(index) * static_cast<double>(cam_.interval);
-  double position = static_cast<double>(cam_.start);
-  for (int i = 0; i < index && i < 256; ++i) {
-    const std::int64_t width = cam_.widths[static_cast<std::size_t>(i)];
-    position += static_cast<double>(width > 0 ? width : cam_.interval);
-  }
-  return position;
-}
-
-double Controller::cam_slave_target(int axis, double master) const {
-  if (axis < 0 || axis >= kRealAxes || cam_.interval <= 0) return 0.0;
-  const std::int64_t cycle = cam_.master ? cam_.em[idx(*cam_.master)] : 0;
-  double cycles = 0.0;
-  double phase = master;
-  if (cycle > 0) {
-    cycles = std::floor(master / static_cast<double>(cycle));
-    phase = master - cycles * static_cast<double>(cycle);
-  }
-  const auto value = [&](int i) {
-    const auto& entry = cam_.table[static_cast<std::size_t>(i)][idx(axis)];
-    return entry ? static_cast<double>(*entry) : 0.0;
-  };
-  const int last = cam_last_index();
-  double slave = 0.0;
-  if (phase <= cam_point_master(0)) {
-    slave = value(0);
-  } else if (phase >= cam_point_master(last)) {
-    slave = value(last);
-  } else {
-    // Uniform segments need no search; widened ones are walked.
-    int segment = 0;
-    if (cam_.uniform) {
-      segment = std::clamp(static_cast<int>(std::floor((phase - static_cast<double>(cam_.start)) /
-                                                        static_cast<double>(cam_.interval))),
-                           0, last - 1);
-    } else {
-      while (segment < last - 1 && cam_point_master(segment + 1) <= phase) ++segment;
-    }
-    const double x0 = cam_point_master(segment);
-    const double x1 = cam_point_master(segment + 1);
-    const double fraction = (phase - x0) / (x1 - x0);
-    slave = value(segment) + (value(segment + 1) - value(segment)) * fraction;
-  }
-  return slave + cycles * static_cast<double>(cam_.em[idx(axis)]);
-}
+double Controller::cam_slave_target(int axis, double master) const { return cam_.slave_target(axis, master); }
 
 std::optional<std::int64_t> Controller::cam_point(int index, int axis) const {
-  if (index < 0 || index > 256 || axis < 0 || axis >= kRealAxes) return std::nullopt;
-  return cam_.table[static_cast<std::size_t>(index)][idx(axis)];
+  return cam_.point(index, axis);
 }
 
-std::int64_t Controller::cam_cycle(int axis) const { return valid_axis(axis) ? cam_.em[idx(axis)] : 0; }
+std::int64_t Controller::cam_cycle(int axis) const { return valid_axis(axis) ? cam_.cycle[idx(axis)] : 0; }
 
 std::int64_t Controller::relative_distance(int axis) const {
   return valid_axis(axis) ? axes_[idx(axis)].relative_distance : 0;
@@ -896,16 +805,15 @@ Status Controller::pvt_add(int axis, const PvtSegment& segment) {
     return fail(GalilError::number_out_of_range);
   }
   AxisModel& m = axes_[idx(axis)];
-  if (m.pvt_end_marked) return fail(GalilError::not_valid_while_running);
-  const std::size_t buffered = m.pvt_buffer.size() - m.pvt_next;
-  if (buffered >= static_cast<std::size_t>(assumed::kPvtBufferSegments)) return fail(GalilError::number_out_of_range);
-  m.pvt_buffer.push_back(segment);
+  if (m.pvt.end_marked()) return fail(GalilError::not_valid_while_running);
+  if (m.pvt.buffered() >= assumed::kPvtBufferSegments) return fail(GalilError::number_out_of_range);
+  m.pvt.add(segment);
   return kOk;
 }
 
 Status Controller::pvt_end(int axis) {
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
-  axes_[idx(axis)].pvt_end_marked = true;
+  axes_[idx(axis)].pvt.mark_end();
   return kOk;
 }
 
@@ -913,9 +821,7 @@ Status Controller::pvt_clear(int axis) {
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   AxisModel& m = axes_[idx(axis)];
   if (m.mode == MotionMode::pvt) return fail(GalilError::not_valid_while_running);
-  m.pvt_buffer.clear();
-  m.pvt_next = 0;
-  m.pvt_end_marked = false;
+  m.pvt.clear();
   return kOk;
 }
 
@@ -930,13 +836,7 @@ Status Controller::pvt_begin(AxisMask axes) {
   for (int a = 0; a < kControllerAxes; ++a) {
     if (!has_axis(axes, a)) continue;
     AxisModel& m = axes_[idx(a)];
-    // Segments already executed by an earlier BT are gone from the buffer.
-    m.pvt_buffer.erase(m.pvt_buffer.begin(), m.pvt_buffer.begin() + static_cast<std::ptrdiff_t>(m.pvt_next));
-    m.pvt_next = 0;
-    m.pvt_executed = 0;
-    m.pvt_sample = 0;
-    m.pvt_start_position = std::round(m.reference);
-    m.pvt_start_velocity = 0.0;
+    m.pvt.begin(std::round(m.reference));
     m.mode = MotionMode::pvt;
     m.stopping = false;
     m.stop_code = StopCode::pvt_running;
@@ -945,7 +845,7 @@ Status Controller::pvt_begin(AxisMask axes) {
 }
 
 std::int64_t Controller::pvt_segments_executed(int axis) const {
-  return valid_axis(axis) ? axes_[idx(axis)].pvt_executed : 0;
+  return valid_axis(axis) ? axes_[idx(axis)].pvt.executed() : 0;
 }
 
 // ---- Readback -------------------------------------------------------------------
@@ -969,8 +869,8 @@ AxisStatus Controller::axis(int axis) const {
   out.reverse_limit_active = reverse_limit_active(axis);
   out.home_input = !home_input_active(axis);
   out.cam_engaged = m.cam_engaged;
-  out.pvt_segments_executed = m.pvt_executed;
-  out.pvt_segments_buffered = static_cast<int>(m.pvt_buffer.size() - m.pvt_next);
+  out.pvt_segments_executed = m.pvt.executed();
+  out.pvt_segments_buffered = m.pvt.buffered();
 
   std::uint16_t word = 0;
   if (out.moving) word |= st::move_in_progress;

@@ -4,13 +4,14 @@
 
 #include <algorithm>
 #include <cctype>
-#include <charconv>
 #include <cmath>
 #include <functional>
 
 #include "hexapod/protocol/galil_record.hpp"
 #include "hexapod/protocol/galil_reply.hpp"
 #include "hexapod/sim/galil_assumptions.hpp"
+#include "hexapod/sim/galil_expression.hpp"
+#include "hexapod/sim/galil_mnemonics.hpp"
 
 namespace hexapod::sim {
 namespace {
@@ -234,132 +235,10 @@ std::optional<double> GalilEmulator::operand(std::string_view name) const {
 }
 
 GalilEmulator::Value GalilEmulator::evaluate(std::string_view text) const {
-  // The DMC evaluates left to right with no precedence; parentheses group.
-  struct Parser {
-    const GalilEmulator& emulator;
-    std::string_view s;
-    std::size_t i = 0;
-    bool ok = true;
-
-    void spaces() {
-      while (i < s.size() && s[i] == ' ') ++i;
-    }
-    double primary() {
-      spaces();
-      if (i >= s.size()) {
-        ok = false;
-        return 0;
-      }
-      const char c = s[i];
-      if (c == '(') {
-        ++i;
-        const double v = chain();
-        spaces();
-        if (i >= s.size() || s[i] != ')') ok = false;
-        ++i;
-        return v;
-      }
-      if (c == '-') {
-        ++i;
-        return -primary();
-      }
-      if (c == '+') {
-        ++i;
-        return primary();
-      }
-      if (std::isdigit(static_cast<unsigned char>(c)) || c == '.') {
-        std::size_t end = i;
-        while (end < s.size() && (std::isdigit(static_cast<unsigned char>(s[end])) || s[end] == '.')) ++end;
-        double v = 0;
-        const auto [ptr, ec] = std::from_chars(s.data() + i, s.data() + end, v);
-        if (ec != std::errc() || ptr != s.data() + end) ok = false;
-        i = end;
-        return v;
-      }
-      if (c == '$') {  // hexadecimal
-        std::size_t end = i + 1;
-        while (end < s.size() && std::isxdigit(static_cast<unsigned char>(s[end]))) ++end;
-        long long v = 0;
-        const auto [ptr, ec] = std::from_chars(s.data() + i + 1, s.data() + end, v, 16);
-        if (ec != std::errc() || end == i + 1) ok = false;
-        (void)ptr;
-        i = end;
-        return static_cast<double>(v);
-      }
-      if (c == '_') {
-        std::size_t end = i + 1;
-        while (end < s.size() && is_upper(s[end]) && end - i < 4) ++end;
-        const auto value = emulator.operand(s.substr(i, end - i));
-        i = end;
-        if (!value) ok = false;
-        return value.value_or(0);
-      }
-      if (c == '@') {
-        std::size_t end = i + 1;
-        while (end < s.size() && is_upper(s[end])) ++end;
-        const std::string_view name = s.substr(i + 1, end - i - 1);
-        i = end;
-        if (i >= s.size() || s[i] != '[') {
-          ok = false;
-          return 0;
-        }
-        ++i;
-        const double v = chain();
-        spaces();
-        if (i >= s.size() || s[i] != ']') ok = false;
-        ++i;
-        if (name == "ABS") return std::abs(v);
-        if (name == "INT") return std::trunc(v);
-        if (name == "FRAC") return v - std::trunc(v);
-        if (name == "RND") return std::round(v);
-        if (name == "SQR") return v >= 0 ? std::sqrt(v) : (ok = false, 0.0);
-        ok = false;
-        return 0;
-      }
-      if (is_alpha(c)) {
-        std::size_t end = i;
-        while (end < s.size() && is_alnum(s[end])) ++end;
-        const auto value = emulator.variable(std::string(s.substr(i, end - i)));
-        i = end;
-        if (!value) ok = false;
-        return value.value_or(0);
-      }
-      ok = false;
-      return 0;
-    }
-    double chain() {
-      double v = primary();
-      while (ok) {
-        spaces();
-        if (i >= s.size() || s[i] == ')' || s[i] == ']') break;
-        std::string_view op = s.substr(i, 1);
-        if (i + 1 < s.size() && (s.substr(i, 2) == "<=" || s.substr(i, 2) == ">=" || s.substr(i, 2) == "<>")) {
-          op = s.substr(i, 2);
-        }
-        i += op.size();
-        const double r = primary();
-        if (op == "+") v += r;
-        else if (op == "-") v -= r;
-        else if (op == "*") v *= r;
-        else if (op == "/") v = r != 0 ? v / r : (ok = false, 0.0);
-        else if (op == "<") v = v < r;
-        else if (op == ">") v = v > r;
-        else if (op == "=") v = v == r;
-        else if (op == "<=") v = v <= r;
-        else if (op == ">=") v = v >= r;
-        else if (op == "<>") v = v != r;
-        else if (op == "&") v = (v != 0) && (r != 0);
-        else if (op == "|") v = (v != 0) || (r != 0);
-        else ok = false;
-      }
-      return v;
-    }
-  };
-  Parser parser{*this, trim(text)};
-  if (parser.s.empty()) return Value{false, 0};
-  const double v = parser.chain();
-  if (!parser.ok || parser.i < parser.s.size() || !std::isfinite(v)) return Value{false, 0};
-  return Value{true, v};
+  const GalilExpressionNames names{[this](std::string_view name) { return operand(name); },
+                                   [this](const std::string& name) { return variable(name); }};
+  const std::optional<double> value = evaluate_galil_expression(text, names);
+  return value ? Value{true, *value} : Value{false, 0};
 }
 
 std::optional<double> GalilEmulator::variable(const std::string& name) const {
@@ -377,21 +256,16 @@ GalilEmulator::Reply GalilEmulator::execute_command(int handle, std::string_view
   if (command.size() >= 2 && is_upper(command[0]) && is_upper(command[1])) {
     const std::string_view name = command.substr(0, 2);
     const std::string_view args = command.substr(2);
-    static constexpr std::string_view kAxisSettings[] = {"SP", "AC", "DC", "SD", "JG", "HV", "KS", "YA", "YB",
-                                                         "YC", "MT", "LD", "OE", "ER", "PA", "PR", "DP", "DE"};
-    static constexpr std::string_view kAxisLists[] = {"BG", "ST", "SH", "MO", "HM", "FI", "FE", "BT",
-                                                      "TP", "TD", "TE", "TV", "TS", "SC", "RP"};
-    static constexpr std::string_view kEcam[] = {"EA", "EM", "EP", "ET", "EC", "EB", "EG", "EQ", "EW"};
-    if (std::find(std::begin(kAxisSettings), std::end(kAxisSettings), name) != std::end(kAxisSettings)) {
-      return run_axis_setting(name, args);
+    switch (galil_command_family(name)) {
+      case GalilCommandFamily::axis_setting: return run_axis_setting(name, args);
+      case GalilCommandFamily::axis_list:
+        if (name == "ST" && trim(args).empty()) {
+          for (Thread& t : threads_) t.running = false;  // ST alone also halts programs
+        }
+        return run_axis_list(name, args);
+      case GalilCommandFamily::ecam: return run_ecam(name, args);
+      case GalilCommandFamily::other: break;
     }
-    if (std::find(std::begin(kAxisLists), std::end(kAxisLists), name) != std::end(kAxisLists)) {
-      if (name == "ST" && trim(args).empty()) {
-        for (Thread& t : threads_) t.running = false;  // ST alone also halts programs
-      }
-      return run_axis_list(name, args);
-    }
-    if (std::find(std::begin(kEcam), std::end(kEcam), name) != std::end(kEcam)) return run_ecam(name, args);
 
     const std::string_view rest = trim(args);
     if (name == "MG") {

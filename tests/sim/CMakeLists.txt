@@ -2,6 +2,12 @@ hexapod_add_test(sim_tests
   SOURCES plant_test.cpp controller_test.cpp emulator_test.cpp
   LIBS hexapod_sim hexapod_config fmt::fmt)
 
+# The pure pieces of the controller and the interpreter, without the plant: the cam
+# table, the PVT buffer, expressions and the mnemonic table.
+hexapod_add_test(sim_parts_tests
+  SOURCES cam_memory_test.cpp pvt_buffer_test.cpp galil_expression_test.cpp galil_mnemonics_test.cpp
+  LIBS hexapod_sim)
+
 # The control port's commands, on the emulator without TCP.
 hexapod_add_test(galil_control_tests
   SOURCES galil_control_test.cpp

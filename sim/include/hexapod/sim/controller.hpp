@@ -1,9 +1,10 @@
 #pragma once
 // A model of the Galil DMC-4080 motion controller driving the stepper plant: axes
 // A-F drive legs 1-6, G and H exist without a leg, M and N are virtual axes (no
-// motor, no encoder) usable as an ECAM master.
+// motor, no encoder) usable as an ECAM master (axes.hpp). The cam table's maths is
+// cam_memory.hpp, the PVT buffer's pvt_buffer.hpp.
 //
-// This is the C++ face of the emulator: the DMC command interpreter (interpreter.hpp)
+// This is the C++ face of the emulator: the DMC command interpreter (galil_emulator.hpp)
 // and the daemon's in-process simulator drive both call it. Every method answers a
 // Status carrying the error code a DMC-4080 would report (`TC1`); nothing throws.
 //
@@ -21,33 +22,12 @@
 
 #include "hexapod/protocol/galil_errors.hpp"
 #include "hexapod/protocol/galil_record.hpp"
+#include "hexapod/sim/axes.hpp"
+#include "hexapod/sim/cam_memory.hpp"
 #include "hexapod/sim/plant.hpp"
+#include "hexapod/sim/pvt_buffer.hpp"
 
 namespace hexapod::sim {
-
-// ---- Axes --------------------------------------------------------------------
-
-inline constexpr int kControllerAxes = 10;  // A-H, M, N
-inline constexpr int kRealAxes = 8;         // A-H
-inline constexpr int kAxisA = 0, kAxisB = 1, kAxisC = 2, kAxisD = 3, kAxisE = 4, kAxisF = 5,
-                     kAxisG = 6, kAxisH = 7, kAxisM = 8, kAxisN = 9;
-
-// Axis index <-> letter: 0..7 = 'A'..'H', 8 = 'M', 9 = 'N'.
-char axis_letter(int axis);
-std::optional<int> axis_from_letter(char letter);
-inline constexpr bool is_virtual_axis(int axis) { return axis == kAxisM || axis == kAxisN; }
-// Axes A-F drive legs 1-6: leg index (0-5) of an axis, if it drives one.
-inline constexpr std::optional<int> leg_of_axis(int axis) {
-  return axis >= 0 && axis < kLegs ? std::optional<int>(axis) : std::nullopt;
-}
-
-// A set of axes, one bit per axis index.
-using AxisMask = std::uint16_t;
-inline constexpr AxisMask axis_bit(int axis) { return static_cast<AxisMask>(1u << axis); }
-inline constexpr AxisMask kLegAxes = 0x003F;      // A-F
-inline constexpr AxisMask kRealAxesMask = 0x00FF; // A-H
-inline constexpr AxisMask kAllAxes = 0x03FF;      // A-H, M, N
-inline constexpr bool has_axis(AxisMask mask, int axis) { return (mask & axis_bit(axis)) != 0; }
 
 // ---- Results -----------------------------------------------------------------
 
@@ -131,7 +111,7 @@ struct AxisSettings {
   double counts_per_step() const { return counts_per_rev / (microsteps * full_steps_per_rev); }
 };
 
-// ---- ECAM and PVT --------------------------------------------------------------
+// ---- ECAM --------------------------------------------------------------------
 
 // A whole cam, for load_cam(): what EA, EM, EP, ET and EB1 would set.
 struct CamTable {
@@ -142,14 +122,6 @@ struct CamTable {
   std::int64_t start = 0;                   // EP n: master position of table point 0
   AxisMask slaves = kLegAxes;               // which columns of `points` are written
   std::vector<std::array<std::int64_t, kRealAxes>> points;  // ET[i]: slave positions, steps (<= 257)
-};
-
-// One PV segment: the axis moves `distance` in `samples` servo samples, ending at
-// `end_velocity`, on the cubic that matches both end velocities.
-struct PvtSegment {
-  std::int64_t distance = 0;      // steps, relative
-  std::int64_t end_velocity = 0;  // steps/s
-  int samples = 0;                // duration, 1-2048 servo samples
 };
 
 // ---- Options --------------------------------------------------------------
@@ -288,29 +260,8 @@ class Controller {
     bool cam_engaged = false;
     std::optional<std::int64_t> engage_at;
     std::optional<std::int64_t> disengage_at;
-    // PVT
-    std::vector<PvtSegment> pvt_buffer;
-    std::size_t pvt_next = 0;
-    bool pvt_end_marked = false;
-    std::int64_t pvt_executed = 0;
-    int pvt_sample = 0;
-    double pvt_start_position = 0, pvt_start_velocity = 0;
+    PvtBuffer pvt{kSamplePeriod};
   };
-  struct CamState {
-    std::optional<int> master;
-    std::array<std::int64_t, kControllerAxes> em{};  // EM per axis: master modulus / slave change
-    std::int64_t interval = 0;  // 0 = EP not given
-    std::int64_t start = 0;
-    std::array<std::array<std::optional<std::int64_t>, kRealAxes>, 257> table{};
-    std::array<std::int64_t, 256> widths{};  // 0 = the EP interval
-    int counter = 0;
-    bool enabled = false;
-    // Derived from the table, recomputed after a change (every sample reads them).
-    mutable bool shape_known = false;
-    mutable int last_index = 0;
-    mutable bool uniform = true;
-  };
-
   static std::size_t idx(int axis) { return static_cast<std::size_t>(axis); }
   static bool valid_axis(int axis) { return axis >= 0 && axis < kControllerAxes; }
   bool emits_steps(int axis) const;
@@ -333,13 +284,11 @@ class Controller {
   void turn_off_on_error(int axis);
   int direction_of_next_motion(int axis) const;
   double master_position() const;
-  int cam_last_index() const;
-  double cam_point_master(int index) const;
 
   Plant plant_;
   ControllerOptions options_;
   std::array<AxisModel, kControllerAxes> axes_{};
-  CamState cam_;
+  CamMemory cam_;
   int limit_polarity_ = 1;
   std::int64_t samples_ = 0;
   double advance_remainder_ = 0.0;
