@@ -81,6 +81,19 @@ PoseDeviation linear_pose_error(const kin::Geometry& geometry, const StraightLin
 std::int64_t round_to_int(double value);
 int sign_of(double value, double dead_band);
 
+// A number for a message: six significant digits.
+std::string number(double v);
+
+// Galil's SP and AC rounded down to what the controller takes.
+inline std::int64_t floor_to(double value, std::int64_t resolution, std::int64_t minimum, std::int64_t maximum) {
+  if (!(value > 0)) return minimum;
+  const double steps = std::floor(value / double(resolution));
+  const double clamped = std::clamp(steps * double(resolution), double(minimum), double(maximum));
+  return std::int64_t(clamped);
+}
+
+inline constexpr int kGridIntervals = 256;        // path samples for scaling and the segment estimate
+
 inline constexpr int kLimitSamples = 512;         // time samples when checking leg limits
 inline constexpr double kLimitMargin = 1 - 1e-6;  // plan this close to the limits, no closer
 
@@ -136,5 +149,13 @@ struct PvtBuildResult {
 PvtBuildResult build_pvt_move(const kin::Geometry& geometry, const StraightLinePath& path, ProfileKind kind,
                               const SigmaLimits& sigma_limits, const LegLimits& limits, const Tolerance& tolerance,
                               const LegSteps& motor_base, MovePlan& plan);
+
+// ECAM (ecam_fit.cpp): fills plan.cam_moves, the tables with as few segments as meet
+// the tolerance and each stretch's master as fast as the legs' limits and the
+// controller's ranges allow, and the plan's duration, segments, deviations and
+// limiting leg. Anything else than ok comes with its reasons appended.
+PlanStatus build_ecam_move(const kin::Geometry& geometry, const StraightLinePath& path, const PathGrid& grid,
+                           const PlanRequest& request, const LegLimits& limits, const LegLimits& planned,
+                           const LegSteps& motor_base, MovePlan& plan, std::vector<Reason>& reasons);
 
 }  // namespace hexapod::motion::detail
