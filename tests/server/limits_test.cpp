@@ -191,6 +191,19 @@ TEST(Limits, StopIsServedWhenEverySlotIsTaken) {
   EXPECT_EQ(f.device().value("z"), Json(0.0));
 }
 
+TEST(Limits, AReservedSlotIsNotForStaying) {
+  server::ServerOptions options;
+  options.max_sessions = 1;
+  options.idle_timeout = 0.2;  // a reserved slot closes after 10 s idle, or this when shorter
+  ServerFixture f(options);
+  LineClient ordinary(f.port());
+  ASSERT_EQ(ordinary.text("ping"), "pong");
+  LineClient reserved(f.port());
+  ASSERT_EQ(reserved.text("state"), "ON");
+  EXPECT_EQ(reserved.read_line(5), "ERROR TIMEOUT: no input for 0.2 s in a reserved slot; closing the connection");
+  EXPECT_TRUE(reserved.wait_closed());
+}
+
 TEST(Limits, RepliesAreNeverDroppedWhenTheClientReadsLate) {
   server::ServerOptions options;
   options.max_queued_reply_bytes = 4096;
