@@ -244,9 +244,15 @@ PhaseResult run_phase(const LoadSettings& settings, bool with_hog) {
   result.with_hog = with_hog;
   result.seconds = settings.seconds;
   const std::string dir = scratch_dir(with_hog ? "load_bench_with_hog" : "load_bench_without_hog");
+  // The daemon of `make run`, but with room for every client of the bench on one
+  // address: all of them connect from 127.0.0.1, beyond the default cap of 64.
+  json config = json::parse(std::ifstream(HEXAPOD_SOURCE_DIR "/config/hexapodd.json"));
+  config["devices"][0]["hexapod"] = HEXAPOD_SOURCE_DIR "/config/m3.json";
+  config["server"]["max_sessions_per_address"] = 256;
+  const std::string config_file = dir + "/hexapodd.json";
+  std::ofstream(config_file) << config.dump(2) << "\n";
   ChildProcess daemon(HEXAPOD_BINARY_DIR "/server/hexapodd",
-                      {"--config", HEXAPOD_SOURCE_DIR "/config/hexapodd.json", "--port", "0", "--state-dir", dir,
-                       "--log-level", "warn"},
+                      {"--config", config_file, "--port", "0", "--state-dir", dir, "--log-level", "warn"},
                       dir + "/hexapodd.log");
   const auto port_found = listening_port(daemon, std::chrono::milliseconds(15000));
   if (!port_found) {

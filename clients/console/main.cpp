@@ -579,7 +579,6 @@ Outcome Console::execute(const std::string& raw_line) {
   if (verb == "help" || verb == "?") {
     std::cout << protocol::text_help() << "\n"
               << "console only:\n"
-                 "  wait [TIMEOUT_S]          wait until the device is no longer MOVING; fails on FAULT or ALARM\n"
                  "  sleep SECONDS             pause a script\n"
                  "  watch                     the pose, live, until a key is pressed (in scripts: until not MOVING)\n"
                  "  TAB completes commands and attribute names; history is kept between sessions\n"
