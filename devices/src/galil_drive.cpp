@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "hexapod/devices/stop_code.hpp"
 #include "hexapod/motion/controller_limits.hpp"
 #include "hexapod/protocol/galil_record.hpp"
 
@@ -16,16 +17,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr char kLetters[] = "ABCDEF";
 constexpr auto kMaxBackoff = std::chrono::milliseconds(5000);
-
-// A controller's text for a status message: controls and non-ASCII bytes as \xNN.
-std::string printable_reply(const std::string& text) {
-  std::string out;
-  for (unsigned char c : text.substr(0, 80)) {
-    if (c < 0x20 || c >= 0x7f) out += fmt::format("\\x{:02x}", c);
-    else out += static_cast<char>(c);
-  }
-  return text.size() > 80 ? out + "..." : out;
-}
 
 std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
 
@@ -44,38 +35,13 @@ std::string per_axis(const char* command, F value) {
   return s;
 }
 
-StopCode stop_code_of(std::uint8_t sc) {
-  switch (sc) {
-    case 0: return StopCode::running;
-    case 1: return StopCode::at_position;
-    case 2: return StopCode::forward_limit;
-    case 3: return StopCode::reverse_limit;
-    case 4: return StopCode::stopped;
-    case 7: return StopCode::aborted;
-    case 8: return StopCode::off_on_error;
-    case 9: return StopCode::find_edge_done;
-    case 10: return StopCode::homing_done;
-    default: return StopCode::stopped;
-  }
-}
-
 }  // namespace
 
-struct GalilDrive::Sequence {
-  enum class Stage { take_up, cam, pvt, stopping };
-  motion::MovePlan plan;
-  Stage stage = Stage::take_up;
-  std::size_t cam_index = 0;
-  bool cam_loaded = false;  // the table of cam_index is on the controller
-  std::array<std::size_t, 6> pvt_sent{};
-  // Controller time (s) of the first record after the plan, and the present stage,
-  // started: the plan's clock without the host's latency between stages.
-  double plan_started = -1;
-  double stage_started = -1;
-  double stage_plan_time = 0;  // plan time at which the present stage begins (s)
-};
-
-GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec) : config_(config), spec_(std::move(spec)) {}
+GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec)
+    : config_(config),
+      spec_(std::move(spec)),
+      port_([this](const std::string& line, std::string* reply) { return send(line, reply); }, [this] { return stamp(); }),
+      sequencer_(port_) {}
 
 GalilDrive::~GalilDrive() = default;
 
@@ -177,7 +143,7 @@ DriveResult GalilDrive::ensure_connected() {
   // from before the link dropped) is not ours to continue: stop it and end the cam.
   // The setup that follows is refused while an axis still decelerates (TC 7), so
   // wait, bounded, until every axis stands.
-  sequence_.reset();
+  sequencer_.end();
   if (auto s = stop_leftover_motion(); !s.ok()) {
     link_.close();
     lost_ = true;
@@ -258,7 +224,7 @@ DriveResult GalilDrive::activate() {
 DriveResult GalilDrive::deactivate() {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
-  sequence_.reset();
+  sequencer_.end();
   motors_on_ = false;
   return send(std::string("MO ") + galil_setup::kAxes);
 }
@@ -320,154 +286,13 @@ DriveResult GalilDrive::read(LegReadings& out) {
   if (auto s = ensure_connected(); !s.ok()) return s;
   if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
   if (auto s = read_record(out); !s.ok()) return s;
-  if (sequence_) {
-    Sequence& q = *sequence_;
-    if (q.plan_started < 0) q.plan_started = out.time;
-    if (q.stage_started < 0) q.stage_started = out.time;
-    out.plan_time = q.stage == Sequence::Stage::take_up ? out.time - q.plan_started
-                                                         : q.stage_plan_time + (out.time - q.stage_started);
-    if (auto s = step_sequence(out); !s.ok()) {
-      sequence_.reset();
+  if (sequencer_.running()) {
+    out.plan_time = sequencer_.plan_time(out.time);
+    if (auto s = sequencer_.step(out.time, out.any_moving()); !s.ok()) {
       (void)send("AB");
       return s;
     }
-    if (sequence_) out.moving.fill(true);  // between stages no axis runs for a moment
-  }
-  return drive_ok();
-}
-
-DriveResult GalilDrive::load_cam(const motion::CamMove& cam) {
-  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command
-  // descriptions), with EP ahead of the master's EM for TC 103.
-  if (auto s = send("EAM"); !s.ok()) return s;
-  // EM of the master may not exceed 256 x EP (TC 103), whichever of the two is set
-  // first: clear the previous cam's cycle, set the interval, then the new cycle.
-  if (auto s = send("EMM=0"); !s.ok()) return s;
-  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
-  // The master's cycle is the table's span and each slave's change per cycle its
-  // travel, so that a master at the end of its cycle leaves the slaves at the end of
-  // the table (a slave cycle of 0 would send them back to ET[0]).
-  if (auto s = send(fmt::format("EMM={}", cam.master.distance_counts)); !s.ok()) return s;
-  const auto& first = cam.motor_steps.front();
-  const auto& last = cam.motor_steps.back();
-  if (auto s = send(fmt::format("EM {},{},{},{},{},{}", last[0] - first[0], last[1] - first[1], last[2] - first[2],
-                                last[3] - first[3], last[4] - first[4], last[5] - first[5]));
-      !s.ok())
-    return s;
-  for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
-    const auto& p = cam.motor_steps[k];
-    if (auto s = send(fmt::format("ET[{}]={},{},{},{},{},{}", k, p[0], p[1], p[2], p[3], p[4], p[5])); !s.ok()) return s;
-  }
-  return send("EB1");
-}
-
-DriveResult GalilDrive::prepare_master(const motion::CamMove& cam) {
-  const auto& m = cam.master;
-  if (auto s = send("DPM=0"); !s.ok()) return s;
-  return send(fmt::format("SPM={};ACM={};DCM={};PAM={}", m.speed, m.acceleration, m.deceleration, m.distance_counts));
-}
-
-DriveResult GalilDrive::start_cam(const motion::CamMove& cam) {
-  // Everything else was sent beforehand: one line starts the cam, so the host's
-  // latency between the take-up and the cam is one round trip.
-  if (auto s = send("EG 0,0,0,0,0,0;BGM"); !s.ok()) return s;
-  if (sequence_) {
-    // The controller's clock right after the start: one round trip late at most.
-    sequence_->stage_started = stamp();
-    sequence_->stage_plan_time = cam.start_time_s;
-  }
-  return drive_ok();
-}
-
-DriveResult GalilDrive::top_up_pvt() {
-  Sequence& q = *sequence_;
-  std::string text;
-  if (auto s = send("MG _BTA,_BTB,_BTC,_BTD,_BTE,_BTF", &text); !s.ok()) return s;
-  const auto executed = protocol::parse_galil_numbers(text);
-  if (!executed || executed->size() != 6) return {DriveStatus::rejected, "MG _BT answered '" + printable_reply(text) + "'"};
-  for (int i = 0; i < 6; ++i) {
-    const auto& segments = q.plan.pvt.legs[static_cast<std::size_t>(i)];
-    auto& sent = q.pvt_sent[static_cast<std::size_t>(i)];
-    const auto done = static_cast<std::size_t>((*executed)[static_cast<std::size_t>(i)]);
-    while (sent < segments.size() && sent - std::min(sent, done) < static_cast<std::size_t>(motion::galil::kPvtMaxBuffered)) {
-      const auto& seg = segments[sent];
-      if (auto s = send(fmt::format("PV{}={},{},{}", kLetters[i], seg.delta_steps, seg.end_velocity_steps_s, seg.samples));
-          !s.ok())
-        return s;
-      ++sent;
-      if (sent == segments.size())
-        if (auto s = send(fmt::format("PV{}=0,0,0", kLetters[i])); !s.ok()) return s;
-    }
-  }
-  return drive_ok();
-}
-
-DriveResult GalilDrive::master_in_motion(bool& moving) {
-  std::string text;
-  if (auto s = send("MG _BGM", &text); !s.ok()) return s;
-  // Only 0 or 1 is an answer: anything else taken for "stopped" would end a cam move
-  // early on the strength of a garbled reply.
-  const auto v = protocol::parse_galil_numbers(text);
-  if (!v || v->size() != 1 || ((*v)[0] != 0 && (*v)[0] != 1))
-    return {DriveStatus::rejected, "MG _BGM answered '" + printable_reply(text) + "': expected 0 or 1"};
-  moving = (*v)[0] == 1;
-  return drive_ok();
-}
-
-DriveResult GalilDrive::step_sequence(const LegReadings& now) {
-  Sequence& q = *sequence_;
-  bool legs_moving = false;
-  for (bool m : now.moving) legs_moving = legs_moving || m;
-  switch (q.stage) {
-    case Sequence::Stage::take_up:
-      if (legs_moving) return drive_ok();
-      if (q.plan.mode == motion::ExecutionMode::pvt) {
-        q.stage = Sequence::Stage::pvt;
-        q.stage_plan_time = q.plan.pvt.start_time_s;
-        if (auto s = top_up_pvt(); !s.ok()) return s;
-        if (auto s = send("BT ABCDEF"); !s.ok()) return s;
-        q.stage_started = stamp();
-        return drive_ok();
-      }
-      q.stage = Sequence::Stage::cam;
-      return start_cam(q.plan.cam_moves[q.cam_index]);
-    case Sequence::Stage::cam: {
-      bool master_moving = false;
-      if (auto s = master_in_motion(master_moving); !s.ok()) return s;
-      if (master_moving) return drive_ok();
-      const std::int64_t end = q.plan.cam_moves[q.cam_index].master.distance_counts;
-      if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", end)); !s.ok()) return s;
-      if (auto s = send("EB0"); !s.ok()) return s;
-      if (++q.cam_index >= q.plan.cam_moves.size()) {
-        sequence_.reset();
-        return drive_ok();
-      }
-      if (auto s = load_cam(q.plan.cam_moves[q.cam_index]); !s.ok()) return s;
-      if (auto s = prepare_master(q.plan.cam_moves[q.cam_index]); !s.ok()) return s;
-      return start_cam(q.plan.cam_moves[q.cam_index]);
-    }
-    case Sequence::Stage::pvt:
-      if (!legs_moving) {
-        sequence_.reset();
-        return drive_ok();
-      }
-      return top_up_pvt();
-    case Sequence::Stage::stopping: {
-      bool master_moving = false;
-      if (auto s = master_in_motion(master_moving); !s.ok()) return s;
-      if (master_moving) return drive_ok();
-      std::string text;
-      // Engaged slaves read as moving until EQ: the master standing still is the end.
-      // EQ takes effect when the master reaches the given position: where it stands.
-      if (auto s = send("MG _TPM", &text); !s.ok()) return s;
-      const auto here = protocol::parse_galil_numbers(text);
-      if (!here || here->empty()) return {DriveStatus::rejected, "MG _TPM answered '" + printable_reply(text) + "'"};
-      const auto at = static_cast<std::int64_t>(std::llround((*here)[0]));
-      if (auto s = send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", at)); !s.ok()) return s;
-      (void)send("EB0");
-      sequence_.reset();
-      return drive_ok();
-    }
+    if (sequencer_.running()) out.moving.fill(true);  // between stages no axis runs for a moment
   }
   return drive_ok();
 }
@@ -475,59 +300,16 @@ DriveResult GalilDrive::step_sequence(const LegReadings& now) {
 DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
-  if (sequence_) return {DriveStatus::busy, "a move is in progress: stop it first"};
+  if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: stop it first"};
   if (plan.null_move()) return drive_ok();
-  auto q = std::make_unique<Sequence>();
-  q->plan = plan;
-  if (plan.mode == motion::ExecutionMode::ecam) {
-    if (auto s = load_cam(plan.cam_moves.front()); !s.ok()) return s;
-    if (auto s = prepare_master(plan.cam_moves.front()); !s.ok()) return s;
-  } else {
-    for (int i = 0; i < 6; ++i)
-      if (auto s = send(fmt::format("PV{}=0,0,-1", kLetters[i])); !s.ok()) return s;
-  }
-  const motion::TakeUp& t = plan.take_up;
-  std::array<bool, 6> take_up_axes{};
-  for (int i = 0; i < 6; ++i) {
-    const std::int64_t steps = t.steps[static_cast<std::size_t>(i)];
-    if (steps == 0) continue;
-    take_up_axes[static_cast<std::size_t>(i)] = true;
-    const char a = kLetters[i];
-    if (auto s = send(fmt::format("SP{0}={1};AC{0}={2};DC{0}={2};PR{0}={3}", a, t.speed_steps_s, t.acceleration_steps_s2, steps));
-        !s.ok())
-      return s;
-  }
-  sequence_ = std::move(q);
-  const std::string axes = axes_of(take_up_axes);
-  if (!axes.empty()) {
-    if (auto s = send("BG" + axes); !s.ok()) {
-      sequence_.reset();
-      return s;
-    }
-    sequence_->plan_started = stamp();
-    return drive_ok();
-  }
-  sequence_->plan_started = stamp();
-  // No take-up: start the move proper now.
-  Sequence& started = *sequence_;
-  DriveResult s = drive_ok();
-  if (plan.mode == motion::ExecutionMode::pvt) {
-    started.stage = Sequence::Stage::pvt;
-    s = top_up_pvt();
-    if (s.ok()) s = send("BT ABCDEF");
-  } else {
-    started.stage = Sequence::Stage::cam;
-    s = start_cam(plan.cam_moves.front());
-  }
-  if (!s.ok()) sequence_.reset();
-  return s;
+  return sequencer_.begin(plan);
 }
 
 DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
   LegReadings now;
   if (auto s = read(now); !s.ok()) return s;
   std::lock_guard lock(mutex_);
-  if (sequence_ || now.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  if (sequencer_.running() || now.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   std::array<bool, 6> axes{};
   for (int i = 0; i < 6; ++i) {
@@ -588,18 +370,12 @@ DriveResult GalilDrive::define_position(const LegVector& deltas) {
 DriveResult GalilDrive::stop() {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
-  if (sequence_ && sequence_->stage == Sequence::Stage::cam) {
-    // The slaves follow the master down its deceleration: the platform stays on the line.
-    sequence_->stage = Sequence::Stage::stopping;
-    return send("STM");
-  }
-  if (sequence_) sequence_->stage = Sequence::Stage::stopping;
-  return send("ST ABCDEFM");
+  return sequencer_.stop();
 }
 
 DriveResult GalilDrive::abort() {
   std::lock_guard lock(mutex_);
-  sequence_.reset();
+  sequencer_.end();
   if (auto s = ensure_connected(); !s.ok()) return s;
   const DriveResult r = send("AB");
   (void)send("EB0");

@@ -5,6 +5,9 @@
 
 #include <cmath>
 
+#include "hexapod/devices/sim_controller_port.hpp"
+#include "hexapod/devices/stop_code.hpp"
+
 namespace hexapod::dev {
 
 namespace {
@@ -12,36 +15,9 @@ namespace {
 using sim::kAxisM;
 using sim::kLegAxes;
 
-StopCode stop_code_of(sim::StopCode code) {
-  switch (code) {
-    case sim::StopCode::running:
-    case sim::StopCode::pvt_running: return StopCode::running;
-    case sim::StopCode::at_position:
-    case sim::StopCode::pvt_done: return StopCode::at_position;
-    case sim::StopCode::forward_limit: return StopCode::forward_limit;
-    case sim::StopCode::reverse_limit: return StopCode::reverse_limit;
-    case sim::StopCode::stopped_by_st:
-    case sim::StopCode::pvt_buffer_empty: return StopCode::stopped;
-    case sim::StopCode::aborted: return StopCode::aborted;
-    case sim::StopCode::off_on_error: return StopCode::off_on_error;
-    case sim::StopCode::find_edge_done: return StopCode::find_edge_done;
-    case sim::StopCode::homing_done: return StopCode::homing_done;
-  }
-  return StopCode::stopped;
-}
-
 std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
 
 }  // namespace
-
-// A planned move in progress: take-up, then each cam move (or the PVT segments).
-struct SimDrive::Sequence {
-  enum class Stage { take_up, cam, pvt, stopping };
-  motion::MovePlan plan;
-  Stage stage = Stage::take_up;
-  std::size_t cam_index = 0;
-  std::array<std::size_t, 6> pvt_next{};  // next PV segment to send, per leg
-};
 
 SimDrive::SimDrive(const config::HexapodConfig& config, SimDriveSpec spec, std::function<double()> clock)
     : config_(config), spec_(spec), clock_(std::move(clock)) {
@@ -57,6 +33,8 @@ SimDrive::SimDrive(const config::HexapodConfig& config, SimDriveSpec spec, std::
   const kin::Pose start_pose = kin::pose_from_mm_deg(spec_.start_pose_mm_deg);
   sim::Plant plant(config_, plant_options, sim::PlantStart::from_pose(config_, start_pose, spec_.start_homed));
   controller_ = std::make_unique<sim::Controller>(std::move(plant));
+  port_ = std::make_unique<SimControllerPort>(*controller_);
+  sequencer_ = std::make_unique<PlanSequencer>(*port_);
   positions_known_ = spec_.start_homed;
   if (spec_.start_homed) {
     // A controller that kept its homing: step counters agree with the encoders.
@@ -73,15 +51,12 @@ std::string SimDrive::describe() const {
   return fmt::format("built-in simulator (DMC-4080 model, time x{})", spec_.time_scale);
 }
 
-DriveResult SimDrive::status(sim::Status s, const char* what) const {
-  if (s.ok()) return drive_ok();
-  return {DriveStatus::rejected, fmt::format("{}: controller error {} ({})", what, s.code(), s.text())};
-}
+DriveResult SimDrive::status(sim::Status s, const char* what) const { return sim_status(s, what); }
 
 void SimDrive::catch_up() {
   const double target = clock_();
   sim::Controller& c = *controller_;
-  if (!sequence_) {
+  if (!sequencer_->running()) {
     if (target > c.time()) c.advance(target - c.time());
     return;
   }
@@ -94,98 +69,11 @@ void SimDrive::catch_up() {
 }
 
 void SimDrive::step_sequence() {
-  if (!sequence_) return;
+  if (!sequencer_->running()) return;
   sim::Controller& c = *controller_;
-  Sequence& s = *sequence_;
-  const double steps_per_mm = config_.legs.motor_steps_per_mm;
-  auto start_cam = [&](std::size_t k) {
-    const motion::CamMove& cm = s.plan.cam_moves[k];
-    sim::CamTable table;
-    table.master = kAxisM;
-    table.interval = cm.interval_counts;
-    table.start = 0;
-    table.slaves = kLegAxes;
-    for (const auto& point : cm.motor_steps) {
-      std::array<std::int64_t, sim::kRealAxes> row{};
-      for (int i = 0; i < 6; ++i) row[static_cast<std::size_t>(i)] = point[static_cast<std::size_t>(i)];
-      table.points.push_back(row);
-    }
-    const char* step = "DPM";
-    sim::Status st = c.define_position(kAxisM, 0);
-    if (st.ok()) st = (step = "load table", c.load_cam(table));
-    for (int i = 0; i < 6 && st.ok(); ++i) st = (step = "EG", c.cam_engage(i, 0));
-    if (st.ok()) st = (step = "SPM", c.set_speed(kAxisM, static_cast<double>(cm.master.speed)));
-    if (st.ok()) st = (step = "ACM", c.set_acceleration(kAxisM, static_cast<double>(cm.master.acceleration)));
-    if (st.ok()) st = (step = "DCM", c.set_deceleration(kAxisM, static_cast<double>(cm.master.deceleration)));
-    if (st.ok()) st = (step = "PAM", c.position_absolute(kAxisM, cm.master.distance_counts));
-    if (st.ok()) st = (step = "BGM", c.begin(sim::axis_bit(kAxisM)));
-    if (!st.ok()) {
-      spdlog::error("simulator: cam move {} refused by the controller model at {}: {} {} (EP {}, master SP {} AC {} "
-                    "DC {} PA {})",
-                    k + 1, step, st.code(), st.text(), cm.interval_counts, cm.master.speed, cm.master.acceleration,
-                    cm.master.deceleration, cm.master.distance_counts);
-      (void)c.abort_motion();
-      sequence_.reset();
-      return;
-    }
-    s.stage = Sequence::Stage::cam;
-    s.cam_index = k;
-    plan_clock_ = PlanClock{c.time(), cm.start_time_s};
-  };
-  auto end_cam = [&] {
-    // EQ takes effect when the master reaches the given position: where it stands now.
-    const std::int64_t here = c.axis(kAxisM).reference_steps;
-    for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, here);
-    (void)c.cam_enable(false);
-  };
-  auto top_up_pvt = [&] {
-    for (int i = 0; i < 6; ++i) {
-      auto& segments = s.plan.pvt.legs[static_cast<std::size_t>(i)];
-      auto& next = s.pvt_next[static_cast<std::size_t>(i)];
-      while (next < segments.size() && c.axis(i).pvt_segments_buffered < motion::galil::kPvtMaxBuffered) {
-        const auto& seg = segments[next];
-        if (!c.pvt_add(i, {seg.delta_steps, seg.end_velocity_steps_s, seg.samples}).ok()) break;
-        ++next;
-        if (next == segments.size()) (void)c.pvt_end(i);
-      }
-    }
-  };
-  auto start_move_proper = [&] {
-    if (s.plan.mode == motion::ExecutionMode::pvt) {
-      for (int i = 0; i < 6; ++i) (void)c.pvt_clear(i);
-      top_up_pvt();
-      (void)c.pvt_begin(kLegAxes);
-      s.stage = Sequence::Stage::pvt;
-      plan_clock_ = PlanClock{c.time(), s.plan.pvt.start_time_s};
-    } else if (!s.plan.cam_moves.empty()) {
-      start_cam(0);
-    } else {
-      sequence_.reset();
-    }
-  };
-  (void)steps_per_mm;
-  switch (s.stage) {
-    case Sequence::Stage::take_up:
-      if (!c.any_moving(kLegAxes)) start_move_proper();
-      break;
-    case Sequence::Stage::cam:
-      if (!c.axis(kAxisM).moving) {
-        end_cam();
-        if (s.cam_index + 1 < s.plan.cam_moves.size()) start_cam(s.cam_index + 1);
-        else sequence_.reset();
-      }
-      break;
-    case Sequence::Stage::pvt:
-      top_up_pvt();
-      if (!c.any_moving(kLegAxes)) sequence_.reset();
-      break;
-    case Sequence::Stage::stopping:
-      // Engaged slaves count as moving until EQ: the master standing still is the end.
-      if (!c.axis(kAxisM).moving) {
-        end_cam();
-        if (!c.any_moving(kLegAxes) || c.cam_running()) sequence_.reset();
-      }
-      break;
+  if (auto s = sequencer_->step(c.time(), c.any_moving(kLegAxes)); !s.ok()) {
+    spdlog::error("simulator: planned move refused by the controller model: {}", s.message);
+    (void)c.abort_motion();
   }
 }
 
@@ -223,8 +111,8 @@ DriveResult SimDrive::activate() {
 DriveResult SimDrive::deactivate() {
   std::lock_guard lock(mutex_);
   catch_up();
-  sequence_.reset();
-  plan_clock_.reset();
+  sequencer_->end();
+  sequencer_->forget_clock();
   return status(controller_->motor_off(kLegAxes), "motors off");
 }
 
@@ -233,8 +121,7 @@ DriveResult SimDrive::read(LegReadings& out) {
   catch_up();
   const sim::Controller& c = *controller_;
   out.time = c.time();
-  out.plan_time.reset();
-  if (plan_clock_) out.plan_time = plan_clock_->stage_plan_time + (c.time() - plan_clock_->stage_started);
+  out.plan_time = sequencer_->plan_time(c.time());
   for (int i = 0; i < 6; ++i) {
     const sim::AxisStatus a = c.axis(i);
     const auto k = static_cast<std::size_t>(i);
@@ -245,8 +132,8 @@ DriveResult SimDrive::read(LegReadings& out) {
     out.reverse_limit[k] = a.reverse_limit_active;
     out.forward_limit[k] = a.forward_limit_active;
     // Between two stages of a planned move no axis runs for a sample: still moving.
-    out.moving[k] = a.moving || sequence_ != nullptr;
-    out.stop_code[k] = stop_code_of(a.stop_code);
+    out.moving[k] = a.moving || sequencer_->running();
+    out.stop_code[k] = stop_code_of(static_cast<int>(a.stop_code));
     out.motor_on[k] = !a.motor_off;
   }
   return drive_ok();
@@ -256,37 +143,10 @@ DriveResult SimDrive::execute(const motion::MovePlan& plan) {
   std::lock_guard lock(mutex_);
   catch_up();
   sim::Controller& c = *controller_;
-  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
-  plan_clock_.reset();
+  if (sequencer_->running() || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  sequencer_->forget_clock();
   if (plan.null_move()) return drive_ok();
-  sequence_ = std::make_unique<Sequence>();
-  sequence_->plan = plan;
-  plan_clock_ = PlanClock{c.time(), 0.0};
-  const motion::TakeUp& t = plan.take_up;
-  sim::AxisMask take_up_axes = 0;
-  for (int i = 0; i < 6; ++i) {
-    const std::int64_t steps = t.steps[static_cast<std::size_t>(i)];
-    if (steps == 0) continue;
-    sim::Status s = c.set_speed(i, static_cast<double>(t.speed_steps_s));
-    if (s.ok()) s = c.set_acceleration(i, static_cast<double>(t.acceleration_steps_s2));
-    if (s.ok()) s = c.set_deceleration(i, static_cast<double>(t.acceleration_steps_s2));
-    if (s.ok()) s = c.position_relative(i, steps);
-    if (!s.ok()) {
-      sequence_.reset();
-      return status(s, "backlash take-up");
-    }
-    take_up_axes |= sim::axis_bit(i);
-  }
-  sequence_->stage = Sequence::Stage::take_up;
-  if (take_up_axes != 0) {
-    const sim::Status s = c.begin(take_up_axes);
-    if (!s.ok()) {
-      sequence_.reset();
-      return status(s, "backlash take-up");
-    }
-  }
-  step_sequence();  // no take-up: the cam starts on this sample
-  return drive_ok();
+  return sequencer_->begin(plan);  // no take-up: the move proper starts on this sample
 }
 
 DriveResult SimDrive::begin_legs(const char* what,
@@ -294,8 +154,8 @@ DriveResult SimDrive::begin_legs(const char* what,
   std::lock_guard lock(mutex_);
   catch_up();
   sim::Controller& c = *controller_;
-  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
-  plan_clock_.reset();
+  if (sequencer_->running() || c.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
+  sequencer_->forget_clock();
   sim::AxisMask axes = 0;
   for (int i = 0; i < 6; ++i) {
     const std::optional<sim::Status> s = setup(c, i);
@@ -346,7 +206,7 @@ DriveResult SimDrive::define_position(const LegVector& deltas) {
   std::lock_guard lock(mutex_);
   catch_up();
   sim::Controller& c = *controller_;
-  if (sequence_ || c.any_moving()) return {DriveStatus::busy, "legs must be at rest to define positions"};
+  if (sequencer_->running() || c.any_moving()) return {DriveStatus::busy, "legs must be at rest to define positions"};
   for (int i = 0; i < 6; ++i) {
     sim::Status s = c.define_position(i, round_steps(deltas[i] * config_.legs.motor_steps_per_mm));
     if (s.ok()) s = c.define_encoder(i, round_steps(deltas[i] * config_.legs.encoder_counts_per_mm));
@@ -358,14 +218,7 @@ DriveResult SimDrive::define_position(const LegVector& deltas) {
 DriveResult SimDrive::stop() {
   std::lock_guard lock(mutex_);
   catch_up();
-  sim::Controller& c = *controller_;
-  if (sequence_ && sequence_->stage == Sequence::Stage::cam) {
-    // The slaves follow the master down its deceleration: the platform stays on the line.
-    sequence_->stage = Sequence::Stage::stopping;
-    return status(c.stop(sim::axis_bit(kAxisM)), "stop");
-  }
-  if (sequence_) sequence_->stage = Sequence::Stage::stopping;
-  return status(c.stop(kLegAxes | sim::axis_bit(kAxisM)), "stop");
+  return sequencer_->stop();
 }
 
 DriveResult SimDrive::abort() {
@@ -376,7 +229,7 @@ DriveResult SimDrive::abort() {
   const std::int64_t here = c.axis(kAxisM).reference_steps;
   for (int i = 0; i < 6; ++i) (void)c.cam_disengage(i, here);
   (void)c.cam_enable(false);
-  sequence_.reset();
+  sequencer_->end();
   return status(s, "abort");
 }
 

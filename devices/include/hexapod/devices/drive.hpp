@@ -36,7 +36,8 @@ struct DriveResult {
 };
 inline DriveResult drive_ok() { return {}; }
 
-// The stop code of each leg axis, as a Galil controller reports it (SC).
+// The stop code of each leg axis, as a Galil controller reports it (SC); the values
+// are the controller's. stop_code.hpp reads a controller's code into one.
 enum class StopCode : int {
   running = 0,
   at_position = 1,
@@ -46,7 +47,7 @@ enum class StopCode : int {
   off_on_error = 8,
   find_edge_done = 9,
   homing_done = 10,
-  aborted = 6,        // AB
+  aborted = 7,        // AB (galil-dmc.md, docs/galil.md)
 };
 
 struct LegReadings {

@@ -3,8 +3,8 @@
 // Readings come from the binary data record (QR, polled on every read); moves run
 // as the thesis ran them: backlash take-up (PR), then the leg cam table on the
 // virtual master M (EA/EM/EP/ET/EB/EG, master PA/BG, EQ/EB0 at the end), or PVT.
-// The stages of a move are sequenced from read(), which the device calls at its
-// estimate rate. A lost link is detected within one command timeout; read() then
+// The stages of a move are sequenced (PlanSequencer, over GalilControllerPort) from
+// read(), which the device calls at its estimate rate. A lost link is detected within one command timeout; read() then
 // reconnects with back-off and re-synchronises (identity, homed flag) while the
 // device stays in FAULT until Init. docs/galil.md lists every command sent.
 #include <chrono>
@@ -15,6 +15,8 @@
 #include "hexapod/devices/drive.hpp"
 #include "hexapod/devices/drive_spec.hpp"
 #include "hexapod/devices/galil_connection.hpp"
+#include "hexapod/devices/galil_controller_port.hpp"
+#include "hexapod/devices/plan_sequencer.hpp"
 #include "hexapod/motion/move_plan.hpp"
 
 namespace hexapod::dev {
@@ -44,7 +46,6 @@ class GalilDrive final : public Drive {
   std::uint64_t commands_sent() const;
 
  private:
-  struct Sequence;
   DriveResult send(const std::string& line, std::string* value = nullptr);
   DriveResult read_record(LegReadings& out);  // QR into readings (lock held)
   double stamp();                             // controller time now (s), -1 when unreadable
@@ -55,12 +56,6 @@ class GalilDrive final : public Drive {
   // refusal means "not homed since power-up", not a fault.
   DriveResult read_homed_flag();
   DriveResult send_setup();  // the axis setup of configure() (MT, CN, SP, AC, ...)
-  DriveResult load_cam(const motion::CamMove& cam);
-  DriveResult prepare_master(const motion::CamMove& cam);  // DP, SP, AC, DC, PA of the master M
-  DriveResult start_cam(const motion::CamMove& cam);       // EG and BGM
-  DriveResult step_sequence(const LegReadings& now);
-  DriveResult master_in_motion(bool& moving);  // MG _BGM, strictly 0 or 1
-  DriveResult top_up_pvt();
   DriveResult from(const GalilCommandResult& r, const std::string& what) const;
 
   const config::HexapodConfig& config_;
@@ -75,10 +70,11 @@ class GalilDrive final : public Drive {
   bool motors_on_ = false;   // activate() succeeded (and no deactivate since): a reconnection turns them on again
   std::chrono::steady_clock::time_point next_reconnect_{};
   std::chrono::milliseconds backoff_{200};
-  std::unique_ptr<Sequence> sequence_;
   std::uint64_t records_ = 0;
   std::uint16_t last_sample_ = 0;  // data record sample counter at the last read
   std::uint64_t samples_ = 0;      // servo samples since the first record (unwrapped)
+  GalilControllerPort port_;       // the DMC commands of a planned move, through send() and stamp()
+  PlanSequencer sequencer_;        // the planned move in progress, over port_
 };
 
 // Units of the thesis' controller setup in one place (docs/galil.md):

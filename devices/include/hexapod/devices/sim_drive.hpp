@@ -1,10 +1,10 @@
 #pragma once
 // The built-in simulator drive: the DMC controller model (sim::Controller) and the
 // stepper plant in process, on a simulated clock that follows wall-clock time
-// (optionally scaled) or, for tests, a clock the caller advances. Moves run as the
-// Galil backend runs them: backlash take-up (PR), then the ECAM table on the
-// virtual master M (or PVT segments), so both drives execute the same MovePlan the
-// same way.
+// (optionally scaled) or, for tests, a clock the caller advances. Moves run through
+// the sequencer GalilDrive uses (PlanSequencer, here over SimControllerPort):
+// backlash take-up (PR), then the ECAM table on the virtual master M (or PVT
+// segments), so both drives execute the same MovePlan the same way.
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -13,6 +13,7 @@
 
 #include "hexapod/devices/drive.hpp"
 #include "hexapod/devices/drive_spec.hpp"
+#include "hexapod/devices/plan_sequencer.hpp"
 #include "hexapod/motion/controller_limits.hpp"
 #include "hexapod/motion/move_plan.hpp"
 #include "hexapod/sim/controller.hpp"
@@ -48,9 +49,8 @@ class SimDrive final : public Drive {
   void with_controller(const std::function<void(sim::Controller&)>& fn);
 
  private:
-  struct Sequence;
   void catch_up();  // advance the controller to the clock, stepping any running sequence
-  void step_sequence();
+  void step_sequence();  // one look of the sequencer at the controller (aborts on a refusal)
   DriveResult status(sim::Status s, const char* what) const;
   // The shape of every independent leg motion: `setup` prepares leg i (nothing: the
   // leg stays), then the prepared legs begin together.
@@ -62,15 +62,8 @@ class SimDrive final : public Drive {
   std::function<double()> clock_;
   mutable std::mutex mutex_;
   std::unique_ptr<sim::Controller> controller_;
-  std::unique_ptr<Sequence> sequence_;
-  // The last planned move's own clock (LegReadings::plan_time): the plan time at
-  // which its present stage began, and the simulated time it began at. Kept after
-  // the move ends, so that the plan is seen to finish when the legs do.
-  struct PlanClock {
-    double stage_started = 0;    // s, simulated time
-    double stage_plan_time = 0;  // s, from the start of the plan
-  };
-  std::optional<PlanClock> plan_clock_;
+  std::unique_ptr<ControllerPort> port_;      // over *controller_
+  std::unique_ptr<PlanSequencer> sequencer_;  // over *port_; its plan clock outlives the move
   bool positions_known_ = false;
 };
 

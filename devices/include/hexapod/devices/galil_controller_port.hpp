@@ -1,0 +1,47 @@
+#pragma once
+// The controller port of a Galil DMC-4080: the DMC text commands of a planned move
+// (docs/galil.md lists them). Commands go through the drive's own send, so that a
+// dropped link is noticed by the drive as for any other command, and the clock is
+// the drive's: the data record's sample counter.
+#include <functional>
+#include <string>
+
+#include "hexapod/devices/controller_port.hpp"
+
+namespace hexapod::dev {
+
+// A controller's text for a status message: controls and non-ASCII bytes as \xNN,
+// at most 80 characters.
+std::string printable_reply(const std::string& text);
+
+class GalilControllerPort final : public ControllerPort {
+ public:
+  // `send`: one command line, its reply's text into `reply` when not null.
+  // `now`: the controller's clock (s), negative when the record cannot be read.
+  using Send = std::function<DriveResult(const std::string& line, std::string* reply)>;
+  GalilControllerPort(Send send, std::function<double()> now) : send_(std::move(send)), now_(std::move(now)) {}
+
+  double now() override { return now_(); }
+  DriveResult begin_take_up(const motion::TakeUp& take_up, bool& started) override;
+  DriveResult load_cam(const motion::CamMove& cam) override;
+  DriveResult prepare_master(const motion::CamMove& cam) override;
+  DriveResult start_cam() override;
+  DriveResult master_moving(bool& moving) override;
+  DriveResult master_position(std::int64_t& counts) override;
+  DriveResult disengage_cam(std::int64_t master_counts) override;
+  DriveResult disable_cam() override;
+  DriveResult clear_pvt() override;
+  DriveResult pvt_executed(std::array<std::size_t, 6>& segments) override;
+  DriveResult send_pvt(int leg, const motion::PvtSegment& segment) override;
+  DriveResult end_pvt(int leg) override;
+  DriveResult begin_pvt() override;
+  DriveResult stop_master() override;
+  DriveResult stop_all() override;
+
+ private:
+  DriveResult send(const std::string& line, std::string* reply = nullptr) { return send_(line, reply); }
+  Send send_;
+  std::function<double()> now_;
+};
+
+}  // namespace hexapod::dev

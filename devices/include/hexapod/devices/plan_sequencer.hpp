@@ -1,0 +1,66 @@
+#pragma once
+// The one sequence of a planned move, for both drives: backlash take-up, then each
+// cam move on the virtual master M (or the PVT segments, topped up while they run),
+// over a ControllerPort. The drive calls step() whenever it looks at the controller
+// (GalilDrive on every read, SimDrive on every servo sample) and owns what happens
+// when a step is refused (it aborts). The sequencer also keeps the plan's own clock:
+// the plan time at which the present stage began, on the controller's clock, so that
+// the host's latency between stages is not counted as plan time.
+#include <array>
+#include <cstddef>
+#include <optional>
+
+#include "hexapod/devices/controller_port.hpp"
+#include "hexapod/devices/drive.hpp"
+#include "hexapod/motion/move_plan.hpp"
+
+namespace hexapod::dev {
+
+class PlanSequencer {
+ public:
+  enum class Stage { idle, take_up, cam, pvt, stopping };
+
+  explicit PlanSequencer(ControllerPort& port) : port_(port) {}
+
+  // Sends what goes ahead of the take-up (the first cam table and master move, or
+  // empty PVT buffers), begins the take-up, and starts the move proper at once when
+  // no leg takes up. A refusal leaves no sequence running. `plan` must move.
+  DriveResult begin(const motion::MovePlan& plan);
+  // One look at the controller: `time` its clock (s), `legs_moving` whether any leg
+  // profiler runs. Starts the next stage when the present one is over; a refused
+  // command ends the sequence and is returned.
+  DriveResult step(double time, bool legs_moving);
+  // Stop: a running cam stops its master (the legs follow it down, on the line),
+  // anything else stops every leg and the master. The sequence then ends the cam.
+  DriveResult stop();
+  // The sequence is over without its ending (abort, motors off, a new link). The plan
+  // clock stays.
+  void end() { stage_ = Stage::idle; }
+  void forget_clock() { clock_.reset(); }
+
+  bool running() const { return stage_ != Stage::idle; }
+  Stage stage() const { return stage_; }
+  // Time into the plan (s) at controller time `time`; kept after the sequence ends,
+  // so that the plan is seen to finish when the legs do. Empty before any plan.
+  std::optional<double> plan_time(double time) const;
+
+ private:
+  struct PlanClock {
+    double stage_started = -1;   // s, controller time; negative: the next step's time
+    double stage_plan_time = 0;  // s, from the start of the plan
+  };
+  DriveResult advance(bool legs_moving);
+  DriveResult start_move_proper();  // the first cam, or the PVT segments
+  DriveResult start_cam(const motion::CamMove& cam);
+  DriveResult top_up_pvt();
+  void start_stage(Stage stage, double plan_time);
+
+  ControllerPort& port_;
+  motion::MovePlan plan_;
+  Stage stage_ = Stage::idle;
+  std::size_t cam_index_ = 0;
+  std::array<std::size_t, 6> pvt_sent_{};  // PV segments sent, per leg
+  std::optional<PlanClock> clock_;
+};
+
+}  // namespace hexapod::dev

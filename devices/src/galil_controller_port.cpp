@@ -1,0 +1,126 @@
+#include "hexapod/devices/galil_controller_port.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "hexapod/protocol/galil_record.hpp"
+
+namespace hexapod::dev {
+
+namespace {
+constexpr char kPortAxisLetters[] = "ABCDEF";  // legs 1-6
+}  // namespace
+
+std::string printable_reply(const std::string& text) {
+  std::string out;
+  for (unsigned char c : text.substr(0, 80)) {
+    if (c < 0x20 || c >= 0x7f) out += fmt::format("\\x{:02x}", c);
+    else out += static_cast<char>(c);
+  }
+  return text.size() > 80 ? out + "..." : out;
+}
+
+DriveResult GalilControllerPort::begin_take_up(const motion::TakeUp& t, bool& started) {
+  std::string axes;
+  for (int i = 0; i < 6; ++i) {
+    const std::int64_t steps = t.steps[static_cast<std::size_t>(i)];
+    if (steps == 0) continue;
+    const char a = kPortAxisLetters[i];
+    axes += a;
+    if (auto s = send(fmt::format("SP{0}={1};AC{0}={2};DC{0}={2};PR{0}={3}", a, t.speed_steps_s, t.acceleration_steps_s2, steps));
+        !s.ok())
+      return s;
+  }
+  started = !axes.empty();
+  return started ? send("BG" + axes) : drive_ok();
+}
+
+DriveResult GalilControllerPort::load_cam(const motion::CamMove& cam) {
+  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command
+  // descriptions), with EP ahead of the master's EM for TC 103.
+  if (auto s = send("EAM"); !s.ok()) return s;
+  // EM of the master may not exceed 256 x EP (TC 103), whichever of the two is set
+  // first: clear the previous cam's cycle, set the interval, then the new cycle.
+  if (auto s = send("EMM=0"); !s.ok()) return s;
+  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
+  // The master's cycle is the table's span and each slave's change per cycle its
+  // travel, so that a master at the end of its cycle leaves the slaves at the end of
+  // the table (a slave cycle of 0 would send them back to ET[0]).
+  if (auto s = send(fmt::format("EMM={}", cam.master.distance_counts)); !s.ok()) return s;
+  const auto& first = cam.motor_steps.front();
+  const auto& last = cam.motor_steps.back();
+  if (auto s = send(fmt::format("EM {},{},{},{},{},{}", last[0] - first[0], last[1] - first[1], last[2] - first[2],
+                                last[3] - first[3], last[4] - first[4], last[5] - first[5]));
+      !s.ok())
+    return s;
+  for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
+    const auto& p = cam.motor_steps[k];
+    if (auto s = send(fmt::format("ET[{}]={},{},{},{},{},{}", k, p[0], p[1], p[2], p[3], p[4], p[5])); !s.ok()) return s;
+  }
+  return send("EB1");
+}
+
+DriveResult GalilControllerPort::prepare_master(const motion::CamMove& cam) {
+  const auto& m = cam.master;
+  if (auto s = send("DPM=0"); !s.ok()) return s;
+  return send(fmt::format("SPM={};ACM={};DCM={};PAM={}", m.speed, m.acceleration, m.deceleration, m.distance_counts));
+}
+
+DriveResult GalilControllerPort::start_cam() { return send("EG 0,0,0,0,0,0;BGM"); }
+
+DriveResult GalilControllerPort::master_moving(bool& moving) {
+  std::string text;
+  if (auto s = send("MG _BGM", &text); !s.ok()) return s;
+  // Only 0 or 1 is an answer: anything else taken for "stopped" would end a cam move
+  // early on the strength of a garbled reply.
+  const auto v = protocol::parse_galil_numbers(text);
+  if (!v || v->size() != 1 || ((*v)[0] != 0 && (*v)[0] != 1))
+    return {DriveStatus::rejected, "MG _BGM answered '" + printable_reply(text) + "': expected 0 or 1"};
+  moving = (*v)[0] == 1;
+  return drive_ok();
+}
+
+DriveResult GalilControllerPort::master_position(std::int64_t& counts) {
+  std::string text;
+  if (auto s = send("MG _TPM", &text); !s.ok()) return s;
+  const auto here = protocol::parse_galil_numbers(text);
+  if (!here || here->empty()) return {DriveStatus::rejected, "MG _TPM answered '" + printable_reply(text) + "'"};
+  counts = static_cast<std::int64_t>(std::llround((*here)[0]));
+  return drive_ok();
+}
+
+DriveResult GalilControllerPort::disengage_cam(std::int64_t master_counts) {
+  return send(fmt::format("EQ {0},{0},{0},{0},{0},{0}", master_counts));
+}
+
+DriveResult GalilControllerPort::disable_cam() { return send("EB0"); }
+
+DriveResult GalilControllerPort::clear_pvt() {
+  for (int i = 0; i < 6; ++i)
+    if (auto s = send(fmt::format("PV{}=0,0,-1", kPortAxisLetters[i])); !s.ok()) return s;
+  return drive_ok();
+}
+
+DriveResult GalilControllerPort::pvt_executed(std::array<std::size_t, 6>& segments) {
+  std::string text;
+  if (auto s = send("MG _BTA,_BTB,_BTC,_BTD,_BTE,_BTF", &text); !s.ok()) return s;
+  const auto executed = protocol::parse_galil_numbers(text);
+  if (!executed || executed->size() != 6) return {DriveStatus::rejected, "MG _BT answered '" + printable_reply(text) + "'"};
+  for (std::size_t i = 0; i < 6; ++i) segments[i] = static_cast<std::size_t>((*executed)[i]);
+  return drive_ok();
+}
+
+DriveResult GalilControllerPort::send_pvt(int leg, const motion::PvtSegment& seg) {
+  return send(fmt::format("PV{}={},{},{}", kPortAxisLetters[leg], seg.delta_steps, seg.end_velocity_steps_s, seg.samples));
+}
+
+DriveResult GalilControllerPort::end_pvt(int leg) { return send(fmt::format("PV{}=0,0,0", kPortAxisLetters[leg])); }
+
+DriveResult GalilControllerPort::begin_pvt() { return send("BT ABCDEF"); }
+
+DriveResult GalilControllerPort::stop_master() { return send("STM"); }
+
+DriveResult GalilControllerPort::stop_all() { return send("ST ABCDEFM"); }
+
+}  // namespace hexapod::dev

@@ -1,0 +1,250 @@
+// The one plan sequence of both drives, over a fake controller port: stage order,
+// PVT top-up within the controller's buffer, the plan's own clock across stages, and
+// a refused step ending the sequence with the port's error.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "hexapod/devices/plan_sequencer.hpp"
+#include "hexapod/motion/controller_limits.hpp"
+
+namespace hexapod::dev {
+namespace {
+
+// Records every call as a short line; the master moves while `master_runs`; a call
+// whose line starts with `refuse` is refused.
+struct FakeControllerPort final : ControllerPort {
+  std::vector<std::string> calls;
+  double time = 0;             // s, the controller clock now() reads
+  bool master_runs = false;
+  std::int64_t master_at = 0;  // master counts _TPM reads
+  std::array<std::size_t, 6> executed{};
+  std::array<std::size_t, 6> segments_sent{};
+  std::string refuse;
+
+  DriveResult record(const std::string& line) {
+    calls.push_back(line);
+    if (!refuse.empty() && line.rfind(refuse, 0) == 0) return {DriveStatus::rejected, "'" + line + "': refused"};
+    return drive_ok();
+  }
+  double now() override { return time; }
+  DriveResult begin_take_up(const motion::TakeUp& t, bool& started) override {
+    started = false;
+    for (auto s : t.steps) started = started || s != 0;
+    return record(started ? "take-up" : "no take-up");
+  }
+  DriveResult load_cam(const motion::CamMove& cam) override {
+    return record("load " + std::to_string(cam.master.distance_counts));
+  }
+  DriveResult prepare_master(const motion::CamMove& cam) override {
+    return record("master " + std::to_string(cam.master.distance_counts));
+  }
+  DriveResult start_cam() override { return record("start cam"); }
+  DriveResult master_moving(bool& moving) override {
+    moving = master_runs;
+    return drive_ok();
+  }
+  DriveResult master_position(std::int64_t& counts) override {
+    counts = master_at;
+    return drive_ok();
+  }
+  DriveResult disengage_cam(std::int64_t at) override { return record("EQ " + std::to_string(at)); }
+  DriveResult disable_cam() override { return record("EB0"); }
+  DriveResult clear_pvt() override { return record("clear pvt"); }
+  DriveResult pvt_executed(std::array<std::size_t, 6>& segments) override {
+    segments = executed;
+    return record("executed?");
+  }
+  DriveResult send_pvt(int leg, const motion::PvtSegment&) override {
+    ++segments_sent[static_cast<std::size_t>(leg)];
+    return drive_ok();
+  }
+  DriveResult end_pvt(int leg) override { return record("end pvt " + std::to_string(leg)); }
+  DriveResult begin_pvt() override { return record("BT"); }
+  DriveResult stop_master() override { return record("STM"); }
+  DriveResult stop_all() override { return record("ST all"); }
+};
+
+motion::CamMove sequencer_cam_move(std::int64_t distance, double start_time_s) {
+  motion::CamMove cam;
+  cam.master.distance_counts = distance;
+  cam.start_time_s = start_time_s;
+  cam.interval_counts = 10;
+  cam.motor_steps.assign(2, {});
+  return cam;
+}
+
+motion::MovePlan sequencer_cam_plan(bool take_up) {
+  motion::MovePlan plan;
+  plan.mode = motion::ExecutionMode::ecam;
+  if (take_up) plan.take_up.steps[2] = 40;
+  plan.cam_moves = {sequencer_cam_move(1000, 0.5), sequencer_cam_move(2000, 2.0)};
+  return plan;
+}
+
+motion::MovePlan sequencer_pvt_plan(std::size_t segments) {
+  motion::MovePlan plan;
+  plan.mode = motion::ExecutionMode::pvt;
+  plan.pvt.start_time_s = 0.25;
+  for (auto& leg : plan.pvt.legs) leg.assign(segments, motion::PvtSegment{1, 0, 8});
+  return plan;
+}
+
+TEST(PlanSequencer, TakeUpThenEachCamThenDone) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(true)).ok());
+  // The first table and master move go ahead of the take-up; nothing starts the cam yet.
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"load 1000", "master 1000", "take-up"}));
+  EXPECT_EQ(seq.stage(), PlanSequencer::Stage::take_up);
+  ASSERT_TRUE(seq.step(0.1, /*legs_moving=*/true).ok());
+  EXPECT_EQ(port.calls.size(), 3u);
+  port.calls.clear();
+  ASSERT_TRUE(seq.step(0.2, false).ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"start cam"}));
+  EXPECT_EQ(seq.stage(), PlanSequencer::Stage::cam);
+  port.master_runs = true;
+  port.calls.clear();
+  ASSERT_TRUE(seq.step(0.3, true).ok());
+  EXPECT_TRUE(port.calls.empty());
+  port.master_runs = false;
+  ASSERT_TRUE(seq.step(0.4, true).ok());
+  // The first cam ends at its table's span; the second is loaded and started at once.
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"EQ 1000", "EB0", "load 2000", "master 2000", "start cam"}));
+  EXPECT_TRUE(seq.running());
+  port.calls.clear();
+  ASSERT_TRUE(seq.step(0.5, true).ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"EQ 2000", "EB0"}));
+  EXPECT_FALSE(seq.running());
+}
+
+TEST(PlanSequencer, WithoutTakeUpTheCamStartsAtOnce) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(false)).ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"load 1000", "master 1000", "no take-up", "start cam"}));
+  EXPECT_EQ(seq.stage(), PlanSequencer::Stage::cam);
+}
+
+TEST(PlanSequencer, PlanTimeLeavesOutTheLatencyBetweenStages) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  port.time = 10.0;
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(true)).ok());
+  EXPECT_NEAR(*seq.plan_time(10.3), 0.3, 1e-9);  // the take-up runs from plan time 0
+  // The take-up ended late (host latency): the cam's start is its own plan time.
+  port.time = 11.0;
+  ASSERT_TRUE(seq.step(11.0, false).ok());
+  EXPECT_NEAR(*seq.plan_time(11.0), 0.5, 1e-9);
+  EXPECT_NEAR(*seq.plan_time(12.0), 1.5, 1e-9);
+  port.time = 13.0;
+  ASSERT_TRUE(seq.step(13.0, true).ok());  // the first cam is over: the second starts
+  EXPECT_NEAR(*seq.plan_time(13.25), 2.25, 1e-9);
+  ASSERT_TRUE(seq.step(14.0, true).ok());
+  EXPECT_FALSE(seq.running());
+  // The clock outlives the move, until forgotten.
+  EXPECT_NEAR(*seq.plan_time(14.0), 3.0, 1e-9);
+  seq.forget_clock();
+  EXPECT_FALSE(seq.plan_time(14.0));
+}
+
+TEST(PlanSequencer, AnUnreadableClockTakesTheNextStepsTime) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  port.time = -1;
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(false)).ok());
+  EXPECT_NEAR(*seq.plan_time(5.0), 0.5, 1e-9);
+  port.master_runs = true;
+  ASSERT_TRUE(seq.step(5.0, true).ok());
+  EXPECT_NEAR(*seq.plan_time(5.5), 1.0, 1e-9);
+}
+
+TEST(PlanSequencer, PvtIsToppedUpWithinTheBufferUntilTheLegsStop) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  const std::size_t total = 600;
+  const auto buffer = static_cast<std::size_t>(motion::galil::kPvtMaxBuffered);
+  // A stale count of executed segments (from an earlier PVT move) is not asked before BT.
+  port.executed.fill(500);
+  ASSERT_TRUE(seq.begin(sequencer_pvt_plan(total)).ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"clear pvt", "no take-up", "BT"}));
+  EXPECT_EQ(port.segments_sent[0], buffer);
+  EXPECT_NEAR(*seq.plan_time(0.0), 0.25, 1e-9);
+  port.executed.fill(100);
+  ASSERT_TRUE(seq.step(0.1, true).ok());
+  EXPECT_EQ(port.segments_sent[5], 100 + buffer);
+  port.executed.fill(total - 10);
+  port.calls.clear();
+  ASSERT_TRUE(seq.step(0.2, true).ok());
+  EXPECT_EQ(port.segments_sent[3], total);
+  EXPECT_EQ(port.calls.size(), 7u);  // executed?, then each leg's end marker
+  EXPECT_EQ(port.calls.back(), "end pvt 5");
+  ASSERT_TRUE(seq.step(0.3, false).ok());
+  EXPECT_FALSE(seq.running());
+}
+
+TEST(PlanSequencer, StopDuringACamStopsTheMasterThenEndsTheCamWhereItStands) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(false)).ok());
+  port.calls.clear();
+  ASSERT_TRUE(seq.stop().ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"STM"}));
+  port.master_runs = true;
+  ASSERT_TRUE(seq.step(0.1, true).ok());
+  EXPECT_TRUE(seq.running());
+  port.master_runs = false;
+  port.master_at = 640;
+  ASSERT_TRUE(seq.step(0.2, true).ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"STM", "EQ 640", "EB0"}));
+  EXPECT_FALSE(seq.running());
+}
+
+TEST(PlanSequencer, StopDuringTheTakeUpStopsEverything) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(true)).ok());
+  port.calls.clear();
+  ASSERT_TRUE(seq.stop().ok());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"ST all"}));
+  EXPECT_EQ(seq.stage(), PlanSequencer::Stage::stopping);
+}
+
+TEST(PlanSequencer, ARefusedStageEndsTheSequenceWithThePortsError) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(true)).ok());
+  port.refuse = "start cam";
+  const DriveResult r = seq.step(0.1, false);
+  EXPECT_EQ(r.status, DriveStatus::rejected);
+  EXPECT_EQ(r.message, "'start cam': refused");
+  EXPECT_FALSE(seq.running());
+  // Nothing more is sent for the ended sequence.
+  const auto sent = port.calls.size();
+  EXPECT_TRUE(seq.step(0.2, false).ok());
+  EXPECT_EQ(port.calls.size(), sent);
+}
+
+TEST(PlanSequencer, ARefusalAheadOfTheTakeUpStartsNothing) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  port.refuse = "master";
+  const DriveResult r = seq.begin(sequencer_cam_plan(true));
+  EXPECT_EQ(r.status, DriveStatus::rejected);
+  EXPECT_FALSE(seq.running());
+  EXPECT_EQ(port.calls, (std::vector<std::string>{"load 1000", "master 1000"}));
+}
+
+TEST(PlanSequencer, ARefusedNextCamEndsTheSequence) {
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(sequencer_cam_plan(false)).ok());
+  port.refuse = "load 2000";
+  const DriveResult r = seq.step(0.1, true);
+  EXPECT_EQ(r.status, DriveStatus::rejected);
+  EXPECT_FALSE(seq.running());
+}
+
+}  // namespace
+}  // namespace hexapod::dev
