@@ -52,20 +52,6 @@ foreach(module kinematics config motion sim protocol devices server clients tool
   add_subdirectory(${module})
 endforeach()
 
-# The device model (devices/include/hexapod/devices/device.hpp, error.hpp, registry.hpp
-# and devices/src/device.cpp): the plain types a request or a reply carries (Json, Error,
-# Result, Quality, AttributeInfo...) without the drives, the motion planner or the
-# simulator. The protocol library needs only these, so the console, which links the
-# protocol, links no motion, sim or Galil code.
-# device.cpp is compiled here, not in hexapod_devices, which links this library instead.
-# (Until devices/CMakeLists.txt lists device.cpp no more, it is taken out of its sources
-# here: one definition of each function in any program that links both.)
-add_library(hexapod_device_model devices/src/device.cpp)
-target_include_directories(hexapod_device_model PUBLIC devices/include)
-target_link_libraries(hexapod_device_model PUBLIC nlohmann_json::nlohmann_json)
-set_source_files_properties(devices/src/device.cpp DIRECTORY devices PROPERTIES HEADER_FILE_ONLY ON)
-target_link_libraries(hexapod_devices PUBLIC hexapod_device_model)
-
 # The daemon's main sits beside the server library it wires to the devices.
 # Its build files live apart: build/server/hexapodd is the executable.
 add_subdirectory(server/hexapodd ${PROJECT_BINARY_DIR}/hexapodd-build)

@@ -1,5 +1,12 @@
+# The device model (device.hpp, error.hpp, registry.hpp and device.cpp): the plain types
+# a request or a reply carries (Json, Error, Result, Quality, AttributeInfo...) without the
+# drives, the motion planner or the simulator. The protocol library needs only these, so
+# the console, which links the protocol, links no motion, sim or Galil code.
+add_library(hexapod_device_model src/device.cpp)
+target_include_directories(hexapod_device_model PUBLIC include)
+target_link_libraries(hexapod_device_model PUBLIC nlohmann_json::nlohmann_json)
+
 add_library(hexapod_devices
-  src/device.cpp
   src/drive.cpp
   src/property_store.cpp
   src/estimator.cpp
@@ -16,5 +23,5 @@ add_library(hexapod_devices
   src/sim_controller_port.cpp)
 target_include_directories(hexapod_devices PUBLIC include)
 target_link_libraries(hexapod_devices
-  PUBLIC hexapod_config hexapod_motion hexapod_sim hexapod_protocol_galil nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC hexapod_device_model hexapod_config hexapod_motion hexapod_sim hexapod_protocol_galil nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE spdlog::spdlog fmt::fmt)
