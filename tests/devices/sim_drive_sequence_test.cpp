@@ -7,6 +7,7 @@
 
 #include "../kinematics/test_support.hpp"
 #include "hexapod/devices/sim_drive.hpp"
+#include "manual_clock_drive.hpp"
 #include "hexapod/motion/planner.hpp"
 
 namespace hexapod::dev {
@@ -14,24 +15,7 @@ namespace {
 
 using test::m3;
 
-struct SequencedSimDrive {
-  double now = 0;  // s, simulated time
-  SimDrive drive;
-  SequencedSimDrive() : drive(m3(), homed(), [this] { return now; }) {
-    EXPECT_TRUE(drive.configure(m3()).ok());
-    EXPECT_TRUE(drive.activate().ok());
-  }
-  static SimDriveSpec homed() {
-    SimDriveSpec spec;
-    spec.start_homed = true;
-    return spec;
-  }
-  LegReadings read() {
-    LegReadings r;
-    EXPECT_TRUE(drive.read(r).ok());
-    return r;
-  }
-};
+using test::ManualClockDrive;
 
 motion::MovePlan plan_between(const LegReadings& at, std::array<double, 6> from, std::array<double, 6> to,
                               motion::ExecutionMode mode) {
@@ -51,7 +35,7 @@ void expect_legs_at(const LegReadings& r, const motion::MovePlan& plan) {
 }
 
 TEST(SimDriveSequence, RunsPvtMovesOneAfterTheOther) {
-  SequencedSimDrive d;
+  ManualClockDrive d;
   const std::array<double, 6> home{0, 0, 0, 0, 0, 0}, up{0, 0, 2, 0, 0, 0};
   const motion::MovePlan there = plan_between(d.read(), home, up, motion::ExecutionMode::pvt);
   ASSERT_EQ(there.mode, motion::ExecutionMode::pvt);
@@ -69,7 +53,7 @@ TEST(SimDriveSequence, RunsPvtMovesOneAfterTheOther) {
 }
 
 TEST(SimDriveSequence, AStopDuringACamEndsTheMove) {
-  SequencedSimDrive d;
+  ManualClockDrive d;
   const motion::MovePlan plan = plan_between(d.read(), {0, 0, 0, 0, 0, 0}, {0, 0, 2, 0, 0, 0}, motion::ExecutionMode::ecam);
   ASSERT_TRUE(d.drive.execute(plan).ok());
   d.now += plan.duration_s / 2;

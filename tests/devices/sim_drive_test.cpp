@@ -7,6 +7,7 @@
 
 #include "../kinematics/test_support.hpp"
 #include "hexapod/devices/sim_drive.hpp"
+#include "manual_clock_drive.hpp"
 #include "hexapod/motion/planner.hpp"
 
 namespace hexapod::dev {
@@ -16,24 +17,7 @@ using test::m3;
 
 constexpr double kSample = 1.0 / 1024;  // s, one controller sample
 
-struct ManualClockDrive {
-  double now = 0;  // s, simulated time the host reads at
-  SimDrive drive;
-  ManualClockDrive() : drive(m3(), home_spec(), [this] { return now; }) {
-    EXPECT_TRUE(drive.configure(m3()).ok());
-    EXPECT_TRUE(drive.activate().ok());
-  }
-  static SimDriveSpec home_spec() {
-    SimDriveSpec spec;
-    spec.start_homed = true;
-    return spec;
-  }
-  LegReadings read() {
-    LegReadings r;
-    EXPECT_TRUE(drive.read(r).ok());
-    return r;
-  }
-};
+using test::ManualClockDrive;
 
 motion::MovePlan plan_from_home(const LegReadings& at, std::array<double, 6> target_mm_deg,
                                 std::array<int, 6> last_direction) {
