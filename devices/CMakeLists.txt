@@ -2,7 +2,7 @@
 # a request or a reply carries (Json, Error, Result, Quality, AttributeInfo...) without the
 # drives, the motion planner or the simulator. The protocol library needs only these, so
 # the console, which links the protocol, links no motion, sim or Galil code.
-add_library(hexapod_device_model src/device.cpp)
+add_library(hexapod_device_model src/device.cpp src/device_schema.cpp)
 target_include_directories(hexapod_device_model PUBLIC include)
 target_link_libraries(hexapod_device_model PUBLIC nlohmann_json::nlohmann_json)
 

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 #include <optional>
 
+#include "hexapod/devices/device_schema.hpp"
 #include "hexapod/devices/move_supervisor.hpp"
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/workspace.hpp"
@@ -547,6 +548,29 @@ struct HexapodDevice::Impl {
 
   DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
 
+  DeviceSchema schema;  // declared once in declare_schema(), then only read
+
+  // --- what readings share (with `mutex` held) ---------------------------------
+
+  AttributeReading reading() const {
+    AttributeReading out;
+    out.time = have_estimate ? estimate.wall_time : wall_now();
+    return out;
+  }
+  bool estimate_valid() const { return have_estimate && estimate.valid(); }
+  // A drive that cannot be read leaves the last real values, marked INVALID: never a
+  // guess. Positions are unknown too while the platform is not homed (the encoders count
+  // from wherever they were at power-up): unknown means INVALID, never a plausible number.
+  bool positions_unknown() const { return readings_stale || !homed(); }
+  Quality quality_of_estimate() const {
+    return !estimate_valid() || positions_unknown() ? Quality::INVALID
+           : state == DevState::MOVING              ? Quality::CHANGING
+                                                    : Quality::VALID;
+  }
+  Quality quality_of_legs() const {
+    return positions_unknown() ? Quality::INVALID : state == DevState::MOVING ? Quality::CHANGING : Quality::VALID;
+  }
+
   // What readings report: an axis on the decimal grid just finer than a tenth of its
   // resolution (0.1 um, 1e-6 deg on the M3: finer digits are below anything the axis
   // resolves, and a value typed by a user stays as typed), a leg to one encoder count.
@@ -580,7 +604,9 @@ struct HexapodDevice::Impl {
 };
 
 HexapodDevice::HexapodDevice(config::HexapodConfig config, std::unique_ptr<Drive> drive, HexapodDeviceOptions options)
-    : impl_(std::make_unique<Impl>(std::move(config), std::move(drive), options)), options_(std::move(options)) {}
+    : impl_(std::make_unique<Impl>(std::move(config), std::move(drive), options)), options_(std::move(options)) {
+  declare_schema();
+}
 
 HexapodDevice::~HexapodDevice() { shutdown(); }
 
@@ -645,153 +671,191 @@ void HexapodDevice::set_update_listener(std::function<void()> listener) {
   impl_->listener = std::move(listener);
 }
 
-std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
-  const Impl& d = *impl_;
-  std::vector<AttributeInfo> out;
-  for (int a = 0; a < 6; ++a) {
-    AttributeInfo info;
-    info.name = std::string(kin::kAxisNames[a]);
-    info.type = "double";
-    info.writable = true;
-    info.unit = kin::is_angular(a) ? "deg" : "mm";
-    info.format = kin::is_angular(a) ? "%.7f" : "%.6f";
-    static const char* kDescriptions[6] = {"lateral position", "longitudinal position (beam direction)",
-                                           "vertical position", "roll about y", "pitch about x", "yaw about z"};
-    info.description = std::string(kDescriptions[a]) + " (estimate from the leg encoders); write to move";
-    info.min_value = to_protocol(a, d.config.workspace.axes[a].min);
-    info.max_value = to_protocol(a, d.config.workspace.axes[a].max);
-    const auto b = d.bands(a);
-    info.min_warning = to_protocol(a, b.min_warning);
-    info.max_warning = to_protocol(a, b.max_warning);
-    info.min_alarm = to_protocol(a, b.min_alarm);
-    info.max_alarm = to_protocol(a, b.max_alarm);
-    out.push_back(info);
-  }
-  auto add = [&](std::string name, std::string type, bool writable, std::string unit, std::string description) {
-    AttributeInfo info;
-    info.name = std::move(name);
-    info.type = std::move(type);
-    info.writable = writable;
-    info.unit = std::move(unit);
-    info.format = "%.6f";
-    info.description = std::move(description);
-    out.push_back(info);
-    return &out.back();
-  };
-  add("position", "double[6]", true, "mm,deg", "x, y, z (mm), theta, phi, psi (deg); write to move all six");
-  add("leg_lengths", "double[6]", false, "mm", "absolute leg lengths from the encoders");
-  add("leg_deltas", "double[6]", false, "mm", "leg length minus the length at zero, from the encoders");
-  add("leg_errors", "double[6]", false, "um", "encoder minus reference leg position");
-  add("pivot", "double[3]", true, "mm", "rotation centre in the platform frame");
-  auto* v = add("velocity", "double", true, "mm/s", "leg speed limit for moves");
-  v->min_value = d.min_speed();
-  v->max_value = d.config.legs.max_speed;
-  auto* a = add("acceleration", "double", true, "mm/s^2", "leg acceleration limit for moves");
-  a->min_value = d.min_acceleration();
-  a->max_value = d.config.legs.max_acceleration;
-  add("homed", "bool", false, "", "leg positions are known (homed in this power cycle)");
-  add("State", "state", false, "", "device state");
-  add("Status", "string", false, "", "device status text");
-  add("limit_switches", "string[6]", false, "", "per leg: 'none', or 'reverse' or 'forward' when that switch is active");
-  add("estimate_rate", "double", false, "Hz", "achieved rate of the forward-kinematics worker");
-  add("fk_solve_time", "double", false, "us", "last forward-kinematics solve time (mean and max in diagnostics)");
-  add("diagnostics", "json", false, "", "estimator, supervisor and drive statistics");
-  add("sim_true_position", "double[6]", false, "mm,deg", "simulator only: the plant's true pose (null on real drives)");
-  add("move", "json", false, "", "the active or last move: plan, phase, corrections");
-  add("faults", "json", false, "", "the last faults, oldest first: [{time, cause, kind: link|hexapod}]");
-  return out;
-}
-
-std::vector<CommandInfo> HexapodDevice::command_infos() const {
-  return {
-      {"Init", "void", "string", "re-initialise: reconnect and configure the drive, clear a fault whose cause is gone", true},
-      {"On", "void", "string", "motors on", true},
-      {"Off", "void", "string", "motors off (the platform holds by its gearboxes)", true},
-      {"MoveTo", "{axis: value} or double[6] (mm, deg)", "plan", "absolute straight-line move of any subset of axes", true},
-      {"MoveRelative", "{axis: delta} or double[6] (mm, deg)", "plan", "relative move from the set position", true},
-      {"CheckMove", "{axis: value} or double[6] (mm, deg)", "{reachable, reasons}", "whether a pose is reachable; moves nothing", false},
-      {"Stop", "void", "string", "orderly stop of all legs together", false, true},
-      {"Abort", "void", "string", "immediate stop of all legs", false, true},
-      {"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
-      {"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
-      {"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true},
-      {"AdoptPosition", "void", "{set_position, previous}", "make the measured pose the set point (at rest)", true},
-      {"InjectFault", "{leg: 1-6, fault: name, value}", "string",
-       "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear", true},
-      {"State", "void", "string", "the device state", false},
-      {"Status", "void", "string", "the device status text", false},
-  };
-}
-
-Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
+// The schema: every attribute and command of the device, declared once with how it is
+// read, written or run (docs/architecture.md says how to add one).
+void HexapodDevice::declare_schema() {
   Impl& d = *impl_;
-  std::lock_guard lock(d.mutex);
-  AttributeReading out;
-  out.time = d.have_estimate ? d.estimate.wall_time : wall_now();
-  const bool moving = d.state == DevState::MOVING;
-  const bool valid = d.have_estimate && d.estimate.valid();
-  // A drive that cannot be read leaves the last real values, marked INVALID: never a guess.
-  const bool stale = d.readings_stale;
-  // Positions are unknown too while the platform is not homed (the encoders count from
-  // wherever they were at power-up): unknown means INVALID, never a plausible number.
-  const bool unknown = stale || !d.homed();
-  const int a = axis_index(attribute);
-  if (a >= 0) {
-    out.value = valid ? Json(d.reported(a, d.estimate.pose.vector()[a])) : Json(nullptr);
-    out.w_value = d.reported(a, d.set_pose.vector()[a]);
-    const auto b = d.bands(a);
-    const double internal = d.estimate.pose.vector()[a];
-    if (!valid || unknown) out.quality = Quality::INVALID;
-    else if (moving) out.quality = Quality::CHANGING;
-    else if (internal > b.max_alarm || internal < b.min_alarm) out.quality = Quality::ALARM;
-    else if (internal > b.max_warning || internal < b.min_warning) out.quality = Quality::WARNING;
-    return out;
-  }
-  auto quality_of_estimate = [&] {
-    return !valid || unknown ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID;
+  DeviceSchema& schema = d.schema;
+  auto info = [](std::string name, std::string type, std::string unit, std::string description) {
+    AttributeInfo i;
+    i.name = std::move(name);
+    i.type = std::move(type);
+    i.unit = std::move(unit);
+    i.format = "%.6f";
+    i.description = std::move(description);
+    return i;
   };
+  // Commands of the device, run with its lock held; a write that moves goes through one.
+  auto run = [&d](const std::string& name, const Json& argument) -> Result<Json> {
+    std::unique_lock lock(d.mutex);
+    ++d.command_epoch;
+    return d.schema.command(name)->run(argument);
+  };
+  auto ok_if = [](const Result<Json>& r) -> Status {
+    if (!r) return r.error();
+    return ok_status();
+  };
+
+  static const char* kDescriptions[6] = {"lateral position",  "longitudinal position (beam direction)",
+                                         "vertical position", "roll about y",
+                                         "pitch about x",     "yaw about z"};
+  for (int a = 0; a < 6; ++a) {
+    AttributeInfo axis = info(std::string(kin::kAxisNames[a]), "double", kin::is_angular(a) ? "deg" : "mm",
+                              std::string(kDescriptions[a]) + " (estimate from the leg encoders); write to move");
+    axis.format = kin::is_angular(a) ? "%.7f" : "%.6f";
+    axis.min_value = to_protocol(a, d.config.workspace.axes[a].min);
+    axis.max_value = to_protocol(a, d.config.workspace.axes[a].max);
+    const auto b = d.bands(a);
+    axis.min_warning = to_protocol(a, b.min_warning);
+    axis.max_warning = to_protocol(a, b.max_warning);
+    axis.min_alarm = to_protocol(a, b.min_alarm);
+    axis.max_alarm = to_protocol(a, b.max_alarm);
+    schema.add_attribute(
+        axis,
+        [&d, a] {
+          AttributeReading out = d.reading();
+          const bool valid = d.estimate_valid();
+          out.value = valid ? Json(d.reported(a, d.estimate.pose.vector()[a])) : Json(nullptr);
+          out.w_value = d.reported(a, d.set_pose.vector()[a]);
+          const auto b = d.bands(a);
+          const double internal = d.estimate.pose.vector()[a];
+          if (!valid || d.positions_unknown())
+            out.quality = Quality::INVALID;
+          else if (d.state == DevState::MOVING)
+            out.quality = Quality::CHANGING;
+          else if (internal > b.max_alarm || internal < b.min_alarm)
+            out.quality = Quality::ALARM;
+          else if (internal > b.max_warning || internal < b.min_warning)
+            out.quality = Quality::WARNING;
+          return out;
+        },
+        [run, ok_if, a](const Json& value) {
+          return ok_if(run("MoveTo", Json{{std::string(kin::kAxisNames[a]), value}}));
+        });
+  }
+  schema.add_attribute(
+      info("position", "double[6]", "mm,deg", "x, y, z (mm), theta, phi, psi (deg); write to move all six"),
+      [&d] {
+        AttributeReading out = d.reading();
+        out.value = d.estimate_valid() ? d.reported_pose(d.estimate.pose) : Json(nullptr);
+        out.w_value = d.reported_pose(d.set_pose);
+        out.quality = d.quality_of_estimate();
+        return out;
+      },
+      [run, ok_if](const Json& value) -> Status {
+        if (!value.is_array())
+          return Error{reason::kInvalidValue, "position takes 6 numbers (x, y, z mm, theta, phi, psi deg)"};
+        return ok_if(run("MoveTo", value));
+      });
   // Leg readings are relative to wherever the encoders were at power-up until homed.
-  auto quality_of_legs = [&] { return unknown ? Quality::INVALID : moving ? Quality::CHANGING : Quality::VALID; };
-  if (attribute == "position") {
-    out.value = valid ? d.reported_pose(d.estimate.pose) : Json(nullptr);
-    out.w_value = d.reported_pose(d.set_pose);
-    out.quality = quality_of_estimate();
-  } else if (attribute == "leg_lengths") {
+  schema.add_attribute(info("leg_lengths", "double[6]", "mm", "absolute leg lengths from the encoders"), [&d] {
+    AttributeReading out = d.reading();
     out.value = d.reported_legs(d.estimate.legs.encoder + d.config.geometry.length_at_zero);
-    out.quality = quality_of_legs();
-  } else if (attribute == "leg_deltas") {
-    out.value = d.reported_legs(d.estimate.legs.encoder);
-    out.quality = quality_of_legs();
-  } else if (attribute == "leg_errors") {
+    out.quality = d.quality_of_legs();
+    return out;
+  });
+  schema.add_attribute(info("leg_deltas", "double[6]", "mm", "leg length minus the length at zero, from the encoders"),
+                       [&d] {
+                         AttributeReading out = d.reading();
+                         out.value = d.reported_legs(d.estimate.legs.encoder);
+                         out.quality = d.quality_of_legs();
+                         return out;
+                       });
+  schema.add_attribute(info("leg_errors", "double[6]", "um", "encoder minus reference leg position"), [&d] {
+    AttributeReading out = d.reading();
     out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot), 1e3);
-    out.quality = quality_of_legs();
-  } else if (attribute == "pivot") {
-    out.value = Json{d.pivot.x(), d.pivot.y(), d.pivot.z()};
-    out.w_value = out.value;
-  } else if (attribute == "velocity") {
-    out.value = d.speed;
-    out.w_value = d.speed;
-  } else if (attribute == "acceleration") {
-    out.value = d.acceleration;
-    out.w_value = d.acceleration;
-  } else if (attribute == "homed") {
+    out.quality = d.quality_of_legs();
+    return out;
+  });
+  schema.add_attribute(
+      info("pivot", "double[3]", "mm", "rotation centre in the platform frame"),
+      [&d] {
+        AttributeReading out = d.reading();
+        out.value = Json{d.pivot.x(), d.pivot.y(), d.pivot.z()};
+        out.w_value = out.value;
+        return out;
+      },
+      [run, ok_if](const Json& value) { return ok_if(run("SetPivot", value)); });
+  for (const bool is_speed : {true, false}) {
+    const std::string attribute = is_speed ? "velocity" : "acceleration";
+    AttributeInfo limit = is_speed ? info("velocity", "double", "mm/s", "leg speed limit for moves")
+                                   : info("acceleration", "double", "mm/s^2", "leg acceleration limit for moves");
+    limit.min_value = is_speed ? d.min_speed() : d.min_acceleration();
+    limit.max_value = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
+    schema.add_attribute(
+        limit,
+        [&d, is_speed] {
+          AttributeReading out = d.reading();
+          out.value = is_speed ? d.speed : d.acceleration;
+          out.w_value = out.value;
+          return out;
+        },
+        [&d, is_speed, attribute](const Json& value) -> Status {
+          const auto n = finite_number(value);
+          if (!n) return not_finite(attribute, value);
+          std::lock_guard lock(d.mutex);
+          const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
+          const double min = is_speed ? d.min_speed() : d.min_acceleration();
+          const char* unit = is_speed ? "mm/s" : "mm/s^2";
+          if (*n < min)
+            return Error{reason::kOutOfRange,
+                         fmt::format("{} = {:g} {} is below the minimum {:g} {} ({:g} motor steps/s{}, well above the "
+                                     "controller's granularity)",
+                                     attribute, *n, unit, min, unit, is_speed ? kMinSpeedSteps : kMinAccelerationSteps,
+                                     is_speed ? "" : "^2")};
+          if (*n > max)
+            return Error{reason::kOutOfRange,
+                         fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
+          if (d.state == DevState::MOVING)
+            return Error{reason::kNotAllowed, attribute + " cannot change during a move: Stop or wait for it"};
+          (is_speed ? d.speed : d.acceleration) = *n;
+          if (const Status saved = d.persist(); !saved)
+            return Error{saved.error().reason, attribute + " is in force but not saved: " + saved.error().desc};
+          return ok_status();
+        });
+  }
+  schema.add_attribute(info("homed", "bool", "", "leg positions are known (homed in this power cycle)"), [&d] {
+    AttributeReading out = d.reading();
     out.value = d.homed();
-    if (stale) out.quality = Quality::INVALID;  // the controller's flag cannot be read now
-  } else if (attribute == "State") {
+    if (d.readings_stale) out.quality = Quality::INVALID;  // the controller's flag cannot be read now
+    return out;
+  });
+  schema.add_attribute(info("State", "state", "", "device state"), [&d] {
+    AttributeReading out = d.reading();
     out.value = to_string(d.state);
-  } else if (attribute == "Status") {
+    return out;
+  });
+  schema.add_attribute(info("Status", "string", "", "device status text"), [&d] {
+    AttributeReading out = d.reading();
     out.value = d.status_text;
-  } else if (attribute == "limit_switches") {
-    Json s = Json::array();
-    for (int i = 0; i < 6; ++i)
-      s.push_back(d.estimate.legs.reverse_limit[i] ? "reverse" : d.estimate.legs.forward_limit[i] ? "forward" : "none");
-    out.value = s;
-    if (stale) out.quality = Quality::INVALID;
-  } else if (attribute == "estimate_rate") {
+    return out;
+  });
+  schema.add_attribute(
+      info("limit_switches", "string[6]", "", "per leg: 'none', or 'reverse' or 'forward' when that switch is active"),
+      [&d] {
+        AttributeReading out = d.reading();
+        Json s = Json::array();
+        for (int i = 0; i < 6; ++i)
+          s.push_back(d.estimate.legs.reverse_limit[i]   ? "reverse"
+                      : d.estimate.legs.forward_limit[i] ? "forward"
+                                                         : "none");
+        out.value = s;
+        if (d.readings_stale) out.quality = Quality::INVALID;
+        return out;
+      });
+  schema.add_attribute(info("estimate_rate", "double", "Hz", "achieved rate of the forward-kinematics worker"), [&d] {
+    AttributeReading out = d.reading();
     out.value = d.stats.rate_hz;
-  } else if (attribute == "fk_solve_time") {
-    out.value = d.stats.last_solve_seconds * 1e6;
-  } else if (attribute == "diagnostics") {
+    return out;
+  });
+  schema.add_attribute(
+      info("fk_solve_time", "double", "us", "last forward-kinematics solve time (mean and max in diagnostics)"), [&d] {
+        AttributeReading out = d.reading();
+        out.value = d.stats.last_solve_seconds * 1e6;
+        return out;
+      });
+  schema.add_attribute(info("diagnostics", "json", "", "estimator, supervisor and drive statistics"), [&d] {
+    AttributeReading out = d.reading();
     out.value = Json{{"estimator",
                       {{"solves", d.stats.solves},
                        {"failures", d.stats.failures},
@@ -804,188 +868,216 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
                        {"last_residual_mm", d.estimate.residual}}},
                      {"supervisor", d.supervisor.diagnostics()},
                      {"drive", d.drive->describe()}};
-  } else if (attribute == "sim_true_position") {
-    const auto truth = d.drive->true_pose();
-    out.value = truth ? d.reported_pose(*truth) : Json(nullptr);
-    out.time = wall_now();
-  } else if (attribute == "move") {
+    return out;
+  });
+  schema.add_attribute(
+      info("sim_true_position", "double[6]", "mm,deg", "simulator only: the plant's true pose (null on real drives)"),
+      [&d] {
+        AttributeReading out = d.reading();
+        const auto truth = d.drive->true_pose();
+        out.value = truth ? d.reported_pose(*truth) : Json(nullptr);
+        out.time = wall_now();
+        return out;
+      });
+  schema.add_attribute(info("move", "json", "", "the active or last move: plan, phase, corrections"), [&d] {
+    AttributeReading out = d.reading();
     out.value = d.supervisor.move_json();
-  } else if (attribute == "faults") {
-    out.value = d.faults_json();
-  } else {
-    return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name +
-                                                " (try: list, or x y z theta phi psi position leg_lengths ...)"};
-  }
-  return out;
-}
+    return out;
+  });
+  schema.add_attribute(info("faults", "json", "", "the last faults, oldest first: [{time, cause, kind: link|hexapod}]"),
+                       [&d] {
+                         AttributeReading out = d.reading();
+                         out.value = d.faults_json();
+                         return out;
+                       });
 
-Status HexapodDevice::write(const std::string& attribute, const Json& value) {
-  Impl& d = *impl_;
-  const int a = axis_index(attribute);
-  if (a >= 0) {
-    auto r = command("MoveTo", Json{{attribute, value}});
-    if (!r) return r.error();
-    return ok_status();
-  }
-  if (attribute == "position") {
-    if (!value.is_array()) return Error{reason::kInvalidValue, "position takes 6 numbers (x, y, z mm, theta, phi, psi deg)"};
-    auto r = command("MoveTo", value);
-    if (!r) return r.error();
-    return ok_status();
-  }
-  if (attribute == "pivot") {
-    auto r = command("SetPivot", value);
-    if (!r) return r.error();
-    return ok_status();
-  }
-  if (attribute == "velocity" || attribute == "acceleration") {
-    const auto n = finite_number(value);
-    if (!n) return not_finite(attribute, value);
-    std::lock_guard lock(d.mutex);
-    const bool is_speed = attribute == "velocity";
-    const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
-    const double min = is_speed ? d.min_speed() : d.min_acceleration();
-    const char* unit = is_speed ? "mm/s" : "mm/s^2";
-    if (*n < min)
-      return Error{reason::kOutOfRange,
-                   fmt::format("{} = {:g} {} is below the minimum {:g} {} ({:g} motor steps/s{}, well above the "
-                               "controller's granularity)",
-                               attribute, *n, unit, min, unit, is_speed ? kMinSpeedSteps : kMinAccelerationSteps,
-                               is_speed ? "" : "^2")};
-    if (*n > max)
-      return Error{reason::kOutOfRange,
-                   fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
-    if (d.state == DevState::MOVING)
-      return Error{reason::kNotAllowed, attribute + " cannot change during a move: Stop or wait for it"};
-    (is_speed ? d.speed : d.acceleration) = *n;
-    if (const Status saved = d.persist(); !saved)
-      return Error{saved.error().reason, attribute + " is in force but not saved: " + saved.error().desc};
-    return ok_status();
-  }
-  for (const auto& info : attribute_infos())
-    if (info.name == attribute) return Error{reason::kReadOnly, "attribute '" + attribute + "' is read-only"};
-  return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name};
-}
-
-Result<Json> HexapodDevice::command(const std::string& command, const Json& argument) {
-  Impl& d = *impl_;
-  std::unique_lock lock(d.mutex);
-  ++d.command_epoch;
-  if (command == "State") return Json(to_string(d.state));
-  if (command == "Status") return Json(d.status_text);
-  if (command == "MoveTo" || command == "MoveRelative") {
-    if (auto refusal = d.motion_refusal()) return *refusal;
-    auto target = d.target_from(argument, d.set_pose, command == "MoveRelative");
-    if (!target) return target.error();
-    return d.move_to(target.value());
-  }
-  if (command == "CheckMove") return d.check_move(argument);
-  if (command == "Stop" || command == "Abort") {
-    const bool abort = command == "Abort";
-    const DriveResult r = abort ? d.drive->abort() : d.drive->stop();
-    const bool was_moving = d.state == DevState::MOVING;
-    d.supervisor.request_stop(abort);
-    if (!r.ok()) {
-      const std::string failed = std::string(abort ? "Abort" : "Stop") + " failed: " + r.message;
-      // A link that is down already is the cause; a controller that refuses a stop is not.
-      d.raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
-      return Error{reason::kDriveError, failed + (d.status_text != failed ? " (device FAULT since: " + d.status_text + ")" : "")};
-    }
-    if (was_moving) d.set_state(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
-    return Json(abort ? "aborted" : "stopping");
-  }
-  if (command == "SetPivot") {
-    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
-    if (!argument.is_array() || argument.size() != 3)
-      return Error{reason::kInvalidValue, "SetPivot takes [x, y, z] in mm (platform frame), got " + argument.dump()};
-    kin::Vec3 p;
-    for (int i = 0; i < 3; ++i) {
-      auto n = finite_number(argument[i]);
-      if (!n) return not_finite("pivot[" + std::to_string(i) + "]", argument[i]);
-      if (std::abs(*n) > 2000) return Error{reason::kOutOfRange, fmt::format("pivot[{}] = {} mm is beyond 2000 mm", i, *n)};
-      p[i] = *n;
-    }
-    d.pivot = p;
-    d.pending_pivot = p;
-    // The pose coordinates depend on the pivot: the set point follows the estimate.
-    d.set_pose_known = false;
-    if (const Status saved = d.persist(); !saved)
-      return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
-    return Json("pivot set");
-  }
-  if (command == "On") {
+  // Commands: name, argument, result, description, moves (operator-only), stops (always passes).
+  auto move = [&d](bool relative) {
+    return [&d, relative](const Json& argument) -> Result<Json> {
+      if (auto refusal = d.motion_refusal()) return *refusal;
+      auto target = d.target_from(argument, d.set_pose, relative);
+      if (!target) return target.error();
+      return d.move_to(target.value());
+    };
+  };
+  auto halt = [&d](bool abort) {
+    return [&d, abort](const Json&) -> Result<Json> {
+      const DriveResult r = abort ? d.drive->abort() : d.drive->stop();
+      const bool was_moving = d.state == DevState::MOVING;
+      d.supervisor.request_stop(abort);
+      if (!r.ok()) {
+        const std::string failed = std::string(abort ? "Abort" : "Stop") + " failed: " + r.message;
+        // A link that is down already is the cause; a controller that refuses a stop is not.
+        d.raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
+        return Error{reason::kDriveError,
+                     failed + (d.status_text != failed ? " (device FAULT since: " + d.status_text + ")" : "")};
+      }
+      if (was_moving)
+        d.set_state(DevState::MOVING,
+                    abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
+      return Json(abort ? "aborted" : "stopping");
+    };
+  };
+  auto recover = [&d](bool init) {
+    return [&d, init](const Json&) -> Result<Json> {
+      const std::string command = init ? "Init" : "Reset";
+      if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+      d.supervisor.abandon();
+      ++d.recoveries;
+      DriveResult r = drive_ok();
+      if (init) {
+        d.set_state(DevState::INIT, "initialising the drive");
+        r = d.drive->configure(d.config);
+        if (r.ok()) r = d.drive->activate();
+      }
+      d.leave_fault();
+      if (!r.ok()) {
+        d.raise_fault("Init failed: " + r.message, /*link=*/false);
+        return Error{reason::kDriveError, d.status_text};
+      }
+      if (auto still = d.supervisor.standing_fault(d.estimate)) {
+        d.raise_fault(*still, /*link=*/false);
+        return Error{reason::kNotAllowed, "the cause is still there: " + *still};
+      }
+      d.reconcile_pending = command;
+      d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
+      return Json(d.status_text);
+    };
+  };
+  schema.add_command({"Init", "void", "string",
+                      "re-initialise: reconnect and configure the drive, clear a fault whose cause is gone", true},
+                     recover(true));
+  schema.add_command({"On", "void", "string", "motors on", true}, [&d](const Json&) -> Result<Json> {
     if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "already on and moving"};
-    if (d.state == DevState::FAULT) return Error{reason::kNotAllowed, "device is in FAULT: " + d.status_text + ". Send Init"};
+    if (d.state == DevState::FAULT)
+      return Error{reason::kNotAllowed, "device is in FAULT: " + d.status_text + ". Send Init"};
     const DriveResult r = d.drive->activate();
     if (!r.ok()) return Error{reason::kDriveError, "motors on failed: " + r.message};
     d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     return Json("on");
-  }
-  if (command == "Off") {
-    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
-    const DriveResult r = d.drive->deactivate();
-    if (!r.ok()) return Error{reason::kDriveError, "motors off failed: " + r.message};
-    d.set_state(DevState::OFF, "motors off: send On to move again");
-    return Json("off");
-  }
-  if (command == "Init" || command == "Reset") {
-    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
-    d.supervisor.abandon();
-    ++d.recoveries;
-    DriveResult r = drive_ok();
-    if (command == "Init") {
-      d.set_state(DevState::INIT, "initialising the drive");
-      r = d.drive->configure(d.config);
-      if (r.ok()) r = d.drive->activate();
-    }
-    d.leave_fault();
-    if (!r.ok()) {
-      d.raise_fault("Init failed: " + r.message, /*link=*/false);
-      return Error{reason::kDriveError, d.status_text};
-    }
-    if (auto still = d.supervisor.standing_fault(d.estimate)) {
-      d.raise_fault(*still, /*link=*/false);
-      return Error{reason::kNotAllowed, "the cause is still there: " + *still};
-    }
-    d.reconcile_pending = command;
-    d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
-    return Json(d.status_text);
-  }
-  if (command == "AdoptPosition") {
-    if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
-    if (!d.have_estimate || !d.estimate.valid() || d.readings_stale)
-      return Error{reason::kNotAllowed, "the pose estimate is INVALID: there is no measured pose to adopt"};
-    const Pose before = d.set_pose;
-    d.set_pose = d.estimate.pose;
-    d.set_pose_known = true;
-    spdlog::info("{}: set point {} replaced by the measured pose {} (AdoptPosition)", d.options.name,
-                 pose_json(before).dump(), pose_json(d.set_pose).dump());
-    return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
-  }
-  if (command == "InjectFault") {
-    if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
-      return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
-    const int leg = argument.contains("leg") && argument["leg"].is_number_integer() ? argument["leg"].get<int>() - 1 : -1;
-    const double value = argument.contains("value") && argument["value"].is_number() ? argument["value"].get<double>() : 1.0;
-    const DriveResult r = d.drive->inject_fault(argument["fault"].get<std::string>(), leg, value);
-    if (!r.ok()) return Error{reason::kInvalidValue, r.message};
-    spdlog::warn("{}: injected fault {} on leg {} ({})", d.options.name, argument["fault"].get<std::string>(), leg + 1, value);
-    return Json("injected");
-  }
-  if (command == "Home") {
-    if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {
-      if (refusal->reason != reason::kNotAllowed || d.state != DevState::ALARM) return *refusal;
-    }
-    auto started = d.supervisor.start_homing(d.estimate, d.pivot, d.speed, d.acceleration);
-    if (!started) return started.error();
-    d.set_pose = kin::Pose{};  // homing ends at the home pose
-    d.set_pose_known = true;
-    d.set_state(DevState::MOVING, started.value());
-    return Json(started.value());
-  }
-  return Error{reason::kUnknownCommand, "no command '" + command + "' on " + d.options.name +
-                                            " (commands: Init On Off MoveTo MoveRelative CheckMove Stop Abort Home "
-                                            "SetPivot Reset AdoptPosition InjectFault State Status)"};
+  });
+  schema.add_command({"Off", "void", "string", "motors off (the platform holds by its gearboxes)", true},
+                     [&d](const Json&) -> Result<Json> {
+                       if (d.state == DevState::MOVING)
+                         return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+                       const DriveResult r = d.drive->deactivate();
+                       if (!r.ok()) return Error{reason::kDriveError, "motors off failed: " + r.message};
+                       d.set_state(DevState::OFF, "motors off: send On to move again");
+                       return Json("off");
+                     });
+  schema.add_command({"MoveTo", "{axis: value} or double[6] (mm, deg)", "plan",
+                      "absolute straight-line move of any subset of axes", true},
+                     move(false));
+  schema.add_command(
+      {"MoveRelative", "{axis: delta} or double[6] (mm, deg)", "plan", "relative move from the set position", true},
+      move(true));
+  schema.add_command({"CheckMove", "{axis: value} or double[6] (mm, deg)", "{reachable, reasons}",
+                      "whether a pose is reachable; moves nothing", false},
+                     [&d](const Json& argument) -> Result<Json> { return d.check_move(argument); });
+  schema.add_command({"Stop", "void", "string", "orderly stop of all legs together", false, true}, halt(false));
+  schema.add_command({"Abort", "void", "string", "immediate stop of all legs", false, true}, halt(true));
+  schema.add_command({"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
+                     [&d](const Json&) -> Result<Json> {
+                       if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {
+                         if (refusal->reason != reason::kNotAllowed || d.state != DevState::ALARM) return *refusal;
+                       }
+                       auto started = d.supervisor.start_homing(d.estimate, d.pivot, d.speed, d.acceleration);
+                       if (!started) return started.error();
+                       d.set_pose = kin::Pose{};  // homing ends at the home pose
+                       d.set_pose_known = true;
+                       d.set_state(DevState::MOVING, started.value());
+                       return Json(started.value());
+                     });
+  schema.add_command({"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
+                     [&d](const Json& argument) -> Result<Json> {
+                       if (d.state == DevState::MOVING)
+                         return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
+                       if (!argument.is_array() || argument.size() != 3)
+                         return Error{reason::kInvalidValue,
+                                      "SetPivot takes [x, y, z] in mm (platform frame), got " + argument.dump()};
+                       kin::Vec3 p;
+                       for (int i = 0; i < 3; ++i) {
+                         auto n = finite_number(argument[i]);
+                         if (!n) return not_finite("pivot[" + std::to_string(i) + "]", argument[i]);
+                         if (std::abs(*n) > 2000)
+                           return Error{reason::kOutOfRange, fmt::format("pivot[{}] = {} mm is beyond 2000 mm", i, *n)};
+                         p[i] = *n;
+                       }
+                       d.pivot = p;
+                       d.pending_pivot = p;
+                       // The pose coordinates depend on the pivot: the set point follows the estimate.
+                       d.set_pose_known = false;
+                       if (const Status saved = d.persist(); !saved)
+                         return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
+                       return Json("pivot set");
+                     });
+  schema.add_command({"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true}, recover(false));
+  schema.add_command(
+      {"AdoptPosition", "void", "{set_position, previous}", "make the measured pose the set point (at rest)", true},
+      [&d](const Json&) -> Result<Json> {
+        if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
+        if (!d.have_estimate || !d.estimate.valid() || d.readings_stale)
+          return Error{reason::kNotAllowed, "the pose estimate is INVALID: there is no measured pose to adopt"};
+        const Pose before = d.set_pose;
+        d.set_pose = d.estimate.pose;
+        d.set_pose_known = true;
+        spdlog::info("{}: set point {} replaced by the measured pose {} (AdoptPosition)", d.options.name,
+                     pose_json(before).dump(), pose_json(d.set_pose).dump());
+        return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
+      });
+  schema.add_command(
+      {"InjectFault", "{leg: 1-6, fault: name, value}", "string",
+       "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear", true},
+      [&d](const Json& argument) -> Result<Json> {
+        if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
+          return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
+        const int leg =
+            argument.contains("leg") && argument["leg"].is_number_integer() ? argument["leg"].get<int>() - 1 : -1;
+        const double value =
+            argument.contains("value") && argument["value"].is_number() ? argument["value"].get<double>() : 1.0;
+        const DriveResult r = d.drive->inject_fault(argument["fault"].get<std::string>(), leg, value);
+        if (!r.ok()) return Error{reason::kInvalidValue, r.message};
+        spdlog::warn("{}: injected fault {} on leg {} ({})", d.options.name, argument["fault"].get<std::string>(),
+                     leg + 1, value);
+        return Json("injected");
+      });
+  schema.add_command({"State", "void", "string", "the device state", false},
+                     [&d](const Json&) -> Result<Json> { return Json(to_string(d.state)); });
+  schema.add_command({"Status", "void", "string", "the device status text", false},
+                     [&d](const Json&) -> Result<Json> { return Json(d.status_text); });
+}
+
+std::vector<AttributeInfo> HexapodDevice::attribute_infos() const { return impl_->schema.attribute_infos(); }
+
+std::vector<CommandInfo> HexapodDevice::command_infos() const { return impl_->schema.command_infos(); }
+
+Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
+  Impl& d = *impl_;
+  const AttributeSpec* spec = d.schema.attribute(attribute);
+  if (!spec)
+    return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name +
+                                                " (try: list, or x y z theta phi psi position leg_lengths ...)"};
+  std::lock_guard lock(d.mutex);
+  return spec->read();
+}
+
+Status HexapodDevice::write(const std::string& attribute, const Json& value) {
+  Impl& d = *impl_;
+  const AttributeSpec* spec = d.schema.attribute(attribute);
+  if (!spec) return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name};
+  if (!spec->write) return Error{reason::kReadOnly, "attribute '" + attribute + "' is read-only"};
+  return spec->write(value);
+}
+
+Result<Json> HexapodDevice::command(const std::string& command, const Json& argument) {
+  Impl& d = *impl_;
+  const CommandSpec* spec = d.schema.command(command);
+  std::unique_lock lock(d.mutex);
+  ++d.command_epoch;
+  if (!spec)
+    return Error{reason::kUnknownCommand,
+                 "no command '" + command + "' on " + d.options.name + " (commands: " + d.schema.command_names() + ")"};
+  return spec->run(argument);
 }
 
 }  // namespace hexapod::dev

@@ -55,6 +55,7 @@ class HexapodDevice final : public Device {
 
  private:
   struct Impl;
+  void declare_schema();  // every attribute and command, once
   std::unique_ptr<Impl> impl_;
   HexapodDeviceOptions options_;
 };

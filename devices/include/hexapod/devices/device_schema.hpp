@@ -1,0 +1,45 @@
+#pragma once
+// One declaration per attribute and per command of a device: its configuration (what
+// `info` shows and what every front end derives ranges, units, roles and refusals
+// from) together with how it is read, written or run. Adding a read-only attribute is
+// one row; a writable one is one row with its write function.
+#include <deque>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "hexapod/devices/device.hpp"
+
+namespace hexapod::dev {
+
+struct AttributeSpec {
+  AttributeInfo info;                                 // info.writable follows `write`
+  std::function<AttributeReading()> read;             // called with the device's lock held
+  std::function<Status(const Json& value)> write;     // called without it; empty: read-only
+};
+
+struct CommandSpec {
+  CommandInfo info;
+  std::function<Result<Json>(const Json& argument)> run;  // called with the device's lock held
+};
+
+class DeviceSchema {
+ public:
+  // Rows keep their place: a returned reference stays valid as rows are added.
+  AttributeSpec& add_attribute(AttributeInfo info, std::function<AttributeReading()> read,
+                               std::function<Status(const Json&)> write = {});
+  CommandSpec& add_command(CommandInfo info, std::function<Result<Json>(const Json&)> run);
+
+  const AttributeSpec* attribute(const std::string& name) const;  // nullptr: no such attribute
+  const CommandSpec* command(const std::string& name) const;      // nullptr: no such command
+
+  std::vector<AttributeInfo> attribute_infos() const;
+  std::vector<CommandInfo> command_infos() const;
+  std::string command_names() const;  // "Init On Off ...", in declaration order
+
+ private:
+  std::deque<AttributeSpec> attributes_;
+  std::deque<CommandSpec> commands_;
+};
+
+}  // namespace hexapod::dev

@@ -1,0 +1,75 @@
+// Walks the device's schema: what `info` lists is what the device serves, attribute by
+// attribute and command by command (the front ends derive everything from it).
+#include <gtest/gtest.h>
+
+#include "device_test_support.hpp"
+
+namespace hexapod::dev {
+namespace {
+
+using test::SimDevice;
+
+TEST(Schema, EveryAttributeIsReadableAndEveryReadOnlyOneRefusesWrites) {
+  SimDevice sim(20.0);
+  const auto infos = sim.device->attribute_infos();
+  ASSERT_GT(infos.size(), 6u);
+  for (const auto& info : infos) {
+    auto r = sim.device->read(info.name);
+    ASSERT_TRUE(r.ok()) << info.name << ": " << r.error().desc;
+    if (info.writable) continue;
+    const Json before = r.value().value;
+    const Status w = sim.device->write(info.name, before.is_null() ? Json(0) : before);
+    ASSERT_FALSE(w.ok()) << info.name << " is declared read-only but took a write";
+    EXPECT_EQ(w.error().reason, reason::kReadOnly) << info.name << ": " << w.error().desc;
+  }
+  EXPECT_EQ(sim.device->state(), DevState::ON);
+}
+
+TEST(Schema, EveryWritableAttributeRoundTrips) {
+  SimDevice sim(20.0);
+  for (const auto& info : sim.device->attribute_infos()) {
+    if (!info.writable) continue;
+    const AttributeReading before = sim.device->read(info.name).value();
+    ASSERT_FALSE(before.w_value.is_null()) << info.name << " is writable but has no set value";
+    const Status w = sim.device->write(info.name, before.w_value);
+    ASSERT_TRUE(w.ok()) << info.name << ": " << w.error().desc;
+    ASSERT_EQ(sim.wait_idle(), DevState::ON) << info.name << ": " << sim.device->status();
+    EXPECT_EQ(sim.device->read(info.name).value().w_value, before.w_value) << info.name;
+  }
+}
+
+TEST(Schema, EveryCommandListedIsAcceptedByName) {
+  SimDevice sim(20.0);
+  for (const auto& info : sim.device->command_infos()) {
+    auto r = sim.device->command(info.name, nullptr);
+    if (!r.ok()) {
+      EXPECT_NE(r.error().reason, reason::kUnknownCommand) << info.name << ": " << r.error().desc;
+    }
+    if (sim.device->state() == DevState::MOVING) {
+      ASSERT_TRUE(sim.device->command("Abort", nullptr).ok());
+      sim.wait_idle();
+    }
+  }
+  auto unknown = sim.device->command("NoSuchCommand", nullptr);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error().reason, reason::kUnknownCommand);
+  auto unknown_attribute = sim.device->read("no_such_attribute");
+  ASSERT_FALSE(unknown_attribute.ok());
+  EXPECT_EQ(unknown_attribute.error().reason, reason::kUnknownAttribute);
+  EXPECT_EQ(sim.device->write("no_such_attribute", 1).error().reason, reason::kUnknownAttribute);
+}
+
+TEST(Schema, StopsAndMovesAreDeclaredForTheAccessRules) {
+  SimDevice sim(20.0);
+  for (const auto& info : sim.device->command_infos()) {
+    const bool stops = info.name == "Stop" || info.name == "Abort";
+    const bool moves = info.name == "MoveTo" || info.name == "Home" || info.name == "Init";
+    const bool looks = info.name == "CheckMove" || info.name == "State";
+    EXPECT_TRUE(!stops || info.stops) << info.name;
+    EXPECT_TRUE(!moves || info.moves) << info.name;
+    EXPECT_TRUE(!looks || !info.moves) << info.name;
+  }
+}
+
+}  // namespace
+}  // namespace hexapod::dev
