@@ -1,5 +1,6 @@
 # The client protocol: requests, the JSON-lines codec and the text console (no sockets).
 add_library(hexapod_protocol
+  ${CMAKE_CURRENT_LIST_DIR}/src/ops.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/request.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/json_codec.cpp
   ${CMAKE_CURRENT_LIST_DIR}/src/text_console.cpp)

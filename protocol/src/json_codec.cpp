@@ -155,9 +155,18 @@ std::optional<Error> decode_fields(const Json& root, Request& request) {
       if (auto error = read_string(root, "token", request.token, true)) return error;
       if (request.token.empty()) return bad_request("login needs a non-empty \"token\"");
       return std::nullopt;
-    default:
-      return std::nullopt;
+    case Op::List:
+    case Op::Ping:
+    case Op::Stats:
+    case Op::State:
+    case Op::Status:
+    case Op::Help:
+    case Op::Quit:
+    case Op::Lock:
+    case Op::Unlock:
+      return std::nullopt;  // `device` at most, read above
   }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -223,9 +232,7 @@ Decoded decode_json(std::string_view line) {
   }
   const auto parsed = op_from_string(op);
   if (!parsed) {
-    std::string known;
-    for (const auto& name : op_names()) known += (known.empty() ? "" : ", ") + name;
-    decoded.error = bad_request(fmt::format("unknown op \"{}\" (ops: {})", op, known));
+    decoded.error = bad_request(unknown_op_message(op));
     return decoded;
   }
   request.op = *parsed;

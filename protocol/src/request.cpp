@@ -1,60 +1,11 @@
 #include "hexapod/protocol/request.hpp"
 
-#include <array>
 #include <utility>
 
 #include "hexapod/protocol/json_codec.hpp"
 #include "hexapod/protocol/text_console.hpp"
 
 namespace hexapod::protocol {
-
-namespace {
-struct OpName {
-  Op op;
-  const char* name;
-};
-constexpr std::array<OpName, 18> kOps{{
-    {Op::Read, "read"},
-    {Op::Write, "write"},
-    {Op::Command, "command"},
-    {Op::Subscribe, "subscribe"},
-    {Op::Unsubscribe, "unsubscribe"},
-    {Op::Info, "info"},
-    {Op::List, "list"},
-    {Op::Ping, "ping"},
-    {Op::Stats, "stats"},
-    {Op::State, "state"},
-    {Op::Status, "status"},
-    {Op::Select, "select"},
-    {Op::Help, "help"},
-    {Op::Quit, "quit"},
-    {Op::Login, "login"},
-    {Op::Lock, "lock"},
-    {Op::Unlock, "unlock"},
-    {Op::Wait, "wait"},
-}};
-}  // namespace
-
-const char* to_string(Op op) {
-  for (const auto& entry : kOps)
-    if (entry.op == op) return entry.name;
-  return "unknown";
-}
-
-std::optional<Op> op_from_string(std::string_view name) {
-  for (const auto& entry : kOps)
-    if (name == entry.name) return entry.op;
-  return std::nullopt;
-}
-
-const std::vector<std::string>& op_names() {
-  static const std::vector<std::string> names = [] {
-    std::vector<std::string> all;
-    for (const auto& entry : kOps) all.emplace_back(entry.name);
-    return all;
-  }();
-  return names;
-}
 
 const char* to_string(EventKind kind) { return kind == EventKind::Change ? "change" : "periodic"; }
 

@@ -178,18 +178,11 @@ dev::Status check_bind(const std::string& bind_address, const AccessOptions& opt
 
 RequestNeeds needs_of(const Request& request, const dev::Registry& registry) {
   RequestNeeds needs;
-  switch (request.op) {
-    case Op::Ping:
-    case Op::Help:
-    case Op::Quit:
-    case Op::Login: needs.role = Role::None; return needs;
-    case Op::Lock:
-    case Op::Unlock: needs.role = Role::Operator; return needs;
-    case Op::Wait: return needs;  // watching a move end is a read: observer
-    case Op::Write: needs.role = Role::Operator; needs.lock = true; break;
-    case Op::Command: break;
-    default: return needs;
-  }
+  needs.role = protocol::op_info(request.op).role;
+  // Only a write and a command reach into a device: what a lock reserves, and what the
+  // command's CommandInfo asks for beyond its op's row.
+  if (request.op != Op::Write && request.op != Op::Command) return needs;
+  needs.lock = request.op == Op::Write;
   auto device = registry.find(request.device);
   if (!device) return needs;  // the dispatcher names what is unknown
   needs.device = device.value()->name();

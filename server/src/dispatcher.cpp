@@ -115,77 +115,93 @@ Reply list(const Request& request, const dev::Registry& registry) {
   return reply;
 }
 
+Reply write_attribute(const Request& request, dev::Device& device) {
+  if (!all_finite(request.value))
+    return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the value must be finite", request.attr)});
+  auto written = device.write(request.attr, request.value);
+  return written ? protocol::ok_reply(request) : protocol::error_reply(request, written.error());
+}
+
+Reply run_command(const Request& request, dev::Device& device) {
+  if (!all_finite(request.arg))
+    return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the argument must be finite", request.name)});
+  auto result = device.command(request.name, request.arg);
+  if (!result) return protocol::error_reply(request, result.error());
+  Reply reply = protocol::ok_reply(request);
+  if (!result.value().is_null()) reply.body["result"] = OrderedJson(result.value());
+  return reply;
+}
+
+Reply state_and_status(const Request& request, dev::Device& device) {
+  Reply reply = protocol::ok_reply(request);
+  reply.body["device"] = device.name();
+  reply.body["state"] = dev::to_string(device.state());
+  reply.body["status"] = device.status();
+  return reply;
+}
+
+Reply pong_reply(const Request& request) {
+  Reply reply = protocol::ok_reply(request);
+  reply.body["pong"] = true;
+  reply.body["time"] = wall_time();
+  return reply;
+}
+
+Reply help_reply(const Request& request) {
+  Reply reply = protocol::ok_reply(request);
+  reply.body["ops"] = protocol::op_names();
+  return reply;
+}
+
+// The device the request names (or the only one), then `handler` on it.
+Reply on_device(const Request& request, const dev::Registry& registry, Reply (*handler)(const Request&, dev::Device&)) {
+  auto found = registry.find(request.device);
+  if (!found) return protocol::error_reply(request, found.error());
+  return handler(request, *found.value());
+}
+
+Reply not_the_dispatchers(const Request& request) {
+  return protocol::error_reply(request, {reason::kInternal, fmt::format("op {} is not handled by the dispatcher", protocol::to_string(request.op))});
+}
+
 }  // namespace
 
 double wall_time() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-Reply Dispatcher::dispatch(const Request& request) const {
-  try {
-    return dispatch_unguarded(request);
-  } catch (const std::exception& e) {
-    return protocol::error_reply(request, {reason::kInternal, fmt::format("{} failed: {}", protocol::to_string(request.op), e.what())});
-  } catch (...) {
-    return protocol::error_reply(request, {reason::kInternal, fmt::format("{} failed", protocol::to_string(request.op))});
-  }
+Reply internal_error_reply(const Request& request, const std::exception* cause) {
+  const char* op = protocol::to_string(request.op);
+  return protocol::error_reply(request, {reason::kInternal, cause ? fmt::format("{} failed: {}", op, cause->what())
+                                                                   : fmt::format("{} failed", op)});
 }
 
-Reply Dispatcher::dispatch_unguarded(const Request& request) const {
+Reply Dispatcher::dispatch(const Request& request) const {
+  return answer_guarded(request, [&] { return answer(request); });
+}
+
+Reply Dispatcher::answer(const Request& request) const {
   switch (request.op) {
-    case Op::Ping: {
-      Reply reply = protocol::ok_reply(request);
-      reply.body["pong"] = true;
-      reply.body["time"] = wall_time();
-      return reply;
-    }
-    case Op::Help: {
-      Reply reply = protocol::ok_reply(request);
-      reply.body["ops"] = protocol::op_names();
-      return reply;
-    }
+    case Op::Ping: return pong_reply(request);
+    case Op::Help: return help_reply(request);
     case Op::List: return list(request, registry_);
-    default: break;
-  }
-
-  auto found = registry_.find(request.device);
-  if (!found) return protocol::error_reply(request, found.error());
-  dev::Device& device = *found.value();
-
-  switch (request.op) {
-    case Op::Read: return read(request, device);
-    case Op::Write: {
-      if (!all_finite(request.value))
-        return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the value must be finite", request.attr)});
-      auto written = device.write(request.attr, request.value);
-      return written ? protocol::ok_reply(request) : protocol::error_reply(request, written.error());
-    }
-    case Op::Command: {
-      if (!all_finite(request.arg))
-        return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the argument must be finite", request.name)});
-      auto result = device.command(request.name, request.arg);
-      if (!result) return protocol::error_reply(request, result.error());
-      Reply reply = protocol::ok_reply(request);
-      if (!result.value().is_null()) reply.body["result"] = OrderedJson(result.value());
-      return reply;
-    }
-    case Op::Info: return info(request, device);
+    case Op::Read: return on_device(request, registry_, read);
+    case Op::Write: return on_device(request, registry_, write_attribute);
+    case Op::Command: return on_device(request, registry_, run_command);
+    case Op::Info: return on_device(request, registry_, info);
     case Op::State:
-    case Op::Status: {
-      Reply reply = protocol::ok_reply(request);
-      reply.body["device"] = device.name();
-      reply.body["state"] = dev::to_string(device.state());
-      reply.body["status"] = device.status();
-      return reply;
-    }
-    case Op::Select: {
-      Reply reply = protocol::ok_reply(request);
-      reply.body["device"] = device.name();
-      return reply;
-    }
-    default:
-      return protocol::error_reply(request, {reason::kInternal, fmt::format("op {} is not handled by the dispatcher", protocol::to_string(request.op))});
+    case Op::Status: return on_device(request, registry_, state_and_status);
+    case Op::Subscribe:
+    case Op::Unsubscribe:
+    case Op::Stats:
+    case Op::Select:
+    case Op::Quit:
+    case Op::Login:
+    case Op::Lock:
+    case Op::Unlock:
+    case Op::Wait: return not_the_dispatchers(request);
   }
+  return not_the_dispatchers(request);  // not an Op at all: a Request built in process
 }
 
 }  // namespace hexapod::server

@@ -43,29 +43,11 @@ Request request_in_form(Form form) {
   return request;
 }
 
-// What a connection in a reserved slot may still do: stop (commands whose
-// CommandInfo says `stops`, checked by the caller), see the state, pick the device
-// to stop, log in to get the role that stops, and leave.
-bool served_in_reserved_slot(Op op) {
-  switch (op) {
-    case Op::State:
-    case Op::Status:
-    case Op::Select:
-    case Op::Ping:
-    case Op::Help:
-    case Op::Login:
-    case Op::Quit: return true;
-    default: return false;
-  }
-}
-
 // What a request asked for, for the log: "write z", "command MoveTo", "login".
 std::string action_of(const Request& request) {
-  switch (request.op) {
-    case Op::Write: return fmt::format("write {}", request.attr);
-    case Op::Command: return fmt::format("command {}", request.name);
-    default: return protocol::to_string(request.op);
-  }
+  if (request.op == Op::Write) return fmt::format("write {}", request.attr);
+  if (request.op == Op::Command) return fmt::format("command {}", request.name);
+  return protocol::to_string(request.op);
 }
 
 }  // namespace
@@ -255,104 +237,110 @@ void Session::execute(Request request) {
     send_reply(request, protocol::error_reply(request, *refusal));
     return;
   }
-  switch (request.op) {
-    case Op::Login:
-      login(request);
+  // An op names one device, the selected one unless it names another; a list without
+  // a name is of every device.
+  if (request.device.empty() && request.op != Op::List) request.device = selected_device_;
+  switch (protocol::op_info(request.op).runs_on) {
+    case protocol::RunsOn::DeviceThread:
+      run_on_device_pool(std::move(request));
       return;
-    case Op::Lock:
-    case Op::Unlock:
-      if (request.device.empty()) request.device = selected_device_;
-      lock_or_unlock(request);
+    case protocol::RunsOn::IoThread:
+    case protocol::RunsOn::Session:
+      if (auto reply = answer_guarded(request, [&] { return answer(request); })) finish(request, *reply);
       return;
-    case Op::Quit: {
-      Reply reply = protocol::ok_reply(request);
-      reply.close_after = true;
-      send_reply(request, reply);
-      return;
-    }
-    case Op::Stats: {
-      Reply reply = protocol::ok_reply(request);
-      reply.body["session"] = stats().to_json();
-      ServerStats overall = context_.server_stats();
-      overall.sessions.clear();  // every session's counters: see the server's stats(), not every client
-      reply.body["server"] = overall.to_json();
-      reply.body["server"].erase("sessions");
-      send_reply(request, reply);
-      return;
-    }
-    case Op::Unsubscribe: {
-      Reply reply = protocol::ok_reply(request);
-      if (request.all) {
-        const std::size_t removed = context_.hub.unsubscribe_all(id_, request.watch);
-        for (const std::uint64_t sub : watches_) subscriptions_.erase(sub);
-        watches_.clear();
-        if (!request.watch) subscriptions_.clear();
-        reply.body["removed"] = removed;
-      } else if (!context_.hub.unsubscribe(id_, request.sub)) {
-        reply = protocol::error_reply(request, {reason::kBadRequest, fmt::format("no subscription {} on this connection", request.sub)});
-      } else {
-        subscriptions_.erase(request.sub);
-        watches_.erase(request.sub);
-        reply.body["removed"] = 1;
-      }
-      send_reply(request, reply);
-      return;
-    }
-    case Op::Select:
-      if (request.device.empty()) {
-        Reply reply = protocol::ok_reply(request);
-        if (!selected_device_.empty()) {
-          reply.body["device"] = selected_device_;
-        } else if (auto only = context_.registry.find(""); only) {
-          reply.body["device"] = only.value()->name();
-        } else {
-          reply = protocol::error_reply(request, only.error());
-        }
-        send_reply(request, reply);
-        return;
-      }
-      break;
-    case Op::Ping:
-    case Op::Help:
-      send_reply(request, context_.dispatcher.dispatch(request));
-      return;
-    case Op::Wait:
-      if (request.device.empty()) request.device = selected_device_;
-      start_wait(request);
-      return;
-    case Op::List:
-      break;
-    default:
-      if (request.device.empty()) request.device = selected_device_;
-      break;
   }
-  run_on_device_pool(std::move(request));
+}
+
+std::optional<Reply> Session::answer(const Request& request) {
+  switch (request.op) {
+    case Op::Read:
+    case Op::Write:
+    case Op::Command:
+    case Op::Info:
+    case Op::List:
+    case Op::State:
+    case Op::Status:
+    case Op::Ping:
+    case Op::Help: return context_.dispatcher.answer(request);
+    case Op::Subscribe: return subscribe(request);
+    case Op::Unsubscribe: return unsubscribe(request);
+    case Op::Stats: return stats_reply(request);
+    case Op::Select: return select(request);
+    case Op::Quit: return quit(request);
+    case Op::Login: return login(request);
+    case Op::Lock:
+    case Op::Unlock: return lock_or_unlock(request);
+    case Op::Wait: return start_wait(request);
+  }
+  return protocol::error_reply(request, {reason::kInternal, "not an op"});  // a Request built in process
 }
 
 void Session::run_on_device_pool(Request request) {
   busy_ = true;
   asio::post(context_.device_pool, [self = shared_from_this(), request = std::move(request)]() mutable {
-    Reply reply;
-    if (request.op == Op::Subscribe) {
-      auto sub = self->context_.hub.subscribe(self->id_, self->weak_from_this(), request,
-                                              self->context_.options.max_subscriptions_per_session);
-      if (sub) {
-        reply = protocol::ok_reply(request);
-        reply.body["sub"] = sub.value();
-      } else {
-        reply = protocol::error_reply(request, sub.error());
-      }
-    } else {
-      reply = self->context_.dispatcher.dispatch(request);
-    }
+    // Only the ops that run on the device pool get here: they touch the device and the
+    // hub, never the session's strand-bound members.
+    std::optional<Reply> reply = answer_guarded(request, [&] { return self->answer(request); });
     auto executor = self->socket_.get_executor();
     asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)] {
       self->busy_ = false;
-      self->finish(request, reply);
+      if (reply) self->finish(request, *reply);
       self->process_lines();
       self->maybe_read();
     });
   });
+}
+
+Reply Session::subscribe(const Request& request) {
+  auto sub = context_.hub.subscribe(id_, weak_from_this(), request, context_.options.max_subscriptions_per_session);
+  if (!sub) return protocol::error_reply(request, sub.error());
+  Reply reply = protocol::ok_reply(request);
+  reply.body["sub"] = sub.value();
+  return reply;
+}
+
+Reply Session::unsubscribe(const Request& request) {
+  Reply reply = protocol::ok_reply(request);
+  if (request.all) {
+    const std::size_t removed = context_.hub.unsubscribe_all(id_, request.watch);
+    for (const std::uint64_t sub : watches_) subscriptions_.erase(sub);
+    watches_.clear();
+    if (!request.watch) subscriptions_.clear();
+    reply.body["removed"] = removed;
+  } else if (!context_.hub.unsubscribe(id_, request.sub)) {
+    reply = protocol::error_reply(request, {reason::kBadRequest, fmt::format("no subscription {} on this connection", request.sub)});
+  } else {
+    subscriptions_.erase(request.sub);
+    watches_.erase(request.sub);
+    reply.body["removed"] = 1;
+  }
+  return reply;
+}
+
+Reply Session::stats_reply(const Request& request) const {
+  Reply reply = protocol::ok_reply(request);
+  reply.body["session"] = stats().to_json();
+  ServerStats overall = context_.server_stats();
+  overall.sessions.clear();  // every session's counters: see the server's stats(), not every client
+  reply.body["server"] = overall.to_json();
+  reply.body["server"].erase("sessions");
+  return reply;
+}
+
+Reply Session::select(const Request& request) {
+  // Without a name (the console's `device`): the selected device, or the only one.
+  auto device = context_.registry.find(request.device);
+  if (!device) return protocol::error_reply(request, device.error());
+  selected_device_ = device.value()->name();
+  Reply reply = protocol::ok_reply(request);
+  reply.body["device"] = selected_device_;
+  return reply;
+}
+
+Reply Session::quit(const Request& request) {
+  Reply reply = protocol::ok_reply(request);
+  reply.close_after = true;
+  return reply;
 }
 
 void Session::finish(const Request& request, const Reply& reply) {
@@ -362,7 +350,6 @@ void Session::finish(const Request& request, const Reply& reply) {
     if (subscribed) context_.hub.unsubscribe(id_, sub);
     return;
   }
-  if (request.op == Op::Select && !reply.error) selected_device_ = reply.body.value("device", "");
   if ((request.op == Op::State || request.op == Op::Status) && !reply.error) {
     // Who holds the device's lock is part of its state, as Tango's lock status is.
     if (auto holder = context_.locks.holder(reply.body.value("device", ""))) {
@@ -405,7 +392,7 @@ std::optional<dev::Error> Session::authorize(const Request& request) const {
   Request resolved = request;
   if (resolved.device.empty()) resolved.device = selected_device_;
   const RequestNeeds needs = needs_of(resolved, context_.registry);
-  if (!reserved_because_.empty() && !needs.stops && !served_in_reserved_slot(request.op)) {
+  if (!reserved_because_.empty() && !needs.stops && !protocol::op_info(request.op).in_reserved_slot) {
     return dev::Error{reason::kNotAllowed,
                       fmt::format("{}: this connection has one of the reserved slots, where only Stop, Abort, state and "
                                   "status are served; close some connections and try {} again",
@@ -424,7 +411,7 @@ std::optional<dev::Error> Session::authorize(const Request& request) const {
   return context_.locks.refusal(needs.device, id_, action_of(request));
 }
 
-void Session::login(const Request& request) {
+Reply Session::login(const Request& request) {
   const auto user = context_.access.login(request.token);
   if (!user) {
     ++failed_logins_;
@@ -434,8 +421,7 @@ void Session::login(const Request& request) {
                   last ? fmt::format("unknown token; {} failed logins: closing the connection", failed_logins_)
                        : fmt::format("unknown token (try {} of {})", failed_logins_, context_.options.max_failed_logins)});
     reply.close_after = last;
-    send_reply(request, reply);
-    return;
+    return reply;
   }
   user_ = user->name;
   role_ = std::max(address_role_, user->role);
@@ -443,32 +429,26 @@ void Session::login(const Request& request) {
   Reply reply = protocol::ok_reply(request);
   reply.body["user"] = user_;
   reply.body["role"] = to_string(role_);
-  send_reply(request, reply);
+  return reply;
 }
 
-void Session::lock_or_unlock(const Request& request) {
+Reply Session::lock_or_unlock(const Request& request) {
   auto device = context_.registry.find(request.device);
-  if (!device) {
-    send_reply(request, protocol::error_reply(request, device.error()));
-    return;
-  }
+  if (!device) return protocol::error_reply(request, device.error());
   const std::string& name = device.value()->name();
   const bool locking = request.op == Op::Lock;
   const dev::Status done = locking ? context_.locks.lock(name, LockHolder{id_, who(), wall_time()})
                                    : context_.locks.unlock(name, id_);
-  if (!done) {
-    send_reply(request, protocol::error_reply(request, done.error()));
-    return;
-  }
+  if (!done) return protocol::error_reply(request, done.error());
   spdlog::info("connection {} ({}): {} {}", id_, who(), locking ? "locked" : "unlocked", name);
   Reply reply = protocol::ok_reply(request);
   reply.body["device"] = name;
-  send_reply(request, reply);
+  return reply;
 }
 
 // ---- wait --------------------------------------------------------------------
 
-void Session::start_wait(const Request& request) {
+std::optional<Reply> Session::start_wait(const Request& request) {
   // The reply comes when the device stops; meanwhile this connection's other requests
   // (a Stop above all) are served as usual. Nothing blocks: the event hub calls back.
   auto started = context_.hub.wait_until_stopped(
@@ -479,29 +459,28 @@ void Session::start_wait(const Request& request) {
         auto executor = self->socket_.get_executor();
         asio::post(executor, [self = std::move(self), request, outcome] { self->finish_wait(request, outcome); });
       });
-  if (!started) {
-    send_reply(request, protocol::error_reply(request, started.error()));
-    return;
-  }
+  if (!started) return protocol::error_reply(request, started.error());
   waits_.insert(started.value());
+  return std::nullopt;  // finish_wait answers
 }
 
 void Session::finish_wait(const Request& request, const WaitOutcome& outcome) {
   if (closed_ || waits_.erase(outcome.wait) == 0) return;  // cancelled while its answer was on the way
-  if (outcome.timed_out) {
-    send_reply(request, protocol::error_reply(request, {reason::kTimeout,
-                                                        fmt::format("{} still {} after {} s ({})", outcome.device,
-                                                                    dev::to_string(outcome.state), request.timeout,
-                                                                    outcome.status)}));
-  } else {
-    Reply reply = protocol::ok_reply(request);
-    reply.body["device"] = outcome.device;
-    reply.body["state"] = dev::to_string(outcome.state);
-    reply.body["status"] = outcome.status;
-    reply.body["waited_s"] = outcome.waited_s;
-    send_reply(request, reply);
-  }
+  send_reply(request, answer_guarded(request, [&] { return wait_reply(request, outcome); }));
   maybe_finish();
+}
+
+Reply Session::wait_reply(const Request& request, const WaitOutcome& outcome) {
+  if (outcome.timed_out)
+    return protocol::error_reply(request, {reason::kTimeout, fmt::format("{} still {} after {} s ({})", outcome.device,
+                                                                         dev::to_string(outcome.state), request.timeout,
+                                                                         outcome.status)});
+  Reply reply = protocol::ok_reply(request);
+  reply.body["device"] = outcome.device;
+  reply.body["state"] = dev::to_string(outcome.state);
+  reply.body["status"] = outcome.status;
+  reply.body["waited_s"] = outcome.waited_s;
+  return reply;
 }
 
 // ---- output ------------------------------------------------------------------

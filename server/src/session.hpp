@@ -89,13 +89,23 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   void handle_line(Line line);
   void execute(protocol::Request request);
   std::optional<dev::Error> authorize(const protocol::Request& request) const;
-  void start_wait(const protocol::Request& request);
-  void finish_wait(const protocol::Request& request, const WaitOutcome& outcome);
-  double idle_limit() const;  // s without input before closing; 0: never
-  void login(const protocol::Request& request);
-  void lock_or_unlock(const protocol::Request& request);
-  std::string who() const;  // "alice (operator) from 10.0.0.5:40122"
+  // Every op's handler, one case each (the compiler names a missing one); called inside
+  // answer_guarded, on the strand or, for the ops whose row in protocol::kOps says
+  // DeviceThread, on the device pool. Nothing: the reply comes later (wait).
+  std::optional<protocol::Reply> answer(const protocol::Request& request);
   void run_on_device_pool(protocol::Request request);
+  protocol::Reply subscribe(const protocol::Request& request);  // on the device pool: touches only the hub
+  protocol::Reply unsubscribe(const protocol::Request& request);
+  protocol::Reply stats_reply(const protocol::Request& request) const;
+  protocol::Reply select(const protocol::Request& request);
+  protocol::Reply quit(const protocol::Request& request);
+  protocol::Reply login(const protocol::Request& request);
+  protocol::Reply lock_or_unlock(const protocol::Request& request);
+  std::optional<protocol::Reply> start_wait(const protocol::Request& request);
+  void finish_wait(const protocol::Request& request, const WaitOutcome& outcome);
+  static protocol::Reply wait_reply(const protocol::Request& request, const WaitOutcome& outcome);
+  double idle_limit() const;  // s without input before closing; 0: never
+  std::string who() const;  // "alice (operator) from 10.0.0.5:40122"
   void finish(const protocol::Request& request, const protocol::Reply& reply);
   void send_reply(const protocol::Request& request, const protocol::Reply& reply);
   void enqueue_reply(std::string bytes);

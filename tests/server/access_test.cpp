@@ -199,6 +199,16 @@ TEST(AccessPolicy, WhatEachRequestNeeds) {
   EXPECT_TRUE(server::needs_lock(request(Op::Write), registry));
 }
 
+TEST(AccessPolicy, EachOpNeedsTheRoleOfItsRowInTheOpTable) {
+  dev::Registry registry;
+  registry.add(std::make_shared<FakeDevice>());
+  for (const protocol::OpInfo& row : protocol::kOps) {
+    protocol::Request r;
+    r.op = row.op;  // a command without a name: its row's least role (the CommandInfo may ask for more)
+    EXPECT_EQ(server::required_role(r, registry), row.role) << row.name;
+  }
+}
+
 TEST(DeviceLocks, HeldByOneReleasedByItOrItsDisconnect) {
   server::DeviceLocks locks;
   ASSERT_TRUE(locks.lock("m3", {1, "alice (operator) from 127.0.0.1:4000", 1765000000}).ok());

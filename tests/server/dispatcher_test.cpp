@@ -4,7 +4,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <fmt/format.h>
+
 #include <limits>
+#include <optional>
+#include <stdexcept>
 
 #include "test_support.hpp"
 
@@ -71,6 +75,26 @@ TEST_F(DispatcherTest, OpsOfTheSessionAreNotTheDispatchers) {
   Request request;
   request.op = Op::Unsubscribe;
   EXPECT_EQ(dispatcher.dispatch(request).error->reason, dev::reason::kInternal);
+  // Neither is any op whose row says it runs in the session (select among them).
+  for (const protocol::OpInfo& row : protocol::kOps) {
+    if (row.runs_on != protocol::RunsOn::Session) continue;
+    request.op = row.op;
+    const auto reply = dispatcher.dispatch(request);
+    ASSERT_TRUE(reply.error.has_value()) << row.name;
+    EXPECT_EQ(reply.error->desc, fmt::format("op {} is not handled by the dispatcher", row.name));
+  }
+}
+
+TEST_F(DispatcherTest, AnOpThatThrowsIsAnsweredByTheOneGuard) {
+  Request request;
+  request.op = Op::Subscribe;
+  const auto reply = server::answer_guarded(request, []() -> protocol::Reply { throw std::runtime_error("the hub threw"); });
+  ASSERT_TRUE(reply.error.has_value());
+  EXPECT_EQ(reply.error->reason, dev::reason::kInternal);
+  EXPECT_EQ(reply.error->desc, "subscribe failed: the hub threw");
+  const auto later = server::answer_guarded(request, []() -> std::optional<protocol::Reply> { throw 7; });
+  ASSERT_TRUE(later.has_value());
+  EXPECT_EQ(later->error->desc, "subscribe failed");
 }
 
 }  // namespace

@@ -12,39 +12,13 @@
 
 #include "hexapod/devices/device.hpp"
 #include "hexapod/devices/error.hpp"
+#include "hexapod/protocol/ops.hpp"
 
 namespace hexapod::protocol {
 
 using Json = nlohmann::json;
 // Replies and events keep their keys in the documented order ("id","ok",...).
 using OrderedJson = nlohmann::ordered_json;
-
-enum class Op {
-  Read,         // attrs (empty: every attribute)
-  Write,        // attr, value
-  Command,      // name, arg
-  Subscribe,    // attrs, subscription
-  Unsubscribe,  // sub, or all
-  Info,         // attrs: attribute or command names (empty: everything)
-  List,         // devices, their attributes and commands
-  Ping,
-  Stats,        // this session's and the server's counters
-  State,        // the device's state and status
-  Status,       // same reply as State; the text console prints the status text
-  Select,       // device: the session's default device from now on
-  Help,
-  Quit,         // reply, then close the connection
-  Login,        // token: take the role the token gives (docs/security.md)
-  Lock,         // device: only this connection may write or move it until unlock or disconnect
-  Unlock,       // device
-  Wait,         // device, timeout: the reply comes when the device is no longer MOVING
-};
-
-// The JSON spelling of an op ("read", "unsubscribe", ...).
-const char* to_string(Op op);
-std::optional<Op> op_from_string(std::string_view name);
-// Every op's JSON name, in declaration order.
-const std::vector<std::string>& op_names();
 
 enum class Form { Json, Text };
 

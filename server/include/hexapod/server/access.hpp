@@ -25,11 +25,9 @@
 
 namespace hexapod::server {
 
-enum class Role {
-  None,      // may connect and log in, nothing else
-  Observer,  // read, subscribe, info, state
-  Operator,  // also write, move, configure, lock
-};
+// The roles are the protocol's (hexapod/protocol/role.hpp): its op table names the
+// least role of every op.
+using Role = protocol::Role;
 const char* to_string(Role role);  // "none", "observer", "operator"
 std::optional<Role> role_from_string(std::string_view name);
 
@@ -93,9 +91,10 @@ struct RequestNeeds {
 };
 RequestNeeds needs_of(const protocol::Request& request, const dev::Registry& registry);
 
-// needs_of, one field at a time. The least role: none for ping, help, quit and login;
-// observer to read and ask; operator to write, lock, and run a command that moves,
-// configures or stops (the device's CommandInfo says which).
+// needs_of, one field at a time. The least role is the op's row in protocol::kOps (none
+// for ping, help, quit and login; observer to read and ask; operator to write and lock),
+// and operator for a command that moves, configures or stops (the device's CommandInfo
+// says which).
 Role required_role(const protocol::Request& request, const dev::Registry& registry);
 // Whether `request` is a command that stops motion (allowed to any operator, lock or not).
 bool stops_motion(const protocol::Request& request, const dev::Registry& registry);

@@ -1,7 +1,10 @@
 #pragma once
-// Turns a decoded Request into Registry and Device calls and a Reply. Handles the
-// ops that talk to devices: read, write, command, info, list, state, status,
-// select, plus ping and help. Subscriptions and stats belong to the session.
+// Turns a decoded Request into Registry and Device calls and a Reply. Answers the
+// ops that talk to devices: read, write, command, info, list, state, status, plus
+// ping and help. The session answers the ops of its own state (protocol::kOps says
+// which runs where).
+#include <exception>
+
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/protocol/request.hpp"
 
@@ -15,10 +18,31 @@ class Dispatcher {
   // Never throws: a device that throws gives an INTERNAL error reply.
   protocol::Reply dispatch(const protocol::Request& request) const;
 
+  // dispatch() without the exception guard, for a caller that guards every op it
+  // runs with answer_guarded (the session). An op of the session's gives INTERNAL.
+  protocol::Reply answer(const protocol::Request& request) const;
+
  private:
-  protocol::Reply dispatch_unguarded(const protocol::Request& request) const;
   const dev::Registry& registry_;
 };
+
+// The INTERNAL error reply naming the op that threw `cause` (null: not a std::exception).
+protocol::Reply internal_error_reply(const protocol::Request& request, const std::exception* cause);
+
+// The one exception boundary of every op: what `handler` throws becomes an INTERNAL
+// error reply ("command failed: ..."), so that no exception reaches the io thread or
+// the device pool. `handler` returns a Reply, or a std::optional<Reply> (nothing: the
+// reply comes later, as a wait's does).
+template <class Handler>
+auto answer_guarded(const protocol::Request& request, Handler&& handler) -> decltype(handler()) {
+  try {
+    return handler();
+  } catch (const std::exception& e) {
+    return internal_error_reply(request, &e);
+  } catch (...) {
+    return internal_error_reply(request, nullptr);
+  }
+}
 
 // Seconds since the Unix epoch, from the system clock.
 double wall_time();
