@@ -196,7 +196,7 @@ struct HexapodDevice::Impl {
     if (!set_pose_known) {
       set_pose = estimate.pose;
       set_pose_known = true;
-      spdlog::info("{}: set point = measured pose {} ({})", options.name, pose_json(set_pose).dump(), why);
+      spdlog::info("{}: set point = measured pose {} ({})", options.name, reported_pose(set_pose).dump(), why);
       return;
     }
     PoseVector set = set_pose.vector();
