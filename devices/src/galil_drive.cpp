@@ -193,7 +193,10 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
   // Init on a live link: the controller may have been homed (or power-cycled) since.
   if (was_connected)
     if (auto s = read_homed_flag(); !s.ok()) return s;
-  if (auto s = send_setup(); !s.ok()) return s;
+  // A new connection of a configured drive was set up by ensure_connected() already.
+  const bool set_up_on_connect = !was_connected && configured_;
+  if (!set_up_on_connect)
+    if (auto s = send_setup(); !s.ok()) return s;
   configured_ = true;
   return drive_ok();
 }

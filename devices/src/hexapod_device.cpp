@@ -507,7 +507,6 @@ struct HexapodDevice::Impl {
         if (state == DevState::FAULT && !fault_needs_init && !first_fault.empty() && recoveries_at_read == recoveries)
           link_back();
         if (reconcile_pending && estimate.valid()) reconcile_set_point(*reconcile_pending);
-        if (!set_pose_known && estimate.valid()) reconcile_set_point("a pivot change");
         if (epoch_at_read == command_epoch) apply(supervisor.step(estimate, state));
       }
     }
@@ -1007,6 +1006,7 @@ void HexapodDevice::declare_schema() {
                        d.pending_pivot = p;
                        // The pose coordinates depend on the pivot: the set point follows the estimate.
                        d.set_pose_known = false;
+                       d.reconcile_pending = "a pivot change";
                        if (const Status saved = d.persist(); !saved)
                          return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
                        return Json("pivot set");

@@ -20,6 +20,12 @@ constexpr double kHomingApproachFraction = 1.0;
 constexpr double kHomingIndexSpeed = 0.1;  // mm/s
 // Above the index, the legs gather at this z before the synchronized move home.
 constexpr double kHomingGatherFractionOfZMin = 0.95;
+// Where the legs gather, above the index marks, before the synchronized move home.
+kin::Pose homing_gather_pose(const config::HexapodConfig& config) {
+  kin::Pose gather;
+  gather.z = config.workspace.axes[2].min * kHomingGatherFractionOfZMin;
+  return gather;
+}
 // A leg resting this far inside its stroke with an active switch has a broken wire.
 constexpr double kSwitchWireMargin = 0.5;  // mm
 
@@ -604,9 +610,7 @@ SupervisorOutcome MoveSupervisor::step_homing(const Estimate& e) {
       if (r.ok()) r = drive_.set_positions_known(true);
       if (!r.ok()) return fail("homing: defining the index positions failed: " + r.message);
       homing_step_ = HomingStep::index_to_home;
-      kin::Pose gather;
-      gather.z = config_.workspace.axes[2].min * kHomingGatherFractionOfZMin;
-      const LegVector gather_legs = kin::leg_deltas(config_.geometry, gather, a.pivot);
+      const LegVector gather_legs = kin::leg_deltas(config_.geometry, homing_gather_pose(config_), a.pivot);
       r = drive_.move_legs(gather_legs, a.speed, a.acceleration);
       if (!r.ok()) return fail("homing: index-to-home move refused: " + r.message);
       note_directions(gather_legs - config_.legs.index_position);
@@ -643,8 +647,7 @@ std::string MoveSupervisor::homing_progress(const Estimate& e) const {
   const LegVector travelled = (e.legs.encoder - a.step_start_legs).cwiseAbs();
   // Upper bounds of what each later step takes: its longest leg travel at its speed.
   const LegVector switch_to_index = legs.index_position - legs.reverse_limit_switch;
-  kin::Pose gather;
-  gather.z = config_.workspace.axes[2].min * kHomingGatherFractionOfZMin;
+  const kin::Pose gather = homing_gather_pose(config_);
   const LegVector gather_legs = kin::leg_deltas(config_.geometry, gather, a.pivot);
   const double index_s = switch_to_index.cwiseAbs().maxCoeff() / kHomingIndexSpeed;
   const double gather_s = (gather_legs - legs.index_position).cwiseAbs().maxCoeff() / a.speed;
