@@ -76,7 +76,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   const std::string& error = result.error;
-  FUZZ_CHECK(error.rfind("unexpected JSON content", 0) != 0, "a type check missed a field: " + error);
+  // The parser's catch-all says "unexpected JSON content: "; an error that names a
+  // field whose own name starts with those words is not it.
+  FUZZ_CHECK(error.rfind("unexpected JSON content: ", 0) != 0, "a type check missed a field: " + error);
   const auto colon = error.find(": ");
   FUZZ_CHECK(colon != std::string::npos && colon > 0 && colon + 2 < error.size(),
              "a refusal that does not say where and why: " + error);
