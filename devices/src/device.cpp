@@ -48,9 +48,31 @@ Json AttributeInfo::to_json() const {
   return j;
 }
 
+const char* to_string(ArgType type) {
+  switch (type) {
+    case ArgType::Void: return "void";
+    case ArgType::AxisValues: return "axis_values";
+    case ArgType::Doubles: return "doubles";
+    case ArgType::Object: return "object";
+  }
+  return "void";
+}
+
+const char* to_string(ResultType type) {
+  switch (type) {
+    case ResultType::Text: return "text";
+    case ResultType::Object: return "object";
+    case ResultType::Reasons: return "reasons";
+  }
+  return "text";
+}
+
 Json CommandInfo::to_json() const {
-  return {{"name", name}, {"in_type", in_type}, {"out_type", out_type}, {"description", description}, {"moves", moves},
-          {"stops", stops}};
+  Json j = {{"name", name},   {"in_type", in_type}, {"out_type", out_type}, {"description", description},
+            {"moves", moves}, {"stops", stops},     {"arg", to_string(arg)},  {"result", to_string(result)}};
+  if (arg == ArgType::Doubles) j["arg_count"] = arg_count;
+  if (!verb.empty()) j["verb"] = verb;
+  return j;
 }
 
 Json AttributeReading::to_json() const {

@@ -943,10 +943,12 @@ void HexapodDevice::declare_schema() {
       return Json(d.status_text);
     };
   };
-  schema.add_command({"Init", "void", "string",
-                      "re-initialise: reconnect and configure the drive, clear a fault whose cause is gone", true},
+  schema.add_command({.name = "Init", .in_type = "void", .out_type = "string",
+                      .description = "re-initialise: reconnect and configure the drive, clear a fault whose cause is gone",
+                      .moves = true, .verb = "init"},
                      recover(true));
-  schema.add_command({"On", "void", "string", "motors on", true}, [&d](const Json&) -> Result<Json> {
+  schema.add_command({.name = "On", .in_type = "void", .out_type = "string", .description = "motors on", .moves = true,
+                      .verb = "on"}, [&d](const Json&) -> Result<Json> {
     if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "already on and moving"};
     if (d.state == DevState::FAULT)
       return Error{reason::kNotAllowed, "device is in FAULT: " + d.status_text + ". Send Init"};
@@ -955,7 +957,8 @@ void HexapodDevice::declare_schema() {
     d.set_state(d.idle_state(), d.homed() ? "ready" : "ready, not homed: send Home before moving");
     return Json("on");
   });
-  schema.add_command({"Off", "void", "string", "motors off (the platform holds by its gearboxes)", true},
+  schema.add_command({.name = "Off", .in_type = "void", .out_type = "string",
+                      .description = "motors off (the platform holds by its gearboxes)", .moves = true, .verb = "off"},
                      [&d](const Json&) -> Result<Json> {
                        if (d.state == DevState::MOVING)
                          return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
@@ -964,18 +967,28 @@ void HexapodDevice::declare_schema() {
                        d.set_state(DevState::OFF, "motors off: send On to move again");
                        return Json("off");
                      });
-  schema.add_command({"MoveTo", "{axis: value} or double[6] (mm, deg)", "plan",
-                      "absolute straight-line move of any subset of axes", true},
+  schema.add_command({.name = "MoveTo", .in_type = "{axis: value} or double[6] (mm, deg)", .out_type = "plan",
+                      .description = "absolute straight-line move of any subset of axes", .moves = true,
+                      .arg = ArgType::AxisValues, .result = ResultType::Object, .verb = "move"},
                      move(false));
   schema.add_command(
-      {"MoveRelative", "{axis: delta} or double[6] (mm, deg)", "plan", "relative move from the set position", true},
+      {.name = "MoveRelative", .in_type = "{axis: delta} or double[6] (mm, deg)", .out_type = "plan",
+       .description = "relative move from the set position", .moves = true, .arg = ArgType::AxisValues,
+       .result = ResultType::Object, .verb = "mvr"},
       move(true));
-  schema.add_command({"CheckMove", "{axis: value} or double[6] (mm, deg)", "{reachable, reasons}",
-                      "whether a pose is reachable; moves nothing", false},
+  schema.add_command({.name = "CheckMove", .in_type = "{axis: value} or double[6] (mm, deg)",
+                      .out_type = "{reachable, reasons}", .description = "whether a pose is reachable; moves nothing",
+                      .arg = ArgType::AxisValues, .result = ResultType::Reasons, .verb = "check"},
                      [&d](const Json& argument) -> Result<Json> { return d.check_move(argument); });
-  schema.add_command({"Stop", "void", "string", "orderly stop of all legs together", false, true}, halt(false));
-  schema.add_command({"Abort", "void", "string", "immediate stop of all legs", false, true}, halt(true));
-  schema.add_command({"Home", "void", "string", "find the reference of every leg and go to the home pose", true},
+  schema.add_command({.name = "Stop", .in_type = "void", .out_type = "string",
+                      .description = "orderly stop of all legs together", .stops = true, .verb = "stop"},
+                     halt(false));
+  schema.add_command({.name = "Abort", .in_type = "void", .out_type = "string",
+                      .description = "immediate stop of all legs", .stops = true, .verb = "abort"},
+                     halt(true));
+  schema.add_command({.name = "Home", .in_type = "void", .out_type = "string",
+                      .description = "find the reference of every leg and go to the home pose", .moves = true,
+                      .verb = "home"},
                      [&d](const Json&) -> Result<Json> {
                        if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {
                          if (refusal->reason != reason::kNotAllowed || d.state != DevState::ALARM) return *refusal;
@@ -987,7 +1000,9 @@ void HexapodDevice::declare_schema() {
                        d.set_state(DevState::MOVING, started.value());
                        return Json(started.value());
                      });
-  schema.add_command({"SetPivot", "double[3] (mm)", "string", "rotation centre in the platform frame", true},
+  schema.add_command({.name = "SetPivot", .in_type = "double[3] (mm)", .out_type = "string",
+                      .description = "rotation centre in the platform frame", .moves = true,
+                      .arg = ArgType::Doubles, .arg_count = 3},
                      [&d](const Json& argument) -> Result<Json> {
                        if (d.state == DevState::MOVING)
                          return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
@@ -1011,9 +1026,13 @@ void HexapodDevice::declare_schema() {
                          return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
                        return Json("pivot set");
                      });
-  schema.add_command({"Reset", "void", "string", "clear a FAULT or ALARM whose cause is gone", true}, recover(false));
+  schema.add_command({.name = "Reset", .in_type = "void", .out_type = "string",
+                      .description = "clear a FAULT or ALARM whose cause is gone", .moves = true, .verb = "reset"},
+                     recover(false));
   schema.add_command(
-      {"AdoptPosition", "void", "{set_position, previous}", "make the measured pose the set point (at rest)", true},
+      {.name = "AdoptPosition", .in_type = "void", .out_type = "{set_position, previous}",
+       .description = "make the measured pose the set point (at rest)", .moves = true,
+       .result = ResultType::Object},
       [&d](const Json&) -> Result<Json> {
         if (d.state == DevState::MOVING) return Error{reason::kNotAllowed, "a move is in progress: Stop it first"};
         if (!d.have_estimate || !d.estimate.valid() || d.readings_stale)
@@ -1026,8 +1045,9 @@ void HexapodDevice::declare_schema() {
         return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
       });
   schema.add_command(
-      {"InjectFault", "{leg: 1-6, fault: name, value}", "string",
-       "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear", true},
+      {.name = "InjectFault", .in_type = "{leg: 1-6, fault: name, value}", .out_type = "string",
+       .description = "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear",
+       .moves = true, .arg = ArgType::Object},
       [&d](const Json& argument) -> Result<Json> {
         if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
           return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
@@ -1041,9 +1061,10 @@ void HexapodDevice::declare_schema() {
                      leg + 1, value);
         return Json("injected");
       });
-  schema.add_command({"State", "void", "string", "the device state", false},
+  schema.add_command({.name = "State", .in_type = "void", .out_type = "string", .description = "the device state"},
                      [&d](const Json&) -> Result<Json> { return Json(to_string(d.state)); });
-  schema.add_command({"Status", "void", "string", "the device status text", false},
+  schema.add_command({.name = "Status", .in_type = "void", .out_type = "string",
+                      .description = "the device status text"},
                      [&d](const Json&) -> Result<Json> { return Json(d.status_text); });
 }
 

@@ -34,13 +34,35 @@ struct AttributeInfo {
   Json to_json() const;
 };
 
+// What a command takes, typed, so that each front end maps it to its own form (the
+// text console's NAME=VALUE pairs, Tango's DevVarDoubleArray...) without a table of its own.
+enum class ArgType {
+  Void,        // no argument
+  AxisValues,  // {axis: value} or double[6] (mm, deg)
+  Doubles,     // double[arg_count]
+  Object,      // a JSON object, described by in_type
+};
+const char* to_string(ArgType type);
+
+// What a command returns, typed likewise.
+enum class ResultType {
+  Text,     // a sentence for people (a JSON string)
+  Object,   // a JSON object, described by out_type
+  Reasons,  // {reachable, reasons: [string]}: empty reasons, reachable
+};
+const char* to_string(ResultType type);
+
 struct CommandInfo {
-  std::string name;        // "MoveTo"
-  std::string in_type;     // "{axis: value...}", "void"
-  std::string out_type;
-  std::string description;
+  std::string name{};      // "MoveTo"
+  std::string in_type{};   // for people: "{axis: value...}", "void"
+  std::string out_type{};  // for people
+  std::string description{};
   bool moves = false;      // starts motion or changes configuration (operator-only)
   bool stops = false;      // stops motion: any operator may, even while another holds the lock
+  ArgType arg = ArgType::Void;
+  int arg_count = 0;       // ArgType::Doubles: how many
+  ResultType result = ResultType::Text;
+  std::string verb{};      // the text console's verb ("move"); empty: only as `cmd NAME`
   Json to_json() const;
 };
 
