@@ -5,6 +5,7 @@ packages=(
   cmake g++ make pkg-config
   libeigen3-dev libboost-dev libspdlog-dev nlohmann-json3-dev libcli11-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev libedit-dev libssl-dev
+  libsystemd-dev dpkg-dev fakeroot file systemd help2man lintian
   clang libclang-rt-dev python3
 )
 missing=()

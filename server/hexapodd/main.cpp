@@ -1,19 +1,24 @@
 // hexapodd: the hexapod device server daemon.
-#include <spdlog/sinks/basic_file_sink.h>
-#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
 #include <boost/asio/signal_set.hpp>
 #include <cstdio>
+#include <fmt/format.h>
+#include <functional>
 #include <iostream>
 
+#include "check_config.hpp"
 #include "daemon_config.hpp"
 #include "instance_claims.hpp"
+#include "log_sinks.hpp"
+#include "reload.hpp"
+#include "service_notify.hpp"
 #include "hexapod/devices/drive_spec.hpp"
 #include "hexapod/devices/hexapod_device.hpp"
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/server/server.hpp"
+#include "hexapod/tango/front_end.hpp"
 
 namespace {
 
@@ -48,33 +53,47 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical, off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();
-  app.add_option("--log-file", log_file, "log to this file as well as to standard error");
+  int tango_port = 0;
+  std::string tango_instance;
+  app.add_option("--tango-port", tango_port, "also serve the devices over Tango without a database, on this port "
+                                             "(tango://127.0.0.1:PORT/DEVICE#dbase=no)")
+      ->check(CLI::Range(1, 65535));
+  app.add_option("--tango", tango_instance, "also serve the devices over Tango as device server hexapodd/INSTANCE "
+                                            "of the Tango database TANGO_HOST names");
+  app.add_option("--log-file", log_file, "log to this file as well as to standard error (rotated by size)");
+  hexapod::daemon::LogOptions log_options;
+  hexapod::daemon::add_log_format_options(app, log_options);
+  std::string check_file;
+  app.add_option("--check-config", check_file, "check this configuration (and its hexapod and tokens files) and exit: "
+                                               "0 when it would start, 1 naming the first problem");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
 
-  auto console = std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
-  std::vector<spdlog::sink_ptr> sinks{console};
-  if (!log_file.empty()) {
-    try {
-      sinks.push_back(std::make_shared<spdlog::sinks::basic_file_sink_mt>(log_file));
-    } catch (const spdlog::spdlog_ex& e) {
-      std::cerr << "hexapodd: cannot open log file " << log_file << ": " << e.what() << "\n";
-      return 2;
-    }
+  if (!check_file.empty())
+    return hexapod::daemon::check_config(check_file, state_dir, {bind, drive_option}, std::cout, std::cerr);
+
+  log_options.level = log_level;
+  log_options.file = log_file;
+  auto made = hexapod::daemon::make_logger(log_options);
+  if (!made.logger) {
+    std::cerr << "hexapodd: " << made.error << "\n";
+    return 2;
   }
-  auto logger = std::make_shared<spdlog::logger>("hexapodd", sinks.begin(), sinks.end());
-  logger->set_level(spdlog::level::from_str(log_level));
-  logger->flush_on(spdlog::level::info);
-  spdlog::set_default_logger(logger);
+  spdlog::set_default_logger(made.logger);
 
   auto loaded = hexapod::daemon::load_daemon_config(config_file, state_dir);
   if (!loaded.config) return fail("configuration refused: " + loaded.error);
   hexapod::daemon::DaemonConfig& daemon = *loaded.config;
+  hexapod::daemon::AccessSource access_source{config_file, state_dir, daemon.server.access, daemon.server};
   if (!bind.empty()) daemon.server.bind_address = bind;
   if (port >= 0) daemon.server.port = static_cast<std::uint16_t>(port);
+  if (tango_port > 0) daemon.tango.port = tango_port;
+  if (!tango_instance.empty()) daemon.tango.instance = tango_instance;
+  // Tango's signal thread takes SIGINT, SIGTERM, SIGQUIT: blocked before any thread starts.
+  if (daemon.tango.enabled()) hexapod::tango::block_signals();
   // Who may connect is settled before any device starts: a refusal moves nothing.
   if (auto allowed = hexapod::server::check_bind(daemon.server.bind_address, daemon.server.access); !allowed)
     return fail("refusing to start: " + allowed.error().desc);
@@ -111,20 +130,55 @@ int main(int argc, char** argv) {
     devices.push_back(device);
   }
 
+  // Tango (docs/tango.md): its shutdown path (a signal, the admin device's Kill) stops motion first.
+  std::unique_ptr<hexapod::tango::FrontEnd> tango;
+  if (daemon.tango.enabled()) {
+    auto made = hexapod::tango::FrontEnd::start(daemon.tango, registry, server.locks(), [&devices] {
+      spdlog::info("tango: shutting down: stopping motion");
+      for (auto& device : devices) device->shutdown();
+    });
+    if (!made) return fail(made.error().desc);
+    tango = std::move(made.value());
+    for (auto& device : devices) std::printf("hexapodd tango %s\n", tango->url(device->name()).c_str());
+  }
   if (auto started = server.start(); !started) return fail(started.error().desc);
   std::printf("hexapodd listening on %s:%u\n", daemon.server.bind_address.c_str(), server.port());
   std::fflush(stdout);
   spdlog::info("listening on {}:{} ({} device{})", daemon.server.bind_address, server.port(), devices.size(),
                devices.size() == 1 ? "" : "s");
+  // Ready for systemd (Type=notify): the port is bound and served, every device has reported its state.
+  std::string ready = fmt::format("listening on {}:{}", daemon.server.bind_address, server.port());
+  for (auto& device : devices) ready += fmt::format("; {} {}", device->name(), hexapod::dev::to_string(device->state()));
+  hexapod::daemon::service::ready(ready);
+
+  // SIGHUP: reload the access rules and the tokens file (reload.hpp); connections and moves go on.
+  boost::asio::signal_set hangups(server.io_context(), SIGHUP);
+  std::function<void()> await_hangup = [&] {
+    hangups.async_wait([&](const boost::system::error_code& ec, int) {
+      if (ec) return;
+      hexapod::daemon::service::reloading("reloading the access rules and tokens");
+      auto reloaded = hexapod::daemon::reload_access(access_source, server);
+      hexapod::daemon::service::ready(reloaded ? ready + "; access reloaded: " + reloaded.value()
+                                               : ready + "; last reload refused: " + reloaded.error().desc);
+      await_hangup();
+    });
+  };
+  await_hangup();
 
   // SIGINT/SIGTERM: stop motion first, then the network.
   boost::asio::signal_set signals(server.io_context(), SIGINT, SIGTERM);
   signals.async_wait([&](const boost::system::error_code& ec, int signal) {
     if (ec) return;
     spdlog::info("signal {}: stopping motion, then the server", signal);
+    hexapod::daemon::service::stopping("stopping motion, then the server");
+    hangups.cancel();
     for (auto& device : devices) device->shutdown();
     server.stop();
   });
+  if (tango) {
+    tango->run();  // until Tango's signal thread (SIGINT, SIGTERM, SIGQUIT) or Kill ends it
+    server.stop();
+  }
   server.wait();
   for (auto& device : devices) device->shutdown();
   spdlog::info("hexapodd stopped");

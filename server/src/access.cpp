@@ -140,6 +140,12 @@ dev::Result<AccessPolicy> AccessPolicy::load(const AccessOptions& options) {
   return policy;
 }
 
+std::vector<std::pair<TokenUser, std::string>> AccessPolicy::users() const {
+  std::vector<std::pair<TokenUser, std::string>> out;
+  for (const auto& t : tokens_) out.emplace_back(t.user, t.sha256_hex);
+  return out;
+}
+
 std::optional<Role> AccessPolicy::role_of(const asio::ip::address& address) const {
   if (rules_.empty()) return is_loopback_address(address) ? std::optional<Role>(Role::Operator) : std::nullopt;
   const auto v6 = as_v6(address);

@@ -76,7 +76,7 @@ struct Server::Impl {
     }
     boost::system::error_code peer_ec;
     const auto peer = pending_socket.remote_endpoint(peer_ec);
-    const std::optional<Role> role = peer_ec ? std::nullopt : policy.role_of(peer.address());
+    const std::optional<Role> role = peer_ec ? std::nullopt : policy.get()->role_of(peer.address());
     if (!role) {
       const std::string who = peer_ec ? std::string("an unknown address") : peer.address().to_string();
       spdlog::warn("connection from {} refused: no access rule lets it in", who);
@@ -227,7 +227,7 @@ struct Server::Impl {
 
   const dev::Registry& registry;
   const ServerOptions options;
-  AccessPolicy policy;  // set by start(), before the first accept
+  SharedAccessPolicy policy;  // set by bind(), before the first accept; replaced by reload_access()
   DeviceLocks locks;
   // Declaration order is destruction order reversed: the io_context outlives
   // everything that holds its sockets and timers.
@@ -274,7 +274,7 @@ dev::Status Server::bind() {
   if (auto allowed = check_bind(s.options.bind_address, s.options.access); !allowed) return allowed.error();
   auto policy = AccessPolicy::load(s.options.access);
   if (!policy) return policy.error();
-  s.policy = std::move(policy.value());
+  s.policy.set(std::move(policy.value()));
   const std::string where = fmt::format("{}:{}", s.options.bind_address, s.options.port);
   boost::system::error_code ec;
   const auto address = asio::ip::make_address(bind_host(s.options.bind_address), ec);
@@ -329,6 +329,17 @@ dev::Status Server::start() {
   return dev::ok_status();
 }
 
+dev::Status Server::reload_access(const AccessOptions& access) {
+  Impl& s = *impl_;
+  if (auto allowed = check_bind(s.options.bind_address, access); !allowed) return allowed.error();
+  auto policy = AccessPolicy::load(access);
+  if (!policy) return policy.error();
+  s.policy.set(std::move(policy.value()));
+  return dev::ok_status();
+}
+
+std::shared_ptr<const AccessPolicy> Server::access_policy() const { return impl_->policy.get(); }
+
 std::uint16_t Server::port() const { return impl_->bound_port.load(); }
 
 void Server::wait() { impl_->join(); }
@@ -341,6 +352,8 @@ void Server::stop() {
 }
 
 bool Server::stopped() const { return impl_->stopping.load(); }
+
+DeviceLocks& Server::locks() { return impl_->locks; }
 
 ServerStats Server::stats() const { return impl_->stats(); }
 

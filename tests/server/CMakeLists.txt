@@ -4,3 +4,9 @@ hexapod_add_test(server_tests
     instance_lock_test.cpp
   LIBS hexapod_server spdlog::spdlog
   TIMEOUT 120)
+
+# Reloading the access rules and tokens (SIGHUP in hexapodd).
+hexapod_add_test(server_reload_tests
+  SOURCES reload_test.cpp
+  LIBS hexapod_server spdlog::spdlog
+  TIMEOUT 60)

@@ -14,9 +14,12 @@
 // readable by the daemon's user only.
 #include <boost/asio/ip/address.hpp>
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "hexapod/devices/error.hpp"
@@ -61,6 +64,9 @@ class AccessPolicy {
   std::optional<TokenUser> login(std::string_view token) const;
   bool has_rules() const { return !rules_.empty(); }
   std::size_t token_count() const { return tokens_.size(); }
+  // The token users, in file order, each with the SHA-256 of its token (what a
+  // reload compares to say which tokens changed).
+  std::vector<std::pair<TokenUser, std::string>> users() const;
 
  private:
   struct Network {
@@ -74,6 +80,27 @@ class AccessPolicy {
   };
   std::vector<Network> rules_;
   std::vector<Token> tokens_;
+};
+
+// The policy in force, replaced whole by a reload (SIGHUP) while sessions read it:
+// readers take a snapshot, so a login or an accept sees the old rules or the new,
+// never a mixture.
+class SharedAccessPolicy {
+ public:
+  SharedAccessPolicy() : policy_(std::make_shared<const AccessPolicy>()) {}
+  std::shared_ptr<const AccessPolicy> get() const {
+    std::lock_guard lock(mutex_);
+    return policy_;
+  }
+  void set(AccessPolicy policy) {
+    auto next = std::make_shared<const AccessPolicy>(std::move(policy));
+    std::lock_guard lock(mutex_);
+    policy_.swap(next);
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::shared_ptr<const AccessPolicy> policy_;
 };
 
 // The address a bind string means: "", "*" -> 0.0.0.0; "localhost" -> 127.0.0.1.

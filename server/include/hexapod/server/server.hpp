@@ -21,6 +21,7 @@
 
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/server/access.hpp"
+#include "hexapod/server/device_locks.hpp"
 #include "hexapod/server/stats.hpp"
 
 namespace hexapod::server {
@@ -73,7 +74,18 @@ class Server {
   void stop();
   bool stopped() const;
 
+  // Replaces who may connect and the tokens (SIGHUP in hexapodd): the rules and the
+  // tokens file are checked as bind() checks them, and on any refusal the rules in
+  // force stay. Open connections are kept with the role they have; new connections
+  // and logins see the new policy. Thread-safe. The other options are not reloaded
+  // (options() keeps the access options the server was made with).
+  dev::Status reload_access(const AccessOptions& access);
+  // The policy in force (a snapshot).
+  std::shared_ptr<const AccessPolicy> access_policy() const;
+
   ServerStats stats() const;
+  // The devices' locks, shared with the other front ends (Tango): one lock per device.
+  DeviceLocks& locks();
   // For an asio::signal_set or timers of the caller; runs on the server's io threads.
   boost::asio::io_context& io_context();
   const ServerOptions& options() const;
