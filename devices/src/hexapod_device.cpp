@@ -143,6 +143,7 @@ struct HexapodDevice::Impl {
 
   std::mutex listener_mutex;
   std::function<void()> listener;
+  std::vector<std::function<void()>> observers;  // add_update_observer (the Tango front end)
 
   // --- helpers, called with `mutex` held -------------------------------------
 
@@ -541,6 +542,7 @@ struct HexapodDevice::Impl {
     {
       std::lock_guard lock(listener_mutex);
       l = listener;
+      for (const auto& observer : observers) observer();
     }
     if (l) l();
   }
@@ -670,6 +672,12 @@ void HexapodDevice::set_update_listener(std::function<void()> listener) {
   impl_->listener = std::move(listener);
 }
 
+bool HexapodDevice::add_update_observer(std::function<void()> observer) {
+  std::lock_guard lock(impl_->listener_mutex);
+  impl_->observers.push_back(std::move(observer));
+  return true;
+}
+
 // The schema: every attribute and command of the device, declared once with how it is
 // read, written or run (docs/architecture.md says how to add one).
 void HexapodDevice::declare_schema() {
@@ -709,6 +717,7 @@ void HexapodDevice::declare_schema() {
     axis.max_warning = to_protocol(a, b.max_warning);
     axis.min_alarm = to_protocol(a, b.min_alarm);
     axis.max_alarm = to_protocol(a, b.max_alarm);
+    axis.abs_change = to_protocol(a, d.config.axes[a].resolution);
     schema.add_attribute(
         axis,
         [&d, a] {

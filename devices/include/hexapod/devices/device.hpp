@@ -31,6 +31,7 @@ struct AttributeInfo {
   std::optional<double> max_value;
   std::optional<double> min_warning, max_warning;
   std::optional<double> min_alarm, max_alarm;
+  std::optional<double> abs_change;  // the smallest change worth a change event (Tango's abs_change)
   Json to_json() const;
 };
 
@@ -94,6 +95,13 @@ class Device {
   // estimate, each state change. Cheap; the listener must not block. One listener
   // per device; setting a new one replaces the old, an empty function removes it.
   virtual void set_update_listener(std::function<void()> listener) = 0;
+  // Another listener, for a front end other than the server's event hub (Tango): called
+  // like the update listener and never replaced by it; it must not block either. False
+  // when the device offers none (the front end then polls).
+  virtual bool add_update_observer(std::function<void()> observer) {
+    (void)observer;
+    return false;
+  }
 };
 
 }  // namespace hexapod::dev

@@ -49,6 +49,7 @@ class HexapodDevice final : public Device {
   Status write(const std::string& attribute, const Json& value) override;
   Result<Json> command(const std::string& command, const Json& argument) override;
   void set_update_listener(std::function<void()> listener) override;
+  bool add_update_observer(std::function<void()> observer) override;
 
   // The latest estimate (for tests and benchmarks in process).
   Estimate estimate() const;
