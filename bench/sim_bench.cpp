@@ -38,6 +38,7 @@ void BM_ControllerSampleEcam(benchmark::State& state) {
   sim::Controller c{sim::Plant(m3())};
   sim::CamTable table;
   table.interval = 1000;
+  table.master_cycle = 256000;  // EB1 modularizes the master to it (Galil, EM/EB)
   for (int i = 0; i <= 256; ++i) {
     std::array<std::int64_t, sim::kRealAxes> row{};
     for (int a = 0; a < 6; ++a) row[static_cast<std::size_t>(a)] = i * 100 * (a + 1);

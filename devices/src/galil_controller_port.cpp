@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "hexapod/devices/plan_sequencer.hpp"
 #include "hexapod/protocol/galil_record.hpp"
 
 namespace hexapod::dev {
@@ -37,25 +38,19 @@ DriveResult GalilControllerPort::begin_take_up(const motion::TakeUp& t, bool& st
 }
 
 DriveResult GalilControllerPort::load_cam(const motion::CamMove& cam) {
-  // EA, EM, EP, ET[0..N], EB1 (galil-dmc.md: the order assumed from the command
-  // descriptions), with EP ahead of the master's EM for TC 103.
+  // EA, EM, EP, ET[0..N], EB1 (docs/galil.md, "ECAM on the documented controller").
+  const CamLayout layout = cam_layout(cam);
   if (auto s = send("EAM"); !s.ok()) return s;
-  // EM of the master may not exceed 256 x EP (TC 103), whichever of the two is set
-  // first: clear the previous cam's cycle, set the interval, then the new cycle.
-  if (auto s = send("EMM=0"); !s.ok()) return s;
-  if (auto s = send(fmt::format("EP {},0", cam.interval_counts)); !s.ok()) return s;
-  // The master's cycle is the table's span and each slave's change per cycle its
-  // travel, so that a master at the end of its cycle leaves the slaves at the end of
-  // the table (a slave cycle of 0 would send them back to ET[0]).
-  if (auto s = send(fmt::format("EMM={}", cam.master.distance_counts)); !s.ok()) return s;
-  const auto& first = cam.motor_steps.front();
-  const auto& last = cam.motor_steps.back();
-  if (auto s = send(fmt::format("EM {},{},{},{},{},{}", last[0] - first[0], last[1] - first[1], last[2] - first[2],
-                                last[3] - first[3], last[4] - first[4], last[5] - first[5]));
-      !s.ok())
-    return s;
-  for (std::size_t k = 0; k < cam.motor_steps.size(); ++k) {
-    const auto& p = cam.motor_steps[k];
+  // EM of the master is 2 .. 8,388,607 and may not exceed 256 x EP (TC 103), whichever
+  // is set first: the smallest cycle fits any interval, then the interval, then the cycle.
+  if (auto s = send("EMM=2"); !s.ok()) return s;
+  if (auto s = send(fmt::format("EP {},0", layout.interval)); !s.ok()) return s;
+  if (auto s = send(fmt::format("EMM={}", layout.master_cycle)); !s.ok()) return s;
+  // No slave changes per cycle: the master never completes one, and an engaging slave
+  // keeps its absolute step count (a slave's position is redefined into a cycle > 0).
+  if (auto s = send("EM 0,0,0,0,0,0"); !s.ok()) return s;
+  for (std::size_t k = 0; k < layout.points.size(); ++k) {
+    const auto& p = layout.points[k];
     if (auto s = send(fmt::format("ET[{}]={},{},{},{},{},{}", k, p[0], p[1], p[2], p[3], p[4], p[5])); !s.ok()) return s;
   }
   return send("EB1");
@@ -64,7 +59,8 @@ DriveResult GalilControllerPort::load_cam(const motion::CamMove& cam) {
 DriveResult GalilControllerPort::prepare_master(const motion::CamMove& cam) {
   const auto& m = cam.master;
   if (auto s = send("DPM=0"); !s.ok()) return s;
-  return send(fmt::format("SPM={};ACM={};DCM={};PAM={}", m.speed, m.acceleration, m.deceleration, m.distance_counts));
+  return send(fmt::format("SPM={};ACM={};DCM={};PAM={}", m.speed, m.acceleration, m.deceleration,
+                          cam_layout(cam).master_end));
 }
 
 DriveResult GalilControllerPort::start_cam() { return send("EG 0,0,0,0,0,0;BGM"); }

@@ -6,6 +6,25 @@
 
 namespace hexapod::dev {
 
+CamLayout cam_layout(const motion::CamMove& cam) {
+  CamLayout out;
+  out.interval = std::max<std::int64_t>(cam.interval_counts, 1);
+  out.points = cam.motor_steps;
+  const auto segments = static_cast<std::int64_t>(out.points.empty() ? 0 : out.points.size() - 1);
+  // The master's travel is the table's span (N x EP: motion/ecam_fit.cpp).
+  const std::int64_t span = cam.master.distance_counts;
+  if (segments < motion::galil::kMaxCamSegments) {
+    if (!out.points.empty()) out.points.push_back(out.points.back());  // held over the extra interval
+    out.master_cycle = span + out.interval;
+    out.master_end = span;
+  } else {
+    out.master_cycle = span;
+    out.master_end = span - 1;
+  }
+  out.master_cycle = std::max<std::int64_t>(out.master_cycle, 2);
+  return out;
+}
+
 DriveResult PlanSequencer::begin(const motion::MovePlan& plan) {
   stage_ = Stage::idle;
   plan_ = plan;
@@ -93,8 +112,8 @@ DriveResult PlanSequencer::advance(bool legs_moving) {
       bool master_moving = false;
       if (auto s = port_.master_moving(master_moving); !s.ok()) return s;
       if (master_moving) return drive_ok();
-      // The master ends at the table's span: the legs at the end of the table.
-      if (auto s = port_.disengage_cam(plan_.cam_moves[cam_index_].master.distance_counts); !s.ok()) return s;
+      // The master ends inside its cycle, the legs at the end of the table.
+      if (auto s = port_.disengage_cam(cam_layout(plan_.cam_moves[cam_index_]).master_end); !s.ok()) return s;
       if (auto s = port_.disable_cam(); !s.ok()) return s;
       if (++cam_index_ >= plan_.cam_moves.size()) {
         stage_ = Stage::idle;

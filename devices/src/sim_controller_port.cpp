@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "hexapod/devices/plan_sequencer.hpp"
+
 namespace hexapod::dev {
 
 DriveResult sim_status(sim::Status s, const char* what) {
@@ -26,30 +28,34 @@ DriveResult SimControllerPort::begin_take_up(const motion::TakeUp& t, bool& star
 }
 
 DriveResult SimControllerPort::load_cam(const motion::CamMove& cam) {
+  // The same table as GalilControllerPort sends (cam_layout), in one call.
+  const CamLayout layout = cam_layout(cam);
   sim::CamTable table;
   table.master = sim::kAxisM;
-  table.interval = cam.interval_counts;
+  table.interval = layout.interval;
   table.start = 0;
+  table.master_cycle = layout.master_cycle;
   table.slaves = sim::kLegAxes;
-  for (const auto& point : cam.motor_steps) {
+  for (const auto& point : layout.points) {
     std::array<std::int64_t, sim::kRealAxes> row{};
     for (std::size_t i = 0; i < 6; ++i) row[i] = point[i];
     table.points.push_back(row);
   }
-  return sim_status(c_.load_cam(table), fmt::format("cam table (EP {}, {} points)", cam.interval_counts,
-                                                    cam.motor_steps.size()).c_str());
+  return sim_status(c_.load_cam(table), fmt::format("cam table (EP {}, EM {}, {} points)", layout.interval,
+                                                    layout.master_cycle, layout.points.size()).c_str());
 }
 
 DriveResult SimControllerPort::prepare_master(const motion::CamMove& cam) {
   const auto& m = cam.master;
+  const std::int64_t end = cam_layout(cam).master_end;
   const char* step = "DPM";
   sim::Status s = c_.define_position(sim::kAxisM, 0);
   if (s.ok()) s = (step = "SPM", c_.set_speed(sim::kAxisM, static_cast<double>(m.speed)));
   if (s.ok()) s = (step = "ACM", c_.set_acceleration(sim::kAxisM, static_cast<double>(m.acceleration)));
   if (s.ok()) s = (step = "DCM", c_.set_deceleration(sim::kAxisM, static_cast<double>(m.deceleration)));
-  if (s.ok()) s = (step = "PAM", c_.position_absolute(sim::kAxisM, m.distance_counts));
+  if (s.ok()) s = (step = "PAM", c_.position_absolute(sim::kAxisM, end));
   return sim_status(s, fmt::format("cam master {} (SP {} AC {} DC {} PA {})", step, m.speed, m.acceleration,
-                                   m.deceleration, m.distance_counts).c_str());
+                                   m.deceleration, end).c_str());
 }
 
 DriveResult SimControllerPort::start_cam() {

@@ -90,7 +90,18 @@ double CamMemory::slave_target(int axis, double master_position) const {
     const double fraction = (phase - x0) / (x1 - x0);
     slave = value(segment) + (value(segment + 1) - value(segment)) * fraction;
   }
-  return slave + cycles * static_cast<double>(cycle[static_cast<std::size_t>(axis)]);
+  return slave + cycles * static_cast<double>(signed_change(axis));
+}
+
+std::int64_t CamMemory::signed_change(int axis) const {
+  if (axis < 0 || axis >= kRealAxes) return 0;
+  const std::int64_t change = cycle[static_cast<std::size_t>(axis)];
+  const int last = last_index();
+  const auto& first_point = table_[0][static_cast<std::size_t>(axis)];
+  const auto& last_point = table_[static_cast<std::size_t>(last)][static_cast<std::size_t>(axis)];
+  // EM gives the size of the change; the table's own ends give its direction.
+  const bool falling = first_point && last_point && *last_point < *first_point;
+  return falling ? -change : change;
 }
 
 }  // namespace hexapod::sim

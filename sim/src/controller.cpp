@@ -108,8 +108,47 @@ double Controller::master_position() const {
   return cam_.master ? std::round(axes_[idx(*cam_.master)].reference) : 0.0;
 }
 
+std::int64_t Controller::master_modulus() const {
+  if (!cam_.enabled || !cam_.master) return 0;
+  return cam_.cycle[idx(*cam_.master)];
+}
+
+double Controller::unwrapped_master() const {
+  return master_position() + static_cast<double>(master_wraps_) * static_cast<double>(master_modulus());
+}
+
+bool Controller::in_master_range(std::int64_t position) const {
+  const std::int64_t modulus = master_modulus();
+  return modulus >= 2 && position >= 0 && position < modulus;
+}
+
+void Controller::wrap_master() {
+  // Galil (EB): with ECAM enabled the master's position is modularized to its EM,
+  // 0 .. EM-1; the slaves count the master's cycles.
+  const std::int64_t modulus = master_modulus();
+  if (modulus < 2) return;
+  AxisModel& m = axes_[idx(*cam_.master)];
+  const auto here = static_cast<std::int64_t>(std::llround(m.reference));
+  const std::int64_t cycles = here >= 0 ? here / modulus : -((-here + modulus - 1) / modulus);
+  if (cycles == 0) return;
+  shift_position(*cam_.master, cycles * modulus);
+  master_wraps_ += cycles;
+}
+
+void Controller::shift_position(int axis, std::int64_t steps) {
+  // The position is redefined: every reading and target moves by `steps`, no step is emitted.
+  AxisModel& m = axes_[idx(axis)];
+  const auto shift = static_cast<double>(steps);
+  m.reference -= shift;
+  m.output_steps -= steps;
+  m.target -= steps;
+  m.absolute_target -= steps;
+  m.return_target -= shift;
+  if (!is_virtual_axis(axis)) m.encoder_offset -= static_cast<std::int64_t>(std::llround(shift * m.settings.counts_per_step()));
+}
+
 void Controller::tick() {
-  const double master_before = master_position();
+  const double master_before = unwrapped_master();
   for (int a = 0; a < kControllerAxes; ++a) {
     AxisModel& m = axes_[idx(a)];
     if (m.mode == MotionMode::cam_slave) continue;
@@ -119,7 +158,8 @@ void Controller::tick() {
       update_profile(a);
     }
   }
-  const double master_now = master_position();
+  wrap_master();
+  const double master_now = unwrapped_master();
   for (int a = 0; a < kRealAxes; ++a) update_slave(a, master_before, master_now);
 
   std::array<std::int64_t, kLegs> increments{};
@@ -276,24 +316,44 @@ void Controller::update_profile(int axis) {
 
 void Controller::update_slave(int axis, double master_before, double master_now) {
   AxisModel& m = axes_[idx(axis)];
+  // Positions are the master's unwrapped ones (cycles counted): a position p within the
+  // cycle is reached when the master passes p plus any whole number of cycles.
+  const std::int64_t modulus = master_modulus();
   const auto reached = [&](std::int64_t at) {
+    const double low = std::min(master_before, master_now), high = std::max(master_before, master_now);
     const double p = static_cast<double>(at);
-    return std::min(master_before, master_now) <= p && p <= std::max(master_before, master_now);
+    if (modulus < 2) return low <= p && p <= high;
+    const double cycle = static_cast<double>(modulus);
+    const double first = p + std::ceil((low - p) / cycle) * cycle;
+    return first <= high;
   };
-  if (!m.cam_engaged && m.engage_at && cam_.enabled && reached(*m.engage_at)) {
-    m.engage_at.reset();
-    m.cam_engaged = true;
-    m.mode = MotionMode::cam_slave;
-    m.stopping = false;
-    m.stop_code = StopCode::running;
-  }
+  if (!m.cam_engaged && m.engage_at && cam_.enabled && reached(*m.engage_at)) engage_now(axis);
   if (!m.cam_engaged || m.mode != MotionMode::cam_slave) return;
-  const double target = cam_slave_target(axis, master_now);
+  const double target = cam_slave_target(
+      axis, master_now - static_cast<double>(m.engage_wraps) * static_cast<double>(modulus));
   m.velocity = (target - m.reference) / kDt;
   m.reference = target;
   if (m.disengage_at && reached(*m.disengage_at)) {
     m.disengage_at.reset();
     finish(axis, StopCode::at_position);
+  }
+}
+
+void Controller::engage_now(int axis) {
+  AxisModel& m = axes_[idx(axis)];
+  m.engage_at.reset();
+  m.cam_engaged = true;
+  m.mode = MotionMode::cam_slave;
+  m.stopping = false;
+  m.stop_code = StopCode::running;
+  m.engage_wraps = master_wraps_;
+  // Galil (EG): once engaged, the slave's position is redefined to fit within its
+  // cycle, 0 .. EM-1. A slave EM of 0 (no change per cycle) redefines nothing (assumed).
+  const std::int64_t cycle = cam_.cycle[idx(axis)];
+  if (cycle > 0) {
+    const auto here = static_cast<std::int64_t>(std::llround(m.reference));
+    const std::int64_t within = ((here % cycle) + cycle) % cycle;
+    if (here != within) shift_position(axis, here - within);
   }
 }
 
@@ -659,11 +719,16 @@ Status Controller::cam_set_cycle(int axis, std::int64_t value) {
   if (!valid_axis(axis)) return fail(GalilError::unrecognized_command);
   if (cam_running()) return fail(GalilError::ecam_running);
   const bool is_master = cam_.master && *cam_.master == axis;
+  // Galil (EM): the master's cycle is 2 .. 8,388,607 counts; a slave's field is its
+  // net change per cycle, given as an absolute value (0 .. 2,147,483,647).
   if (is_master) {
-    if (value < 0) return fail(GalilError::number_out_of_range);
+    if (value < kMinMasterCycle || value > kMaxMasterCycle) return fail(GalilError::number_out_of_range);
     if (cam_.interval > 0 && value > 256 * cam_.interval) return fail(GalilError::ecam_modulus_too_large);
+  } else if (value < 0 || value > kMaxSlaveChange) {
+    return fail(GalilError::number_out_of_range);
   }
   cam_.cycle[idx(axis)] = value;
+  if (is_master) wrap_master();
   return kOk;
 }
 
@@ -719,12 +784,14 @@ Status Controller::cam_enable(bool enabled) {
     return kOk;
   }
   if (!cam_.master) return fail(GalilError::ecam_no_master);
-  if (cam_.interval > 0 && cam_.cycle[idx(*cam_.master)] > 256 * cam_.interval) {
-    return fail(GalilError::ecam_modulus_too_large);
-  }
+  const std::int64_t modulus = cam_.cycle[idx(*cam_.master)];
+  // The master needs its cycle (EM) before EB1 modularizes it (the code is assumed).
+  if (modulus < kMinMasterCycle) return fail(GalilError::number_out_of_range);
+  if (cam_.interval > 0 && modulus > 256 * cam_.interval) return fail(GalilError::ecam_modulus_too_large);
   if (cam_.interval == 0) cam_.interval = 1;
   cam_.shape_changed();
   cam_.enabled = true;
+  wrap_master();
   return kOk;
 }
 
@@ -736,10 +803,15 @@ Status Controller::cam_engage(int axis, std::int64_t at) {
   if (m.cam_engaged || m.engage_at) return fail(GalilError::ecam_axis_in_cam);
   if (m.mode != MotionMode::idle) return fail(GalilError::not_valid_while_running);
   if (m.motor_off) return fail(GalilError::begin_with_motor_off);
-  m.engage_at = at;
   m.disengage_at.reset();
-  // A master already standing at the engage position engages the slave now.
-  const double master = master_position();
+  // Galil (EG): a position outside the master's range engages at once.
+  if (in_master_range(at)) {
+    m.engage_at = at;
+  } else {
+    engage_now(axis);
+  }
+  // A master already standing at the engage position engages the slave now (assumed).
+  const double master = unwrapped_master();
   update_slave(axis, master, master);
   return kOk;
 }
@@ -753,8 +825,14 @@ Status Controller::cam_disengage(int axis, std::int64_t at) {
     return kOk;
   }
   if (!m.cam_engaged) return kOk;
+  // Galil (EQ): a position outside the master's range disengages at once.
+  if (!in_master_range(at)) {
+    m.disengage_at.reset();
+    finish(axis, StopCode::at_position);
+    return kOk;
+  }
   m.disengage_at = at;
-  const double master = master_position();
+  const double master = unwrapped_master();
   update_slave(axis, master, master);
   return kOk;
 }
@@ -764,8 +842,14 @@ Status Controller::load_cam(const CamTable& table) {
   if (!valid_axis(table.master)) return fail(GalilError::ecam_no_master);
   if (table.interval < 1 || table.interval > 32767) return fail(GalilError::number_out_of_range);
   if (table.points.empty() || table.points.size() > 257) return fail(GalilError::ecam_bad_table_index);
-  if (table.master_cycle < 0) return fail(GalilError::number_out_of_range);
+  if (table.master_cycle < kMinMasterCycle || table.master_cycle > kMaxMasterCycle) {
+    return fail(GalilError::number_out_of_range);
+  }
   if (table.master_cycle > 256 * table.interval) return fail(GalilError::ecam_modulus_too_large);
+  for (int a = 0; a < kRealAxes; ++a) {
+    const std::int64_t change = table.slave_change_per_cycle[idx(a)];
+    if (a != table.master && (change < 0 || change > kMaxSlaveChange)) return fail(GalilError::number_out_of_range);
+  }
   if (has_axis(table.slaves, table.master)) return fail(GalilError::number_out_of_range);
   cam_ = CamMemory{};
   cam_.master = table.master;
@@ -782,6 +866,7 @@ Status Controller::load_cam(const CamTable& table) {
   }
   cam_.counter = static_cast<int>(table.points.size());
   cam_.enabled = true;
+  wrap_master();
   return kOk;
 }
 

@@ -246,5 +246,35 @@ TEST(PlanSequencer, ARefusedNextCamEndsTheSequence) {
   EXPECT_FALSE(seq.running());
 }
 
+
+// The cam as a documented DMC-4080 runs it (Galil, DMC-40x0 command reference EM, EB,
+// EG, EQ): EB1 modularizes the master to its EM, so the master's cycle is one interval
+// longer than the move, the table holds its last point over it, and the slaves are
+// disengaged inside the cycle, where the master stops.
+TEST(CamLayout, TheMasterCycleIsOneIntervalLongerThanTheMoveAndTheLastPointIsHeld) {
+  motion::CamMove cam;
+  cam.interval_counts = 500;
+  cam.master.distance_counts = 3 * 500;
+  cam.motor_steps = {{0, 1, 2, 3, 4, 5}, {10, 11, 12, 13, 14, 15}, {20, 21, 22, 23, 24, 25}, {30, 31, 32, 33, 34, 35}};
+  const CamLayout layout = cam_layout(cam);
+  EXPECT_EQ(layout.interval, 500);
+  EXPECT_EQ(layout.master_cycle, 2000);  // 4 x 500: the move's 1500 plus one interval
+  EXPECT_EQ(layout.master_end, 1500);    // inside 0 .. 1999: EQ there waits for the master
+  ASSERT_EQ(layout.points.size(), 5u);
+  EXPECT_EQ(layout.points[4], cam.motor_steps[3]);
+}
+
+TEST(CamLayout, A256SegmentTableStopsTheMasterOneCountShortOfItsCycle) {
+  // 257 points leave no room for a held one (ET[0..256]); EM <= 256 x EP (TC 103).
+  motion::CamMove cam;
+  cam.interval_counts = 100;
+  cam.master.distance_counts = 256 * 100;
+  cam.motor_steps.assign(257, {});
+  const CamLayout layout = cam_layout(cam);
+  EXPECT_EQ(layout.master_cycle, 25600);
+  EXPECT_EQ(layout.master_end, 25599);
+  EXPECT_EQ(layout.points.size(), 257u);
+}
+
 }  // namespace
 }  // namespace hexapod::dev

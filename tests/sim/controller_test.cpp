@@ -180,7 +180,9 @@ CamTable ramp_table(std::int64_t interval, int segments, std::int64_t slave_end)
   table.master = kAxisM;
   table.interval = interval;
   table.start = 0;
-  table.master_cycle = 0;
+  // Galil (EB): the master is modularized to its EM, so the cycle is one interval
+  // longer than the table's span and the last point is held over it (never wraps).
+  table.master_cycle = (segments + 1) * interval;
   for (int i = 0; i <= segments; ++i) {
     std::array<std::int64_t, kRealAxes> row{};
     for (int a = 0; a < kLegs; ++a) {
@@ -190,6 +192,7 @@ CamTable ramp_table(std::int64_t interval, int segments, std::int64_t slave_end)
     }
     table.points.push_back(row);
   }
+  table.points.push_back(table.points.back());
   return table;
 }
 
@@ -198,13 +201,13 @@ TEST(Controller, EcamSlavesFollowTheTableWithinOneCountAtEverySample) {
   // Each leg's nut rests on the side of the band its motion will push: no take-up.
   for (int a = 0; a < kLegs; ++a) start.backlash_side[static_cast<std::size_t>(a)] = a % 2 ? -1 : 1;
   Controller c = make(start);
-  const CamTable table = ramp_table(1000, 256, 100000);
+  const CamTable table = ramp_table(1000, 255, 100000);
   ASSERT_TRUE(c.load_cam(table).ok());
   for (int a = 0; a < kLegs; ++a) ASSERT_TRUE(c.cam_engage(a, 0).ok());
   ASSERT_TRUE(c.set_speed(kAxisM, 100000).ok());
   ASSERT_TRUE(c.set_acceleration(kAxisM, 200000).ok());
   ASSERT_TRUE(c.set_deceleration(kAxisM, 200000).ok());
-  ASSERT_TRUE(c.position_absolute(kAxisM, 256000).ok());
+  ASSERT_TRUE(c.position_absolute(kAxisM, 255000).ok());
   ASSERT_TRUE(c.begin(axis_bit(kAxisM)).ok());
   // Changing the table while the cam runs is refused.
   EXPECT_EQ(c.cam_set_point(3, kAxisA, 5).error, GalilError::ecam_running);
@@ -220,7 +223,7 @@ TEST(Controller, EcamSlavesFollowTheTableWithinOneCountAtEverySample) {
     for (int a = 0; a < kLegs; ++a) {
       // Independent expectation: linear interpolation of the table at the master.
       const double x = master / 1000.0;
-      const int i = std::min(255, static_cast<int>(std::floor(x)));
+      const int i = std::min(254, static_cast<int>(std::floor(x)));
       const double p0 = static_cast<double>(table.points[static_cast<std::size_t>(i)][static_cast<std::size_t>(a)]);
       const double p1 = static_cast<double>(table.points[static_cast<std::size_t>(i + 1)][static_cast<std::size_t>(a)]);
       const double expected = p0 + (p1 - p0) * (x - i);
@@ -235,7 +238,7 @@ TEST(Controller, EcamSlavesFollowTheTableWithinOneCountAtEverySample) {
     EXPECT_EQ(c.axis(a).reference_steps, table.points.back()[static_cast<std::size_t>(a)]);
     EXPECT_TRUE(c.axis(a).cam_engaged);
     EXPECT_EQ(c.plant().leg(a).lost_steps_total, 0);
-    ASSERT_TRUE(c.cam_disengage(a, 256000).ok());
+    ASSERT_TRUE(c.cam_disengage(a, 255000).ok());  // inside the cycle, where the master stands
     EXPECT_FALSE(c.axis(a).cam_engaged);
     EXPECT_EQ(c.axis(a).stop_code, StopCode::at_position);
   }

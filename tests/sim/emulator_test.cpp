@@ -506,7 +506,10 @@ class EmulatorCamReady : public Emulator {
 
 TEST_F(EmulatorCamReady, EcamTableAndMasterMoveMakeTheLegsFollowWithinOneCount) {
   // Legs A-F follow sine-shaped tables of their own, 128 segments of 2000 master counts.
-  EXPECT_EQ(send("EAM;EMM=256000;EP 2000,0"), ":::");
+  // EB1 modularizes the master to its EM (Galil, DMC-40x0 user manual, Electronic Cam):
+  // the cycle is one segment longer than the move and ET[129] holds ET[128], so the
+  // master stops at 256000 inside its cycle and never wraps back to ET[0].
+  EXPECT_EQ(send("EAM;EMM=258000;EP 2000,0"), ":::");
   std::vector<std::array<std::int64_t, 6>> table;
   for (int i = 0; i <= 128; ++i) {
     std::array<std::int64_t, 6> row{};
@@ -516,6 +519,8 @@ TEST_F(EmulatorCamReady, EcamTableAndMasterMoveMakeTheLegsFollowWithinOneCount) 
     table.push_back(row);
     EXPECT_EQ(send(fmt::format("ET[{}]={},{},{},{},{},{}", i, row[0], row[1], row[2], row[3], row[4], row[5])), ":");
   }
+  const auto& held = table.back();
+  EXPECT_EQ(send(fmt::format("ET[129]={},{},{},{},{},{}", held[0], held[1], held[2], held[3], held[4], held[5])), ":");
   EXPECT_EQ(send("EB1;EG 0,0,0,0,0,0"), "::");
   EXPECT_EQ(send("SPM=60000;ACM=100000;DCM=100000;PAM=256000;BGM"), ":::::");
   EXPECT_EQ(send("ET[5]=1,2,3,4,5,6"), "?");  // the table cannot change while ECAM runs

@@ -9,12 +9,30 @@
 #include <array>
 #include <cstddef>
 #include <optional>
+#include <vector>
 
 #include "hexapod/devices/controller_port.hpp"
 #include "hexapod/devices/drive.hpp"
 #include "hexapod/motion/move_plan.hpp"
 
 namespace hexapod::dev {
+
+// A cam move as a DMC-4080 runs it by Galil's documents (docs/galil.md, "ECAM on the
+// documented controller"). EB1 modularizes the master to its EM, so a master that
+// reached the end of its cycle would read 0 and send the slaves back to ET[0]; and an
+// engaging slave's position is redefined into its own cycle. So: the master's cycle is
+// one interval longer than the move, the table holds its last point over that extra
+// interval, the master stops inside its cycle (never wraps), and every slave's change
+// per cycle is 0 (no redefinition, absolute step tables). A table of 256 segments has
+// no room for the held point: its master cycle is the table's span and the master
+// stops one count short of it (the legs a fraction of the last segment's step short).
+struct CamLayout {
+  std::int64_t interval = 1;       // EP m, master counts per segment
+  std::int64_t master_cycle = 2;   // EM of the master
+  std::int64_t master_end = 0;     // PA of the master, and where the slaves disengage (EQ)
+  std::vector<motion::LegSteps> points;  // ET[0..], absolute motor steps of legs 1-6
+};
+CamLayout cam_layout(const motion::CamMove& cam);
 
 class PlanSequencer {
  public:

@@ -45,6 +45,10 @@ class CamMemory {
   // Where slave `axis` (A-H) stands at master position `master`: linear between the
   // table points, the cycle's change added per master cycle; 0 before EP.
   double slave_target(int axis, double master) const;
+  // A slave's change per master cycle with its sign: EM holds its size (Galil: "if the
+  // change is negative, the absolute value is specified"); the direction is the
+  // table's, ET[last] against ET[0] (assumed: galil_assumptions.hpp).
+  std::int64_t signed_change(int axis) const;
 
  private:
   std::array<std::array<std::optional<std::int64_t>, kRealAxes>, kTablePoints> table_{};

@@ -116,8 +116,8 @@ struct AxisSettings {
 // A whole cam, for load_cam(): what EA, EM, EP, ET and EB1 would set.
 struct CamTable {
   int master = kAxisM;                      // EA
-  std::int64_t master_cycle = 0;            // EM of the master: its modulus; 0 = no wrap (assumed)
-  std::array<std::int64_t, kRealAxes> slave_change_per_cycle{};  // EM of the slaves, steps
+  std::int64_t master_cycle = 2;            // EM of the master: its modulus, 2 .. 8,388,607 (<= 256 x interval)
+  std::array<std::int64_t, kRealAxes> slave_change_per_cycle{};  // EM of the slaves: |change| per cycle, steps
   std::int64_t interval = 1;                // EP m: master counts between table points (1-32767)
   std::int64_t start = 0;                   // EP n: master position of table point 0
   AxisMask slaves = kLegAxes;               // which columns of `points` are written
@@ -188,6 +188,14 @@ class Controller {
   bool any_moving(AxisMask axes = kAllAxes) const;
 
   // ---- ECAM (EA, EM, EP, ET, EC, EW, EB, EG, EQ) ----
+  // As Galil's command reference and user manual describe it: EB1 modularizes the
+  // master's position to its EM (0 .. EM-1) while ECAM is enabled; a slave's EM is
+  // the size of its change per master cycle; an engaging slave's position is
+  // redefined into its cycle (0 .. EM-1); EG/EQ positions outside the master's range
+  // engage/disengage at once.
+  static constexpr std::int64_t kMinMasterCycle = 2;
+  static constexpr std::int64_t kMaxMasterCycle = 8388607;
+  static constexpr std::int64_t kMaxSlaveChange = 2147483647;
   Status cam_set_master(int axis);                          // EA
   Status cam_set_cycle(int axis, std::int64_t value);       // EM: master modulus or slave change per cycle
   Status cam_set_interval(std::int64_t interval, std::int64_t start);  // EP m,n
@@ -260,6 +268,7 @@ class Controller {
     bool cam_engaged = false;
     std::optional<std::int64_t> engage_at;
     std::optional<std::int64_t> disengage_at;
+    std::int64_t engage_wraps = 0;  // master cycles completed when the slave engaged
     PvtBuffer pvt{kSamplePeriod};
   };
   static std::size_t idx(int axis) { return static_cast<std::size_t>(axis); }
@@ -284,6 +293,12 @@ class Controller {
   void turn_off_on_error(int axis);
   int direction_of_next_motion(int axis) const;
   double master_position() const;
+  std::int64_t master_modulus() const;       // EM of the master while ECAM is enabled, else 0
+  double unwrapped_master() const;           // master position plus the cycles it completed
+  bool in_master_range(std::int64_t position) const;
+  void wrap_master();
+  void shift_position(int axis, std::int64_t steps);
+  void engage_now(int axis);
 
   Plant plant_;
   ControllerOptions options_;
@@ -292,6 +307,7 @@ class Controller {
   int limit_polarity_ = 1;
   std::int64_t samples_ = 0;
   double advance_remainder_ = 0.0;
+  std::int64_t master_wraps_ = 0;  // cycles the ECAM master completed (EB1 modularizes it)
 };
 
 }  // namespace hexapod::sim
