@@ -126,7 +126,6 @@ int main(int argc, char** argv) {
   // Ready for systemd (Type=notify): the port is bound and served, every device has reported its state.
   std::string ready = fmt::format("listening on {}:{}", daemon.server.bind_address, server.port());
   for (auto& device : devices) ready += fmt::format("; {} {}", device->name(), hexapod::dev::to_string(device->state()));
-  hexapod::daemon::service::ready(ready);
 
   // SIGHUP: reload the access rules and the tokens file (reload.hpp); connections and moves go on.
   boost::asio::signal_set hangups(server.io_context(), SIGHUP);
@@ -152,6 +151,8 @@ int main(int argc, char** argv) {
     for (auto& device : devices) device->shutdown();
     server.stop();
   });
+  // Ready only now that a stop (SIGTERM) or a reload (SIGHUP) right after it is handled.
+  hexapod::daemon::service::ready(ready);
   server.wait();
   for (auto& device : devices) device->shutdown();
   spdlog::info("hexapodd stopped");

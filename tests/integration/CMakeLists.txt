@@ -45,3 +45,12 @@ if(TARGET hexapodd)
     LABELS integration)
   add_dependencies(stop_always_served_tests hexapodd)
 endif()
+
+# hexapodd as a systemd service: readiness, SIGHUP reload, journald lines, log rotation, --check-config.
+if(TARGET hexapodd AND TARGET hexapod-token)
+  hexapod_add_test(service_tests
+    SOURCES service_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(service_tests hexapodd hexapod-token)
+endif()
