@@ -20,13 +20,15 @@ using hexapod::test::ServerFixture;
 
 void BM_DecodeJsonRead(benchmark::State& state) {
   const std::string line = R"({"id":1,"op":"read","device":"sim/hexapod/m3","attrs":["x","y","z","theta","phi","psi"]})";
-  for (auto _ : state) benchmark::DoNotOptimize(hexapod::protocol::decode_line(line));
+  for (auto _ : state) benchmark::DoNotOptimize(hexapod::protocol::decode_line(line, {}));
 }
 BENCHMARK(BM_DecodeJsonRead);
 
 void BM_ParseTextMove(benchmark::State& state) {
   const std::string line = "move x=1 y=-0.5 z=2 theta=0.01 phi=0 psi=0.02";
-  for (auto _ : state) benchmark::DoNotOptimize(hexapod::protocol::decode_line(line));
+  const std::vector<hexapod::dev::CommandInfo> commands = {
+      {.name = "MoveTo", .arg = hexapod::dev::ArgType::AxisValues, .verb = "move"}};
+  for (auto _ : state) benchmark::DoNotOptimize(hexapod::protocol::decode_line(line, commands));
 }
 BENCHMARK(BM_ParseTextMove);
 

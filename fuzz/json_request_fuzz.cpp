@@ -60,7 +60,25 @@ void check_request(const Request& r) {
     case Op::Select:
       FUZZ_CHECK(!r.device.empty(), "select without a device");
       break;
-    default:
+    case Op::Login:
+      FUZZ_CHECK(!r.token.empty(), "login without a token");
+      break;
+    case Op::Wait:
+      FUZZ_CHECK(r.timeout > 0 && r.timeout <= hexapod::protocol::kMaxWaitTimeout,
+                 "wait timeout " + std::to_string(r.timeout) + " outside (0, kMaxWaitTimeout]");
+      break;
+    // Ops without fields to check; listed so that a new op is a compile-time question here.
+    case Op::Read:
+    case Op::Info:
+    case Op::List:
+    case Op::Ping:
+    case Op::Stats:
+    case Op::State:
+    case Op::Status:
+    case Op::Help:
+    case Op::Quit:
+    case Op::Lock:
+    case Op::Unlock:
       break;
   }
 }
@@ -100,7 +118,7 @@ void check_line(std::string_view line) {
   if (!trimmed.empty() && trimmed.back() == '\r') trimmed.remove_suffix(1);
   const auto first = trimmed.find_first_not_of(" \t");
   if (first != std::string_view::npos && trimmed[first] == '{') {
-    const Decoded routed = hexapod::protocol::decode_line(line);
+    const Decoded routed = hexapod::protocol::decode_line(line, {});
     const Decoded direct = hexapod::protocol::decode_json(trimmed);
     FUZZ_CHECK(routed.ok() == direct.ok() && routed.request.op == direct.request.op &&
                    (routed.ok() || routed.error->reason == direct.error->reason),

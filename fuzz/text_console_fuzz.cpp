@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "fuzz_check.hpp"
 #include "hexapod/protocol/request.hpp"
@@ -27,6 +28,19 @@ using hexapod::protocol::Json;
 using hexapod::protocol::Op;
 using hexapod::protocol::Request;
 namespace reason = hexapod::dev::reason;
+
+// A device's commands, one of each kind of argument, so that every path of the
+// command-verb decoding is reached (the parser takes the verbs from the device).
+const std::vector<hexapod::dev::CommandInfo>& device_commands() {
+  using hexapod::dev::ArgType;
+  static const std::vector<hexapod::dev::CommandInfo> all = {
+      {.name = "MoveTo", .arg = ArgType::AxisValues, .verb = "move"},
+      {.name = "Stop", .stops = true, .verb = "stop"},
+      {.name = "SetPivot", .arg = ArgType::Doubles, .arg_count = 3, .verb = "pivot"},
+      {.name = "InjectFault", .arg = ArgType::Object, .verb = "inject"},
+  };
+  return all;
+}
 
 bool is_blank(std::string_view text) {
   return text.find_first_not_of(" \t\r\n") == std::string_view::npos;
@@ -54,7 +68,7 @@ void check_request(const Request& r) {
       break;
     case Op::Command:
       FUZZ_CHECK(!r.name.empty(), "command without a name");
-      if (r.verb == "move" || r.verb == "mvr" || r.verb == "check") {
+      if (r.verb == "move") {
         FUZZ_CHECK(r.arg.is_object(), r.verb + " did not make an AXIS=VALUE object");
         for (const auto& [key, value] : r.arg.items()) {
           FUZZ_CHECK(!key.empty(), "an empty axis name");
@@ -69,13 +83,33 @@ void check_request(const Request& r) {
       FUZZ_CHECK(finite_non_negative(r.subscription.abs_change), "abs threshold not finite or negative");
       FUZZ_CHECK(finite_non_negative(r.subscription.rel_change), "rel threshold not finite or negative");
       break;
-    default:
+    case Op::Login:
+      FUZZ_CHECK(!r.token.empty(), "login without a token");
+      break;
+    case Op::Wait:
+      FUZZ_CHECK(r.timeout > 0 && r.timeout <= hexapod::protocol::kMaxWaitTimeout,
+                 "wait timeout " + std::to_string(r.timeout) + " outside (0, kMaxWaitTimeout]");
+      break;
+    // Ops without fields to check; listed so that a new op is a compile-time question here.
+    case Op::Read:
+    case Op::Unsubscribe:
+    case Op::Info:
+    case Op::List:
+    case Op::Ping:
+    case Op::Stats:
+    case Op::State:
+    case Op::Status:
+    case Op::Select:
+    case Op::Help:
+    case Op::Quit:
+    case Op::Lock:
+    case Op::Unlock:
       break;
   }
 }
 
 void check_line(std::string_view line) {
-  const Decoded decoded = hexapod::protocol::parse_text(line);
+  const Decoded decoded = hexapod::protocol::parse_text(line, device_commands());
   if (decoded.ok()) {
     FUZZ_CHECK(!is_blank(line), "a blank line made a request");
     check_request(decoded.request);
@@ -102,7 +136,7 @@ void check_line(std::string_view line) {
   if (!trimmed.empty() && trimmed.back() == '\r') trimmed.remove_suffix(1);
   const auto first = trimmed.find_first_not_of(" \t");
   if (first == std::string_view::npos || trimmed[first] != '{') {
-    const Decoded routed = hexapod::protocol::decode_line(line);
+    const Decoded routed = hexapod::protocol::decode_line(line, device_commands());
     FUZZ_CHECK(routed.ok() == decoded.ok() && routed.request.op == decoded.request.op &&
                    (routed.ok() || routed.error->reason == decoded.error->reason),
                "decode_line and parse_text disagree");

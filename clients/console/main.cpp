@@ -41,10 +41,8 @@ constexpr int kExitInterrupted = 130;  // a script stopped by SIGINT, as a shell
 constexpr double kKeepAliveS = 5;  // s between pings of an idle interactive session
 
 const std::vector<std::string> kPose = {"x", "y", "z", "theta", "phi", "psi"};
-const std::vector<std::string> kVerbs = {"help",  "read", "write", "move",  "mvr",     "check", "stop",   "abort",
-                                         "home",  "init", "on",    "off",   "state",   "status", "watch", "unwatch",
-                                         "cmd",   "info", "list",  "device", "ping",   "stats", "wait",   "sleep",
-                                         "login", "lock", "unlock", "quit",  "exit"};
+// Verbs this console adds to the daemon's (protocol::text_verbs).
+const std::vector<std::string> kConsoleOnlyVerbs = {"sleep", "exit"};
 
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_sigint(int) { g_interrupted.store(true); }
@@ -213,9 +211,14 @@ class Console {
       note_state(state.value().value("state", std::string("UNKNOWN")));
     }
     auto info = connection_.request(Json{{"op", "info"}}, options_.timeout_s);
-    if (info) displays_ = displays_from_info(info.value());
     attributes_.clear();
     commands_.clear();
+    command_infos_.clear();
+    if (info) {
+      displays_ = displays_from_info(info.value());
+      for (const auto& c : info.value().value("commands", Json::array()))
+        command_infos_.push_back(hexapod::dev::CommandInfo::from_json(c));
+    }
     devices_.clear();
     if (auto list = connection_.request(Json{{"op", "list"}}, options_.timeout_s); list) {
       for (const auto& d : list.value().value("devices", Json::array())) {
@@ -234,9 +237,10 @@ class Console {
 
   std::vector<std::string> complete(const std::string& before, const std::string&) const {
     const auto words = split_words(before);
-    if (words.empty()) return kVerbs;
+    if (words.empty()) return verbs();
     const std::string verb = lower(words[0]);
-    if (verb == "move" || verb == "mvr" || verb == "check") {
+    for (const auto& command : command_infos_) {
+      if (command.verb != verb || command.arg != hexapod::dev::ArgType::AxisValues) continue;
       std::vector<std::string> pairs;
       for (const auto& axis : kPose) pairs.push_back(axis + "=");
       return pairs;
@@ -334,6 +338,17 @@ class Console {
   std::uint64_t state_sub_ = 0;
   AttributeDisplays displays_;
   std::vector<std::string> attributes_, commands_, devices_;
+  std::vector<hexapod::dev::CommandInfo> command_infos_;  // the device's, from `info`: verbs and their arguments
+
+ public:
+  // What TAB offers first: the verbs the daemon decodes for this device, then this console's.
+  std::vector<std::string> verbs() const {
+    std::vector<std::string> all = protocol::text_verbs(command_infos_);
+    all.insert(all.end(), kConsoleOnlyVerbs.begin(), kConsoleOnlyVerbs.end());
+    return all;
+  }
+
+ private:
   std::string source_ = "-";
   int line_number_ = 0;
 };
@@ -440,7 +455,7 @@ Outcome Console::watch(const std::string& line) {
     for (std::size_t i = 1; i < words.size(); ++i) full += " " + words[i];
     if (words.size() == 1) full += " 0.1";
   }
-  protocol::Decoded decoded = protocol::parse_text(full);
+  protocol::Decoded decoded = protocol::parse_text(full, command_infos_);
   if (!decoded.ok()) {
     print_error(*decoded.error);
     return Outcome::failed;
@@ -577,7 +592,7 @@ Outcome Console::execute(const std::string& raw_line) {
   const std::string verb = lower(words[0]);
   if (verb == "quit" || verb == "exit" || verb == "bye") return Outcome::quit;
   if (verb == "help" || verb == "?") {
-    std::cout << protocol::text_help() << "\n"
+    std::cout << protocol::text_help(command_infos_) << "\n"
               << "console only:\n"
                  "  sleep SECONDS             pause a script\n"
                  "  watch                     the pose, live, until a key is pressed (in scripts: until not MOVING)\n"
@@ -615,7 +630,7 @@ Outcome Console::execute(const std::string& raw_line) {
   }
   if (verb == "watch") return watch(line);
 
-  protocol::Decoded decoded = protocol::parse_text(line);
+  protocol::Decoded decoded = protocol::parse_text(line, command_infos_);
   if (!decoded.ok()) {
     print_error(*decoded.error);
     return Outcome::failed;

@@ -76,6 +76,26 @@ Json CommandInfo::to_json() const {
   return j;
 }
 
+CommandInfo CommandInfo::from_json(const Json& j) {
+  CommandInfo info;
+  if (!j.is_object()) return info;
+  info.name = j.value("name", "");
+  info.in_type = j.value("in_type", "");
+  info.out_type = j.value("out_type", "");
+  info.description = j.value("description", "");
+  info.moves = j.value("moves", false);
+  info.stops = j.value("stops", false);
+  const std::string arg = j.value("arg", "void");
+  for (ArgType type : {ArgType::Void, ArgType::AxisValues, ArgType::Doubles, ArgType::Object})
+    if (arg == to_string(type)) info.arg = type;
+  info.arg_count = j.value("arg_count", 0);
+  const std::string result = j.value("result", "text");
+  for (ResultType type : {ResultType::Text, ResultType::Object, ResultType::Reasons})
+    if (result == to_string(type)) info.result = type;
+  info.verb = j.value("verb", "");
+  return info;
+}
+
 Json AttributeReading::to_json() const {
   return {{"value", value}, {"w_value", w_value}, {"quality", to_string(quality)}, {"time", time}};
 }

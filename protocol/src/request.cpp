@@ -22,11 +22,11 @@ Reply error_reply(const Request& request, dev::Error error) {
   return reply;
 }
 
-Decoded decode_line(std::string_view line) {
+Decoded decode_line(std::string_view line, const std::vector<dev::CommandInfo>& commands) {
   if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
   const auto first = line.find_first_not_of(" \t");
   if (first != std::string_view::npos && line[first] == '{') return decode_json(line);
-  return parse_text(line);
+  return parse_text(line, commands);
 }
 
 std::string encode_reply(const Request& request, const Reply& reply) {

@@ -91,16 +91,94 @@ dev::Result<Json> parse_pairs(const std::vector<std::string_view>& tokens, std::
   return object;
 }
 
-struct CommandVerb {
+// The console's own verbs, for `help` and completion; the device's commands add theirs
+// (CommandInfo::verb). parse_text below decodes each of these.
+struct ConsoleVerb {
   const char* verb;
-  const char* command;
-  bool takes_pairs;
+  const char* usage;
+  const char* description;
 };
-constexpr CommandVerb kCommandVerbs[] = {
-    {"move", "MoveTo", true},  {"mvr", "MoveRelative", true}, {"check", "CheckMove", true},
-    {"stop", "Stop", false},   {"abort", "Abort", false},     {"home", "Home", false},
-    {"init", "Init", false},   {"on", "On", false},           {"off", "Off", false},
+constexpr ConsoleVerb kConsoleVerbs[] = {
+    {"read", "read [ATTR...]", "read attributes (all without names)"},
+    {"write", "write ATTR VALUE", "write an attribute (a position write is a move)"},
+    {"state", "state", "the device's state"},
+    {"status", "status", "the device's status text"},
+    {"wait", "wait [TIMEOUT_S]", "until the device stops moving (default 300 s): its state and status"},
+    {"watch", "watch ATTR... [PERIOD]", "print values every PERIOD s (default 1) until the next line"},
+    {"watch", "watch ATTR change [abs=N] [rel=PERCENT]", "print values when they change"},
+    {"unwatch", "unwatch", "stop watching"},
+    {"cmd", "cmd NAME [ARG]", "any command; ARG is JSON, a value or NAME=VALUE..."},
+    {"info", "info [NAME...]", "attribute and command descriptions"},
+    {"list", "list", "devices, their attributes and commands"},
+    {"device", "device [NAME]", "select the device the next lines talk to"},
+    {"login", "login TOKEN", "take the role the token gives (docs/security.md)"},
+    {"lock", "lock [DEVICE]", "only this connection may move the device until unlock or quit"},
+    {"unlock", "unlock [DEVICE]", "end this connection's lock"},
+    {"ping", "ping", "is the daemon there"},
+    {"stats", "stats", "this connection's and the server's counters"},
+    {"help", "help", "this list"},
+    {"quit", "quit", "close the connection"},
 };
+
+// How a device command's verb is typed, from what the command takes.
+std::string command_usage(const dev::CommandInfo& command) {
+  switch (command.arg) {
+    case dev::ArgType::Void: return command.verb;
+    case dev::ArgType::AxisValues: return command.verb + " AXIS=VALUE...";
+    case dev::ArgType::Doubles: {
+      std::string usage = command.verb;
+      for (int i = 1; i <= command.arg_count; ++i) usage += fmt::format(" V{}", i);
+      return usage;
+    }
+    case dev::ArgType::Object: return command.verb + " NAME=VALUE... | JSON";
+  }
+  return command.verb;
+}
+
+// A command's argument as `cmd` and the Object verbs take it: NAME=VALUE pairs, else one value.
+dev::Result<Json> parse_free_argument(std::string_view rest, std::string_view usage) {
+  const auto tokens = words(rest);
+  const bool pairs = rest.front() != '{' && rest.front() != '[' && rest.front() != '"' &&
+                     std::all_of(tokens.begin(), tokens.end(), [](std::string_view t) { return t.find('=') != std::string_view::npos; });
+  return pairs ? parse_pairs(tokens, usage) : parse_text_value(rest);
+}
+
+// A device command's verb and what follows it, decoded by what the command takes.
+Decoded parse_command_verb(Decoded decoded, const dev::CommandInfo& command, std::string_view rest) {
+  Request& request = decoded.request;
+  request.op = Op::Command;
+  request.name = command.name;
+  const std::string& verb = request.verb;
+  switch (command.arg) {
+    case dev::ArgType::Void:
+      if (!rest.empty()) return fail(std::move(decoded), bad_request(fmt::format("{} takes no arguments", verb)));
+      return decoded;
+    case dev::ArgType::AxisValues: {
+      const std::string usage = fmt::format("{} AXIS=VALUE... (axes x y z theta phi psi)", verb);
+      const auto tokens = words(rest);
+      if (tokens.empty()) return fail(std::move(decoded), bad_request("usage: " + usage));
+      auto arg = parse_pairs(tokens, usage);
+      if (!arg) return fail(std::move(decoded), arg.error());
+      request.arg = std::move(arg.value());
+      return decoded;
+    }
+    case dev::ArgType::Doubles: {
+      if (rest.empty()) return fail(std::move(decoded), bad_request("usage: " + command_usage(command)));
+      auto arg = parse_text_value(rest);
+      if (!arg) return fail(std::move(decoded), arg.error());
+      request.arg = std::move(arg.value());
+      return decoded;
+    }
+    case dev::ArgType::Object: {
+      if (rest.empty()) return decoded;
+      auto arg = parse_free_argument(rest, command_usage(command));
+      if (!arg) return fail(std::move(decoded), arg.error());
+      request.arg = std::move(arg.value());
+      return decoded;
+    }
+  }
+  return decoded;
+}
 
 Decoded parse_watch(Decoded decoded, std::string_view rest) {
   Request& request = decoded.request;
@@ -172,7 +250,7 @@ dev::Result<Json> parse_text_value(std::string_view text) {
   return Json(std::string(text));
 }
 
-Decoded parse_text(std::string_view line) {
+Decoded parse_text(std::string_view line, const std::vector<dev::CommandInfo>& commands) {
   Decoded decoded;
   Request& request = decoded.request;
   request.form = Form::Text;
@@ -181,22 +259,8 @@ Decoded parse_text(std::string_view line) {
   const std::string verb = lower(next_word(rest));
   request.verb = verb;
 
-  for (const auto& command : kCommandVerbs) {
-    if (verb != command.verb) continue;
-    request.op = Op::Command;
-    request.name = command.command;
-    if (!command.takes_pairs) {
-      if (!rest.empty()) return fail(std::move(decoded), bad_request(fmt::format("{} takes no arguments", verb)));
-      return decoded;
-    }
-    const std::string usage = fmt::format("{} AXIS=VALUE... (axes x y z theta phi psi)", verb);
-    const auto tokens = words(rest);
-    if (tokens.empty()) return fail(std::move(decoded), bad_request("usage: " + usage));
-    auto arg = parse_pairs(tokens, usage);
-    if (!arg) return fail(std::move(decoded), arg.error());
-    request.arg = std::move(arg.value());
-    return decoded;
-  }
+  for (const auto& command : commands)
+    if (!command.verb.empty() && verb == command.verb) return parse_command_verb(std::move(decoded), command, rest);
 
   if (verb == "help" || verb == "?") {
     request.op = Op::Help;
@@ -215,10 +279,7 @@ Decoded parse_text(std::string_view line) {
     request.name = std::string(next_word(rest));
     if (request.name.empty()) return fail(std::move(decoded), bad_request("usage: cmd NAME [ARG]   (ARG: JSON, a value or NAME=VALUE...)"));
     if (!rest.empty()) {
-      const auto tokens = words(rest);
-      const bool pairs = rest.front() != '{' && rest.front() != '[' && rest.front() != '"' &&
-                         std::all_of(tokens.begin(), tokens.end(), [](std::string_view t) { return t.find('=') != std::string_view::npos; });
-      auto arg = pairs ? parse_pairs(tokens, "cmd NAME NAME=VALUE...") : parse_text_value(rest);
+      auto arg = parse_free_argument(rest, "cmd NAME NAME=VALUE...");
       if (!arg) return fail(std::move(decoded), arg.error());
       request.arg = std::move(arg.value());
     }
@@ -471,7 +532,12 @@ std::string format_text_reply(const Request& request, const Reply& reply) {
     case Op::State: return body.value("state", "UNKNOWN");
     case Op::Status: return body.value("status", "");
     case Op::Select: return fmt::format("device {}", body.value("device", ""));
-    case Op::Help: return text_help();
+    case Op::Help: {
+      std::vector<dev::CommandInfo> commands;
+      for (const auto& command : body.value("commands", OrderedJson::array()))
+        commands.push_back(dev::CommandInfo::from_json(Json(command)));
+      return text_help(commands);
+    }
     case Op::Quit: return "bye";
     case Op::Login: return fmt::format("logged in as {} ({})", body.value("user", ""), body.value("role", ""));
     case Op::Lock: return fmt::format("locked {}", body.value("device", ""));
@@ -491,28 +557,32 @@ std::string format_text_event(const Event& event) {
                      dev::to_string(event.reading->quality));
 }
 
-const std::string& text_help() {
-  static const std::string help =
-      "commands (one per line; JSON requests start with '{', see docs/protocol.md):\n"
-      "  read [ATTR...]            read attributes (all without names)\n"
-      "  write ATTR VALUE          write an attribute (a position write is a move)\n"
-      "  move x=1 z=-2             MoveTo: absolute move of the named axes\n"
-      "  mvr z=0.01                MoveRelative: move the named axes by these amounts\n"
-      "  check x=.. z=..           CheckMove: is this pose reachable, and if not why\n"
-      "  stop | abort | home       Stop (orderly), Abort (now), Home\n"
-      "  init | on | off           Init, On, Off\n"
-      "  state | status            the device's state, its status text\n"
-      "  wait [TIMEOUT_S]          until the device stops moving (default 300 s): its state and status\n"
-      "  watch ATTR... [PERIOD]    print values every PERIOD s (default 1) until the next line\n"
-      "  watch ATTR change [abs=N] [rel=PERCENT]   print values when they change\n"
-      "  unwatch                   stop watching\n"
-      "  cmd NAME [ARG]            any command; ARG is JSON, a value or NAME=VALUE...\n"
-      "  info [NAME...]            attribute and command descriptions\n"
-      "  list                      devices, their attributes and commands\n"
-      "  device [NAME]             select the device the next lines talk to\n"
-      "  login TOKEN               take the role the token gives (docs/security.md)\n"
-      "  lock | unlock [DEVICE]    only this connection may move the device until unlock or quit\n"
-      "  ping | stats | help | quit";
+std::vector<std::string> text_verbs(const std::vector<dev::CommandInfo>& commands) {
+  std::vector<std::string> verbs;
+  auto add = [&](const std::string& verb) {
+    if (!verb.empty() && std::find(verbs.begin(), verbs.end(), verb) == verbs.end()) verbs.push_back(verb);
+  };
+  for (const auto& command : commands) add(command.verb);
+  for (const auto& console : kConsoleVerbs) add(console.verb);
+  return verbs;
+}
+
+std::string text_help(const std::vector<dev::CommandInfo>& commands) {
+  std::string help = "commands (one per line; JSON requests start with '{', see docs/protocol.md):\n";
+  auto line = [&](std::string_view usage, std::string_view description) {
+    help += fmt::format("  {:<40} {}\n", usage, description);
+  };
+  bool any = false;
+  for (const auto& command : commands) {
+    if (command.verb.empty()) continue;
+    if (!any) help += "the device's (x y z in mm, theta phi psi in deg):\n";
+    any = true;
+    line(command_usage(command), fmt::format("{}: {}", command.name, command.description));
+  }
+  if (!any) help += "the device's: none known (select a device: device NAME)\n";
+  help += "the console's:\n";
+  for (const auto& console : kConsoleVerbs) line(console.usage, console.description);
+  help.pop_back();
   return help;
 }
 

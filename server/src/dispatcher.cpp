@@ -147,9 +147,16 @@ Reply pong_reply(const Request& request) {
   return reply;
 }
 
-Reply help_reply(const Request& request) {
+// The ops, and the commands of the device the request names (or the only one): the
+// text console prints their verbs. A device's schema is fixed once it is made, so
+// reading it touches none of the device's state.
+Reply help_reply(const Request& request, const dev::Registry& registry) {
   Reply reply = protocol::ok_reply(request);
   reply.body["ops"] = protocol::op_names();
+  OrderedJson commands = OrderedJson::array();
+  if (auto device = registry.find(request.device))
+    for (const auto& command : device.value()->command_infos()) commands.push_back(OrderedJson(command.to_json()));
+  reply.body["commands"] = std::move(commands);
   return reply;
 }
 
@@ -183,7 +190,7 @@ Reply Dispatcher::dispatch(const Request& request) const {
 Reply Dispatcher::answer(const Request& request) const {
   switch (request.op) {
     case Op::Ping: return pong_reply(request);
-    case Op::Help: return help_reply(request);
+    case Op::Help: return help_reply(request, registry_);
     case Op::List: return list(request, registry_);
     case Op::Read: return on_device(request, registry_, read);
     case Op::Write: return on_device(request, registry_, write_attribute);

@@ -220,7 +220,7 @@ void Session::handle_line(Line line) {
       return;
     }
   }
-  protocol::Decoded decoded = protocol::decode_line(line.text);
+  protocol::Decoded decoded = protocol::decode_line(line.text, selected_commands());
   if (!decoded.ok()) {
     if (decoded.error->reason.empty()) return;  // a blank line: nothing to answer
     send_reply(decoded.request, protocol::error_reply(decoded.request, *decoded.error));
@@ -249,6 +249,15 @@ void Session::execute(Request request) {
       if (auto reply = answer_guarded(request, [&] { return answer(request); })) finish(request, *reply);
       return;
   }
+}
+
+const std::vector<dev::CommandInfo>& Session::selected_commands() {
+  if (!commands_of_.has_value() || *commands_of_ != selected_device_) {
+    commands_.clear();
+    if (auto device = context_.registry.find(selected_device_)) commands_ = device.value()->command_infos();
+    commands_of_ = selected_device_;
+  }
+  return commands_;
 }
 
 std::optional<Reply> Session::answer(const Request& request) {

@@ -147,6 +147,11 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   Clock::time_point close_deadline_{};
   bool closed_ = false;
   std::string selected_device_;
+  // The selected device's commands, whose verbs text lines use; a device's schema is
+  // fixed once made, so they are read again only when the selection changes.
+  const std::vector<dev::CommandInfo>& selected_commands();
+  std::vector<dev::CommandInfo> commands_;
+  std::optional<std::string> commands_of_;
   const std::string reserved_because_;  // empty: an ordinary slot
   const Role address_role_;
   Role role_;

@@ -12,7 +12,7 @@ hexapod_add_test(clients_scan_plan_tests
 if(TARGET hexapodd)
   hexapod_add_test(clients_console_tests
     SOURCES console_test.cpp client_support.cpp
-    LIBS hexapod_test_process nlohmann_json::nlohmann_json util
+    LIBS hexapod_test_process hexapod_protocol nlohmann_json::nlohmann_json util
     LABELS clients integration)
   add_dependencies(clients_console_tests hexapodd hexapod-console)
 

@@ -5,15 +5,18 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cctype>
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <sstream>
 #include <thread>
 
 #include "../integration/daemon_fixture.hpp"
 #include "client_support.hpp"
+#include "hexapod/protocol/text_console.hpp"
 
 namespace hexapod::test {
 namespace {
@@ -413,6 +416,63 @@ TEST(Console, TabAfterInfoListsEachNameOnce) {
   };
   EXPECT_EQ(count("Status"), 1u) << listed;
   EXPECT_EQ(count("State "), 1u) << listed;
+}
+
+// The verbs the daemon's schema gives the device (its commands' CommandInfo::verb),
+// read over JSON `info`: what help and completion must offer, no more and no less.
+std::vector<std::string> schema_verbs(Daemon& d) {
+  LineClient c = d.client();
+  const json info = ask(c, {{"id", 1}, {"op", "info"}});
+  std::vector<std::string> verbs;
+  for (const auto& command : info.value("commands", json::array()))
+    if (command.contains("verb")) verbs.push_back(command["verb"].get<std::string>());
+  return verbs;
+}
+
+// The first word of each help line that lists a verb ("  move AXIS=VALUE...  MoveTo: ...").
+std::vector<std::string> help_verbs(const std::string& help) {
+  std::vector<std::string> verbs;
+  for (const auto& line : lines_of(help)) {
+    if (line.rfind("  ", 0) != 0 || line.size() < 3 || line[2] == ' ') continue;
+    const std::string verb = line.substr(2, line.find(' ', 2) - 2);
+    if (std::find(verbs.begin(), verbs.end(), verb) == verbs.end()) verbs.push_back(verb);
+  }
+  return verbs;
+}
+
+TEST(Console, HelpAndCompletionListExactlyTheSchemasVerbs) {
+  Daemon d("console_schema_verbs");
+  const std::vector<std::string> device_verbs = schema_verbs(d);
+  ASSERT_GE(device_verbs.size(), 9u);  // move mvr check stop abort home init on off ...
+  std::vector<std::string> expected = device_verbs;
+  for (const auto& verb : protocol::text_verbs({})) expected.push_back(verb);  // the console's own
+
+  // The daemon's own help (what telnet shows) and the console's: the schema's verbs, then the console's.
+  ProgramRun run = run_program(console(), base_args(d), "help\n", kLimit);
+  ASSERT_EQ(run.status, 0) << run.err;
+  const auto own = run.out.find("console only:");  // then the console's additions: sleep, its live watch, keys
+  ASSERT_NE(own, std::string::npos) << run.out;
+  EXPECT_EQ(help_verbs(run.out.substr(0, own)), expected) << run.out;
+
+  // TAB on an empty line offers the same verbs and the console's sleep and exit.
+  PtyProgram pty(console(), base_args(d), d.dir);
+  ASSERT_TRUE(pty.expect("sim/hexapod/m3 ON> ")) << pty.output();
+  pty.mark();
+  pty.send("\t\t");
+  ASSERT_TRUE(pty.expect("unlock")) << pty.since_mark();
+  pty.drain(std::chrono::milliseconds(300));
+  std::vector<std::string> offered;
+  std::istringstream words(pty.since_mark());
+  for (std::string word; words >> word;)
+    if (std::all_of(word.begin(), word.end(), [](unsigned char ch) { return std::islower(ch) != 0; })) offered.push_back(word);
+  std::vector<std::string> want = expected;
+  want.push_back("sleep");
+  want.push_back("exit");
+  std::sort(offered.begin(), offered.end());
+  offered.erase(std::unique(offered.begin(), offered.end()), offered.end());
+  std::sort(want.begin(), want.end());
+  want.erase(std::unique(want.begin(), want.end()), want.end());
+  EXPECT_EQ(offered, want) << pty.since_mark();
 }
 
 // tmux, when installed: a terminal whose screen can be read back as a person sees it.

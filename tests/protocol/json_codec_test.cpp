@@ -319,11 +319,11 @@ TEST(JsonEncode, RepliesAreOneLine) {
 }
 
 TEST(DecodeLine, BraceMeansJsonAnythingElseText) {
-  EXPECT_EQ(decode_line(R"(  {"op":"ping"})").request.form, Form::Json);
-  EXPECT_EQ(decode_line("{\"op\":\"ping\"}\r").request.form, Form::Json);
-  EXPECT_TRUE(decode_line("{\"op\":\"ping\"}\r").ok());
-  EXPECT_EQ(decode_line("ping").request.form, Form::Text);
-  EXPECT_EQ(decode_line("ping\r").request.op, Op::Ping);
+  EXPECT_EQ(decode_line(R"(  {"op":"ping"})", {}).request.form, Form::Json);
+  EXPECT_EQ(decode_line("{\"op\":\"ping\"}\r", {}).request.form, Form::Json);
+  EXPECT_TRUE(decode_line("{\"op\":\"ping\"}\r", {}).ok());
+  EXPECT_EQ(decode_line("ping", {}).request.form, Form::Text);
+  EXPECT_EQ(decode_line("ping\r", {}).request.op, Op::Ping);
 }
 
 }  // namespace

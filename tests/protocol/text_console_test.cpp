@@ -6,23 +6,46 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <limits>
 
 namespace hexapod::protocol {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::StartsWith;
 
+// A device's commands as the parser sees them: one of each kind of argument. (Which
+// verbs the hexapod declares is its schema's test: tests/devices/schema_test.cpp.)
+const std::vector<dev::CommandInfo>& commands() {
+  using dev::ArgType;
+  static const std::vector<dev::CommandInfo> all = {
+      {.name = "MoveTo", .description = "absolute move", .arg = ArgType::AxisValues, .verb = "move"},
+      {.name = "MoveRelative", .description = "relative move", .arg = ArgType::AxisValues, .verb = "mvr"},
+      {.name = "CheckMove", .description = "reachable?", .arg = ArgType::AxisValues, .verb = "check"},
+      {.name = "Stop", .description = "stop", .stops = true, .verb = "stop"},
+      {.name = "Abort", .description = "abort", .stops = true, .verb = "abort"},
+      {.name = "Home", .description = "home", .verb = "home"},
+      {.name = "Init", .description = "init", .verb = "init"},
+      {.name = "On", .description = "on", .verb = "on"},
+      {.name = "Off", .description = "off", .verb = "off"},
+      {.name = "SetPivot", .description = "pivot", .arg = ArgType::Doubles, .arg_count = 3, .verb = "pivot"},
+      {.name = "InjectFault", .description = "fault", .arg = ArgType::Object, .verb = "inject"},
+      {.name = "AdoptPosition", .description = "no verb"},
+  };
+  return all;
+}
+
 Request parse_ok(std::string_view line) {
-  Decoded decoded = parse_text(line);
+  Decoded decoded = parse_text(line, commands());
   EXPECT_TRUE(decoded.ok()) << line << " -> " << (decoded.error ? decoded.error->desc : "");
   EXPECT_EQ(decoded.request.form, Form::Text);
   return decoded.request;
 }
 
 dev::Error parse_error(std::string_view line) {
-  Decoded decoded = parse_text(line);
+  Decoded decoded = parse_text(line, commands());
   EXPECT_FALSE(decoded.ok()) << line;
   return decoded.error.value_or(dev::Error{});
 }
@@ -313,10 +336,52 @@ TEST(TextFormat, Numbers) {
   EXPECT_EQ(format_number(std::numeric_limits<double>::quiet_NaN(), "%.3f"), "nan");
 }
 
-TEST(TextFormat, HelpNamesEveryVerb) {
-  for (const char* verb : {"read", "write", "move", "mvr", "check", "stop", "abort", "home", "state", "status", "watch",
-                           "unwatch", "cmd", "info", "list", "device", "quit", "wait"})
-    EXPECT_THAT(text_help(), HasSubstr(verb));
+// The verbs each help line starts with ("  move AXIS=VALUE...   MoveTo: ...").
+std::vector<std::string> verbs_in_help(const std::string& help) {
+  std::vector<std::string> verbs;
+  std::size_t start = 0;
+  while (start < help.size()) {
+    std::size_t end = help.find('\n', start);
+    if (end == std::string::npos) end = help.size();
+    const std::string line = help.substr(start, end - start);
+    start = end + 1;
+    if (line.rfind("  ", 0) != 0) continue;
+    const std::string verb = line.substr(2, line.find(' ', 2) - 2);
+    if (std::find(verbs.begin(), verbs.end(), verb) == verbs.end()) verbs.push_back(verb);
+  }
+  return verbs;
+}
+
+TEST(TextFormat, HelpListsExactlyTheVerbsThatDecode) {
+  const std::vector<std::string> verbs = text_verbs(commands());
+  EXPECT_EQ(verbs_in_help(text_help(commands())), verbs);
+  // The device's verbs come first, in its order; a command without a verb has none.
+  for (std::size_t i = 0; i < 11; ++i) EXPECT_EQ(verbs[i], commands()[i].verb);
+  EXPECT_THAT(text_help(commands()), HasSubstr("MoveTo: absolute move"));
+  EXPECT_THAT(text_help(commands()), Not(HasSubstr("AdoptPosition")));
+  // Every verb listed decodes as something other than an unknown command.
+  for (const auto& verb : verbs) {
+    const Decoded decoded = parse_text(verb, commands());
+    if (!decoded.ok()) {
+      EXPECT_THAT(decoded.error->desc, Not(HasSubstr("unknown command"))) << verb;
+    }
+  }
+  // Without a device, only the console's own verbs: a device verb is unknown.
+  EXPECT_EQ(verbs_in_help(text_help({})), text_verbs({}));
+  EXPECT_THAT(text_help({}), HasSubstr("select a device"));
+  EXPECT_EQ(parse_text("move x=1", {}).error->desc, "unknown command 'move'; type help");
+}
+
+TEST(TextParse, EachKindOfCommandArgument) {
+  const Request pivot = parse_ok("pivot 0 0 10");
+  EXPECT_EQ(pivot.name, "SetPivot");
+  EXPECT_EQ(pivot.arg, (Json{0, 0, 10}));
+  EXPECT_EQ(parse_error("pivot").desc, "usage: pivot V1 V2 V3");
+  const Request inject = parse_ok("inject leg=2 fault=stall");
+  EXPECT_EQ(inject.name, "InjectFault");
+  EXPECT_EQ(inject.arg, (Json{{"leg", 2}, {"fault", "stall"}}));
+  EXPECT_EQ(parse_ok(R"(inject {"fault":"clear"})").arg, (Json{{"fault", "clear"}}));
+  EXPECT_TRUE(parse_ok("inject").arg.is_null());
 }
 
 }  // namespace

@@ -11,6 +11,7 @@ namespace hexapod::test {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 using ::testing::StartsWith;
 
 TEST(ServerJson, TheContractExchangesByteForByte) {
@@ -211,10 +212,19 @@ TEST(ServerText, HelpListsTheVerbsAndQuitCloses) {
   c.send_line("help");
   EXPECT_THAT(c.read_line().value_or(""), StartsWith("commands"));
   std::string help;
-  for (int i = 0; i < 19; ++i) help += c.read_line().value_or("") + "\n";
+  for (int i = 0; i < 64; ++i) {  // the device's verbs, then the console's, ending with quit
+    const std::string line = c.read_line().value_or("");
+    help += line + "\n";
+    if (line.empty() || line.rfind("  quit", 0) == 0) break;
+  }
+  // The selected device's commands with their verbs, from its CommandInfo; one without a verb is not listed.
+  EXPECT_THAT(help, HasSubstr("  move AXIS=VALUE..."));
+  EXPECT_THAT(help, HasSubstr("MoveTo: fake MoveTo"));
+  EXPECT_THAT(help, HasSubstr("  stop "));
+  EXPECT_THAT(help, Not(HasSubstr("Throw")));
   EXPECT_THAT(help, HasSubstr("watch ATTR"));
   EXPECT_THAT(help, HasSubstr("login TOKEN"));
-  EXPECT_THAT(help, HasSubstr("ping | stats | help | quit"));
+  EXPECT_THAT(help, HasSubstr("  quit "));
   EXPECT_EQ(c.text("quit"), "bye");
   EXPECT_TRUE(c.wait_closed());
 }

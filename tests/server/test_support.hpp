@@ -95,11 +95,22 @@ class FakeDevice : public dev::Device {
 
   std::vector<dev::CommandInfo> command_infos() const override {
     std::vector<dev::CommandInfo> infos;
-    for (const char* name : {"MoveTo", "MoveRelative", "CheckMove", "Stop", "Abort", "Home", "Init", "On", "Off", "Throw"}) {
+    // The verbs of the text console, as a hexapod declares them.
+    const std::pair<const char*, const char*> commands[] = {
+        {"MoveTo", "move"}, {"MoveRelative", "mvr"}, {"CheckMove", "check"}, {"Stop", "stop"}, {"Abort", "abort"},
+        {"Home", "home"},   {"Init", "init"},        {"On", "on"},           {"Off", "off"},   {"Throw", ""}};
+    for (const auto& [name, verb] : commands) {
       const std::string n = name;
       const bool stops = n == "Stop" || n == "Abort";
-      infos.push_back(dev::CommandInfo{name, "{axis: value...}", "void", std::string("fake ") + name,
-                                       !stops && n != "CheckMove", stops});
+      const bool axes = n == "MoveTo" || n == "MoveRelative" || n == "CheckMove";
+      infos.push_back(dev::CommandInfo{.name = name,
+                                       .in_type = "{axis: value...}",
+                                       .out_type = "void",
+                                       .description = std::string("fake ") + name,
+                                       .moves = !stops && n != "CheckMove",
+                                       .stops = stops,
+                                       .arg = axes ? dev::ArgType::AxisValues : dev::ArgType::Void,
+                                       .verb = verb});
     }
     return infos;
   }

@@ -65,6 +65,8 @@ struct CommandInfo {
   ResultType result = ResultType::Text;
   std::string verb{};      // the text console's verb ("move"); empty: only as `cmd NAME`
   Json to_json() const;
+  // From to_json's form (what a client reads in `info`); fields it lacks keep their defaults.
+  static CommandInfo from_json(const Json& j);
 };
 
 struct AttributeReading {

@@ -79,8 +79,9 @@ struct Decoded {
 };
 
 // A line that starts with '{' (after blanks) is JSON, anything else is text.
-// `line` has no line terminator; a trailing '\r' (telnet) is ignored.
-Decoded decode_line(std::string_view line);
+// `line` has no line terminator; a trailing '\r' (telnet) is ignored. `commands`: the
+// device's, whose verbs a text line may use (parse_text).
+Decoded decode_line(std::string_view line, const std::vector<dev::CommandInfo>& commands);
 
 // The reply as the bytes to send: one line for JSON, one or more for text,
 // always ending with '\n'.

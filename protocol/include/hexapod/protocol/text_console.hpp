@@ -6,6 +6,7 @@
 // every error line starts with "ERROR <REASON>: ". docs/protocol.md is the reference.
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "hexapod/protocol/request.hpp"
 
@@ -13,7 +14,9 @@ namespace hexapod::protocol {
 
 // Decodes one console line (not starting with '{'). Keywords are case-insensitive;
 // an empty line decodes to an error with an empty reason (nothing to answer).
-Decoded parse_text(std::string_view line);
+// `commands` are the device's: each that names a verb (move, stop...) is decoded by
+// what it takes (CommandInfo::arg); the console's own verbs (read, watch...) always are.
+Decoded parse_text(std::string_view line, const std::vector<dev::CommandInfo>& commands);
 
 // A console value: a JSON value (0.2, true, "abc", [1,2]), several numbers as an
 // array ("0 0 1 0 0 0"), or else the bare word as a string. "nan" and "inf" are
@@ -27,7 +30,10 @@ std::string format_text_event(const Event& event);
 // A number by a printf-style format of the subset %.Nf, %.Ne, %.Ng (others: shortest form).
 std::string format_number(double value, std::string_view printf_format);
 
-// What `help` prints.
-const std::string& text_help();
+// Every verb a line may start with: the device commands' (in their order), then the
+// console's own. What completion offers and what `help` lists.
+std::vector<std::string> text_verbs(const std::vector<dev::CommandInfo>& commands);
+// What `help` prints: the device commands' verbs with usage and description, then the console's.
+std::string text_help(const std::vector<dev::CommandInfo>& commands);
 
 }  // namespace hexapod::protocol
