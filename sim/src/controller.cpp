@@ -11,6 +11,7 @@ namespace {
 
 constexpr std::string_view kLetters = "ABCDEFGHMN";
 constexpr double kDt = Controller::kSamplePeriod;
+constexpr double kRecordVelocityScale = 64.0;  // data record velocity = 64 x TV
 
 Status fail(GalilError error) { return Status{error}; }
 
@@ -1028,7 +1029,8 @@ protocol::GalilDataRecord Controller::data_record() const {
     r.motor_position = clamp_i32(s.encoder_counts);
     r.position_error = clamp_i32(s.position_error);
     r.auxiliary_position = clamp_i32(s.reference_steps);
-    r.velocity = clamp_i32(static_cast<std::int64_t>(std::llround(s.velocity)));
+    // Galil's record holds 64 x TV (gclib's GDataRecord4000; motorGalil divides by 64).
+    r.velocity = clamp_i32(static_cast<std::int64_t>(std::llround(s.velocity * kRecordVelocityScale)));
     r.torque = 0;
   }
   return record;

@@ -8,6 +8,7 @@
 // reconnects with back-off and re-synchronises (identity, homed flag) while the
 // device stays in FAULT until Init. docs/galil.md lists every command sent.
 #include <chrono>
+#include <cstdint>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -87,6 +88,10 @@ inline constexpr const char* kLimitPolarity = "1";
 inline constexpr const char* kSmoothing = "2";
 inline constexpr const char* kHomedVariable = "hxhomed";
 inline constexpr const char* kAxes = "ABCDEF";
+// The data record's velocity field is 64 times TV (counts or steps per second), as
+// Galil's record description has it and EPICS motorGalil decodes it.
+inline constexpr double kRecordVelocityScale = 64.0;
+inline constexpr double record_velocity(std::int32_t field) { return static_cast<double>(field) / kRecordVelocityScale; }
 }  // namespace galil_setup
 
 }  // namespace hexapod::dev
