@@ -1,5 +1,7 @@
 #include "daemon_config.hpp"
 
+#include <arpa/inet.h>
+
 #include <fstream>
 #include <sstream>
 
@@ -59,7 +61,8 @@ void parse_access(const Fields& f, server::ServerOptions& s, const std::filesyst
 void parse_server(const Fields& f, server::ServerOptions& s, const std::filesystem::path& file) {
   f.only({"bind", "port", "max_line_length", "max_queued_events", "idle_timeout_s", "max_sessions",
           "max_sessions_per_address", "reserved_sessions", "io_threads",
-          "device_threads", "access", "socket_send_buffer", "max_queued_reply_bytes", "max_subscriptions_per_session"});
+          "device_threads", "access", "socket_send_buffer", "max_queued_reply_bytes", "max_subscriptions_per_session",
+          "tango"});
   if (auto access = f.optional_object("access")) parse_access(*access, s, file);
   s.bind_address = f.string_or("bind", s.bind_address);
   s.port = static_cast<std::uint16_t>(f.integer_or("port", s.port, 0, 65535));
@@ -81,6 +84,21 @@ void parse_server(const Fields& f, server::ServerOptions& s, const std::filesyst
       f.integer_or("max_queued_reply_bytes", static_cast<long>(s.max_queued_reply_bytes), 4096, 1L << 30));
   s.max_subscriptions_per_session = static_cast<std::size_t>(
       f.integer_or("max_subscriptions_per_session", static_cast<long>(s.max_subscriptions_per_session), 1, 100000));
+}
+
+// server.tango: {"port": P} (no database) or {"instance": NAME} (hexapodd/NAME in the
+// database of TANGO_HOST), "address" (an IPv4 literal), "class".
+void parse_tango(const Fields& f, tango::Options& t) {
+  f.only({"port", "instance", "address", "class", "slow_event_period_s"});
+  t.port = static_cast<int>(f.integer_or("port", t.port, 1, 65535));
+  t.instance = f.string_or("instance", t.instance);
+  t.address = f.string_or("address", t.address);
+  in_addr probe{};
+  if (inet_pton(AF_INET, t.address.c_str(), &probe) != 1)
+    f.fail("address", "must be an IPv4 literal (omniORB and Tango's ZMQ sockets bind to it), got \"" + t.address + "\"");
+  t.class_name = f.string_or("class", t.class_name);
+  t.slow_event_period_s = f.number_or("slow_event_period_s", t.slow_event_period_s);
+  if (!(t.slow_event_period_s >= 0 && t.slow_event_period_s <= 60)) f.fail("slow_event_period_s", "must be in [0, 60]");
 }
 
 void parse_drive(const Fields& f, dev::DriveSpec& d) {
@@ -127,7 +145,10 @@ void parse_device(const Fields& f, DeviceConfig& d, const std::filesystem::path&
 DaemonConfig parse(const json& root_json, const std::filesystem::path& file, const std::filesystem::path& state_dir) {
   const Fields root(root_json, "");
   DaemonConfig out;
-  if (root.has("server")) parse_server(root.object("server"), out.server, file);
+  if (root.has("server")) {
+    parse_server(root.object("server"), out.server, file);
+    if (auto tango = root.object("server").optional_object("tango")) parse_tango(*tango, out.tango);
+  }
 
   if (root.has("devices")) {
     root.only({"description", "server", "devices"});

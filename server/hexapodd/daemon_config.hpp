@@ -14,6 +14,7 @@
 #include "hexapod/devices/drive_spec.hpp"
 #include "hexapod/devices/hexapod_device.hpp"
 #include "hexapod/server/server.hpp"
+#include "hexapod/tango/options.hpp"
 
 namespace hexapod::daemon {
 
@@ -25,6 +26,7 @@ struct DeviceConfig {
 
 struct DaemonConfig {
   server::ServerOptions server;
+  tango::Options tango;  // server.tango: off unless a port or an instance is given
   std::vector<DeviceConfig> devices;
 };
 

@@ -18,6 +18,7 @@
 #include "hexapod/devices/hexapod_device.hpp"
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/server/server.hpp"
+#include "hexapod/tango/front_end.hpp"
 
 namespace {
 
@@ -52,6 +53,13 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error, critical, off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();
+  int tango_port = 0;
+  std::string tango_instance;
+  app.add_option("--tango-port", tango_port, "also serve the devices over Tango without a database, on this port "
+                                             "(tango://127.0.0.1:PORT/DEVICE#dbase=no)")
+      ->check(CLI::Range(1, 65535));
+  app.add_option("--tango", tango_instance, "also serve the devices over Tango as device server hexapodd/INSTANCE "
+                                            "of the Tango database TANGO_HOST names");
   app.add_option("--log-file", log_file, "log to this file as well as to standard error (rotated by size)");
   hexapod::daemon::LogOptions log_options;
   hexapod::daemon::add_log_format_options(app, log_options);
@@ -82,6 +90,10 @@ int main(int argc, char** argv) {
   hexapod::daemon::AccessSource access_source{config_file, state_dir, daemon.server.access, daemon.server};
   if (!bind.empty()) daemon.server.bind_address = bind;
   if (port >= 0) daemon.server.port = static_cast<std::uint16_t>(port);
+  if (tango_port > 0) daemon.tango.port = tango_port;
+  if (!tango_instance.empty()) daemon.tango.instance = tango_instance;
+  // Tango's signal thread takes SIGINT, SIGTERM, SIGQUIT: blocked before any thread starts.
+  if (daemon.tango.enabled()) hexapod::tango::block_signals();
   // Who may connect is settled before any device starts: a refusal moves nothing.
   if (auto allowed = hexapod::server::check_bind(daemon.server.bind_address, daemon.server.access); !allowed)
     return fail("refusing to start: " + allowed.error().desc);
@@ -118,6 +130,17 @@ int main(int argc, char** argv) {
     devices.push_back(device);
   }
 
+  // Tango (docs/tango.md): its shutdown path (a signal, the admin device's Kill) stops motion first.
+  std::unique_ptr<hexapod::tango::FrontEnd> tango;
+  if (daemon.tango.enabled()) {
+    auto made = hexapod::tango::FrontEnd::start(daemon.tango, registry, server.locks(), [&devices] {
+      spdlog::info("tango: shutting down: stopping motion");
+      for (auto& device : devices) device->shutdown();
+    });
+    if (!made) return fail(made.error().desc);
+    tango = std::move(made.value());
+    for (auto& device : devices) std::printf("hexapodd tango %s\n", tango->url(device->name()).c_str());
+  }
   if (auto started = server.start(); !started) return fail(started.error().desc);
   std::printf("hexapodd listening on %s:%u\n", daemon.server.bind_address.c_str(), server.port());
   std::fflush(stdout);
@@ -153,6 +176,12 @@ int main(int argc, char** argv) {
   });
   // Ready only now that a stop (SIGTERM) or a reload (SIGHUP) right after it is handled.
   hexapod::daemon::service::ready(ready);
+  if (tango) {
+    tango->run();  // until Tango's signal thread (SIGINT, SIGTERM, SIGQUIT) or Kill ends it
+    signals.cancel();
+    hangups.cancel();
+    server.stop();
+  }
   server.wait();
   for (auto& device : devices) device->shutdown();
   spdlog::info("hexapodd stopped");

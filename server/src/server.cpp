@@ -353,6 +353,8 @@ void Server::stop() {
 
 bool Server::stopped() const { return impl_->stopping.load(); }
 
+DeviceLocks& Server::locks() { return impl_->locks; }
+
 ServerStats Server::stats() const { return impl_->stats(); }
 
 asio::io_context& Server::io_context() { return impl_->io; }

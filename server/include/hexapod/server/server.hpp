@@ -21,6 +21,7 @@
 
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/server/access.hpp"
+#include "hexapod/server/device_locks.hpp"
 #include "hexapod/server/stats.hpp"
 
 namespace hexapod::server {
@@ -83,6 +84,8 @@ class Server {
   std::shared_ptr<const AccessPolicy> access_policy() const;
 
   ServerStats stats() const;
+  // The devices' locks, shared with the other front ends (Tango): one lock per device.
+  DeviceLocks& locks();
   // For an asio::signal_set or timers of the caller; runs on the server's io threads.
   boost::asio::io_context& io_context();
   const ServerOptions& options() const;
