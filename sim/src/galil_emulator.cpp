@@ -21,7 +21,6 @@ using protocol::galil_format_number;
 
 constexpr std::size_t kMaxPartialLine = 4096;       // bytes kept of a line with no CR yet
 constexpr std::size_t kMaxHandleOutput = 1 << 20;   // bytes queued per handle before records are dropped
-constexpr int kProgramLinesPerSample = 4;           // program lines a thread runs per servo sample
 constexpr std::size_t kMaxProgramLines = 2000;
 
 std::string_view trim(std::string_view s) {
@@ -130,6 +129,7 @@ std::string GalilEmulator::receive(int handle, std::string_view bytes) {
         if (!line.empty() && program_.size() < kMaxProgramLines) program_.emplace_back(line);
         h.partial.clear();
         h.downloading = false;
+        compile_program();
         replies.push_back(protocol::kGalilOk);
       } else if (c == '\r' || c == '\n') {
         const std::string_view line = trim(h.partial);
@@ -195,6 +195,8 @@ std::optional<double> GalilEmulator::operand(std::string_view name) const {
   if (name == "_EC") return controller_.cam_counter();
   if (name == "_EB") return controller_.cam_enabled() ? 1 : 0;
   if (name == "_EP") return static_cast<double>(controller_.cam_interval());
+  if (name == "_JS") return js_return_;
+  if (name == "_ED") return static_cast<double>(error_line_);
   if (name.size() != 4) return std::nullopt;
   const auto axis = axis_from_letter(name[3]);
   if (!axis) return std::nullopt;
@@ -235,13 +237,28 @@ std::optional<double> GalilEmulator::operand(std::string_view name) const {
 }
 
 GalilEmulator::Value GalilEmulator::evaluate(std::string_view text) const {
-  const GalilExpressionNames names{[this](std::string_view name) { return operand(name); },
-                                   [this](const std::string& name) { return variable(name); }};
+  const GalilExpressionNames names{
+      [this](std::string_view name) { return operand(name); },
+      [this](const std::string& name) { return variable(name); },
+      [this](const std::string& name, std::int64_t index) { return array_element(name, index); }};
   const std::optional<double> value = evaluate_galil_expression(text, names);
   return value ? Value{true, *value} : Value{false, 0};
 }
 
+std::optional<double> GalilEmulator::array_element(const std::string& name, std::int64_t index) const {
+  const auto it = arrays_.find(name);
+  if (it == arrays_.end() || index < 0 || index >= static_cast<std::int64_t>(it->second.size())) return std::nullopt;
+  return it->second[static_cast<std::size_t>(index)];
+}
+
 std::optional<double> GalilEmulator::variable(const std::string& name) const {
+  // ^a..^h: the arguments of the subroutine the command runs in.
+  if (name.size() == 2 && name[0] == '^') {
+    if (!current_frame_ || name[1] < 'a' || name[1] > 'h') return std::nullopt;
+    return current_frame_->args[static_cast<std::size_t>(name[1] - 'a')];
+  }
+  // TIME: the free-running clock in servo samples (1024 per second here).
+  if (name == "TIME") return static_cast<double>(controller_.sample_count());
   const auto it = variables_.find(name);
   if (it == variables_.end()) return std::nullopt;
   return it->second;
@@ -410,8 +427,11 @@ GalilEmulator::Reply GalilEmulator::execute_command(int handle, std::string_view
       if (!s.ok()) return reject(s.error);
       return Reply{};
     }
+    if (name == "DM" || name == "DA" || name == "LA") return run_array_command(name, rest);
+    if (name == "LS") return Reply{true, list_program(), false};
+    if (name == "BP") return Reply{};  // burn: nothing outlives an emulator's power cycle (assumed)
     if (name == "DL" || name == "XQ" || name == "HX" || name == "EN" || name == "JP" || name == "WT" ||
-        name == "AM") {
+        name == "AM" || name == "JS" || name == "IF" || name == "EL" || name == "RE") {
       return run_program_command(handle, name, rest);
     }
   }
@@ -424,11 +444,32 @@ void GalilEmulator::define_variable(const std::string& name, double value) {
 }
 
 GalilEmulator::Reply GalilEmulator::run_variable(std::string_view command) {
-  // name=expression, name=?, or a bare operand query such as "_TPA=?" (not a DMC form).
+  // name=expression, name=?, name[index]=expression, name[index]=?.
   const std::size_t eq = command.find('=');
   if (eq == std::string_view::npos) return reject(GalilError::unrecognized_command);
-  const std::string_view name = trim(command.substr(0, eq));
+  std::string_view name = trim(command.substr(0, eq));
   const std::string_view value = trim(command.substr(eq + 1));
+  if (name.size() == 2 && name[0] == '^') {  // a subroutine's argument ^a..^h
+    if (!current_frame_ || name[1] < 'a' || name[1] > 'h') return reject(GalilError::unrecognized_command);
+    const Value v = evaluate(value);
+    if (!v.ok) return reject(GalilError::unrecognized_command);
+    current_frame_->args[static_cast<std::size_t>(name[1] - 'a')] = to_fixed_point(v.number);
+    return Reply{};
+  }
+  if (const std::size_t open = name.find('['); open != std::string_view::npos) {
+    if (name.back() != ']') return reject(GalilError::unrecognized_command);
+    const auto it = arrays_.find(trim(name.substr(0, open)));
+    const Value index = evaluate(name.substr(open + 1, name.size() - open - 2));
+    if (it == arrays_.end() || !index.ok) return reject(GalilError::unrecognized_command);
+    const auto i = static_cast<std::int64_t>(std::floor(index.number));
+    // An index outside the array (the code is assumed).
+    if (i < 0 || i >= static_cast<std::int64_t>(it->second.size())) return reject(GalilError::number_out_of_range);
+    if (value == "?") return Reply{true, galil_format_number(it->second[static_cast<std::size_t>(i)], mg_decimals_), false};
+    const Value v = evaluate(value);
+    if (!v.ok) return reject(GalilError::unrecognized_command);
+    it->second[static_cast<std::size_t>(i)] = to_fixed_point(v.number);
+    return Reply{};
+  }
   const bool valid_name = !name.empty() && name.size() <= 8 && is_alpha(name[0]) &&
                           std::all_of(name.begin(), name.end(), [](char c) { return is_alnum(c); });
   if (!valid_name) return reject(GalilError::unrecognized_command);
@@ -721,28 +762,112 @@ GalilEmulator::Reply GalilEmulator::run_ecam(std::string_view name, std::string_
   return Reply{true, text, false};
 }
 
+// ---- Arrays ---------------------------------------------------------------------
+
+GalilEmulator::Reply GalilEmulator::run_array_command(std::string_view name, std::string_view args) {
+  if (name == "LA") {
+    std::string text;
+    for (const auto& [array, values] : arrays_) {
+      if (!text.empty()) text += "\r\n";
+      text += fmt::format("{}[{}]", array, values.size());
+    }
+    return Reply{true, text.empty() ? std::string(" ") : text, false};
+  }
+  std::size_t used = 0;
+  for (const auto& [array, values] : arrays_) used += values.size();
+  for (std::string_view item : split_top(args, ',')) {
+    item = trim(item);
+    if (item.empty()) continue;
+    const std::size_t open = item.find('[');
+    if (open == std::string_view::npos || item.back() != ']') return reject(GalilError::unrecognized_command);
+    const std::string_view array = trim(item.substr(0, open));
+    const std::string_view size = trim(item.substr(open + 1, item.size() - open - 2));
+    if (name == "DA") {
+      // DA name[] deallocates one array, DA *[] all of them.
+      if (array == "*") {
+        arrays_.clear();
+      } else {
+        const auto it = arrays_.find(array);
+        if (it != arrays_.end()) arrays_.erase(it);
+      }
+      continue;
+    }
+    const bool valid_name = !array.empty() && array.size() <= 8 && is_alpha(array[0]) &&
+                            std::all_of(array.begin(), array.end(), [](char c) { return is_alnum(c); });
+    const Value n = evaluate(size);
+    if (!valid_name || !n.ok) return reject(GalilError::unrecognized_command);
+    const auto elements = static_cast<std::int64_t>(std::floor(n.number));
+    const auto existing = arrays_.find(array);
+    const std::size_t freed = existing == arrays_.end() ? 0 : existing->second.size();
+    // Array space and count (the codes are assumed).
+    if (elements < 1 || used - freed + static_cast<std::size_t>(elements) > kArrayElements) {
+      return reject(GalilError::number_out_of_range);
+    }
+    if (existing == arrays_.end() && arrays_.size() >= kArrays) return reject(GalilError::number_out_of_range);
+    arrays_[std::string(array)] = std::vector<double>(static_cast<std::size_t>(elements), 0.0);
+    used = used - freed + static_cast<std::size_t>(elements);
+  }
+  return Reply{};
+}
+
+std::string GalilEmulator::list_program() const {
+  std::string text;
+  for (std::size_t i = 0; i < program_.size(); ++i) {
+    if (i > 0) text += "\r\n";
+    text += fmt::format("{} {}", i, program_[i]);
+  }
+  return text.empty() ? std::string(" ") : text;
+}
+
 // ---- Programs -------------------------------------------------------------------
+
+void GalilEmulator::compile_program() {
+  code_.clear();
+  labels_.clear();
+  for (std::size_t line = 0; line < program_.size(); ++line) {
+    const std::string_view text = trim(program_[line]);
+    if (text.empty() || text.front() == '\'' || text.substr(0, 3) == "REM") continue;
+    for (std::string_view command : split_galil_commands(text)) {
+      command = trim(command);
+      if (command.empty()) continue;
+      if (command.front() == '\'') break;  // a comment runs to the end of the line
+      if (command.substr(0, 2) == "NO") continue;
+      if (command.front() == '#') {
+        std::size_t end = 1;
+        while (end < command.size() && is_alnum(command[end])) ++end;
+        labels_.emplace(std::string(command.substr(0, end)), code_.size());
+        continue;
+      }
+      code_.push_back(ProgramCommand{line, std::string(command)});
+    }
+  }
+}
+
+std::optional<std::size_t> GalilEmulator::find_label(std::string_view label) const {
+  const auto it = labels_.find(trim(label));
+  if (it == labels_.end()) return std::nullopt;
+  return it->second;
+}
 
 GalilEmulator::Reply GalilEmulator::run_program_command(int handle, std::string_view name, std::string_view args) {
   if (name == "DL") {
     if (handle < 0 || program_running()) return reject(GalilError::not_valid_while_running);
     program_.clear();
+    compile_program();
+    arrays_.clear();  // a download reinitializes the program's memory (assumed)
     handles_[static_cast<std::size_t>(handle)].downloading = true;
     return Reply{};
   }
   if (name == "XQ") {
-    // XQ #LABEL[,thread] (or XQ alone: from the first line, thread 0).
+    // XQ #LABEL[,thread] (or XQ alone: from the first command, thread 0).
     const auto fields = split_top(args, ',');
-    std::size_t line = 0;
+    std::size_t pc = 0;
     const std::string_view label = trim(fields[0]);
     if (!label.empty()) {
-      const auto at = std::find_if(program_.begin(), program_.end(), [&](const std::string& l) {
-        return std::string_view(l).substr(0, label.size()) == label &&
-               (l.size() == label.size() || !is_alnum(l[label.size()]));
-      });
-      if (label[0] != '#' || at == program_.end()) return reject(GalilError::undefined_label);
-      line = static_cast<std::size_t>(at - program_.begin());
-    } else if (program_.empty()) {
+      const auto at = find_label(label);
+      if (label[0] != '#' || !at) return reject(GalilError::undefined_label);
+      pc = *at;
+    } else if (code_.empty()) {
       return reject(GalilError::undefined_label);
     }
     int thread = 0;
@@ -751,7 +876,10 @@ GalilEmulator::Reply GalilEmulator::run_program_command(int handle, std::string_
       if (!v.ok || v.number < 0 || v.number > 7) return reject(GalilError::number_out_of_range);
       thread = static_cast<int>(v.number);
     }
-    threads_[static_cast<std::size_t>(thread)] = Thread{true, line, 0, 0};
+    Thread& t = threads_[static_cast<std::size_t>(thread)];
+    t = Thread{};
+    t.running = true;
+    t.pc = pc;
     return Reply{};
   }
   if (name == "HX") {
@@ -764,7 +892,7 @@ GalilEmulator::Reply GalilEmulator::run_program_command(int handle, std::string_
     }
     return Reply{};
   }
-  // EN, JP, WT, AM only mean something inside a program (step_threads runs them).
+  // EN, JP, JS, IF, ELSE, RE, WT, AM only mean something inside a program (step_threads runs them).
   return reject(GalilError::command_only_valid_from_program);
 }
 
@@ -773,79 +901,222 @@ bool GalilEmulator::program_running() const {
 }
 
 void GalilEmulator::step_threads() {
+  check_limit_subroutine();
   for (std::size_t n = 0; n < threads_.size(); ++n) {
     Thread& t = threads_[n];
-    for (int budget = kProgramLinesPerSample; t.running && budget > 0; --budget) {
+    if (!t.running) continue;
+    // Each command costs kProgramCommandMicroseconds; a sample gives 1/1024 s.
+    t.budget_us = std::min(t.budget_us + 1e6 / Controller::kSamplesPerSecond, 2e6 / Controller::kSamplesPerSecond);
+    while (t.running && t.budget_us >= kProgramCommandMicroseconds) {
       if (t.wait_until > controller_.sample_count()) break;
       if (t.wait_motion != 0) {
         if (controller_.any_moving(t.wait_motion)) break;
         t.wait_motion = 0;
       }
-      if (t.line >= program_.size()) {
+      if (t.pc >= code_.size()) {
         t.running = false;
         break;
       }
-      const std::size_t line_number = t.line;
-      const std::string& line = program_[line_number];
-      ++t.line;
-      for (std::string_view command : split_galil_commands(line)) {
-        command = trim(command);
-        if (command.empty() || command[0] == '#' || command[0] == '\'') continue;
-        const std::string_view name = command.substr(0, std::min<std::size_t>(2, command.size()));
-        const std::string_view args = trim(command.substr(name.size()));
-        bool jumped = false;
-        if (name == "EN") {
-          t.running = false;
-          break;
-        }
-        if (name == "JP") {
-          const auto fields = split_top(args, ',');
-          const std::string_view label = trim(fields[0]);
-          bool take = true;
-          if (fields.size() > 1) {
-            const Value condition = evaluate(fields[1]);
-            take = condition.ok && condition.number != 0;
-          }
-          if (take) {
-            const auto at = std::find_if(program_.begin(), program_.end(), [&](const std::string& l) {
-              return std::string_view(l).substr(0, label.size()) == label &&
-                     (l.size() == label.size() || !is_alnum(l[label.size()]));
-            });
-            if (at == program_.end()) {
-              error_code_ = protocol::galil_error_code(GalilError::undefined_label);
-              send_unsolicited(fmt::format("?{} {}\r\n", line_number, line));
-              t.running = false;
-              break;
-            }
-            t.line = static_cast<std::size_t>(at - program_.begin());
-            jumped = true;
-          }
-          if (jumped) break;
-          continue;
-        }
-        if (name == "WT") {
-          const Value ms = evaluate(args);
-          if (ms.ok) t.wait_until = controller_.sample_count() + std::llround(ms.number / 1000.0 * Controller::kSamplesPerSecond);
-          continue;
-        }
-        if (name == "AM") {
-          AxisMask mask = 0;
-          for (char c : args) {
-            if (const auto a = axis_from_letter(c)) mask = static_cast<AxisMask>(mask | axis_bit(*a));
-          }
-          t.wait_motion = mask == 0 ? kAllAxes : mask;
-          continue;
-        }
-        const Reply reply = execute_command(-1, command, true);
-        if (!reply.ok) {
-          // A runtime error halts the thread and is reported unsolicited.
-          send_unsolicited(fmt::format("?{} {}\r\n", line_number, line));
-          t.running = false;
-          break;
-        }
+      const ProgramCommand& command = code_[t.pc++];
+      t.budget_us -= kProgramCommandMicroseconds;
+      ++commands_executed_;
+      run_thread_command(static_cast<int>(n), t, command);
+    }
+    if (!t.running || t.wait_until > controller_.sample_count() || t.wait_motion != 0) t.budget_us = 0;
+  }
+}
+
+namespace {
+// "JS#L(a,b),cond" / "JP#L,cond": the label, its arguments' text and the condition's.
+struct JumpTarget {
+  std::string_view label, arguments, condition;
+  bool ok = true;
+};
+JumpTarget parse_jump(std::string_view args) {
+  JumpTarget out;
+  std::size_t i = 0;
+  while (i < args.size() && args[i] == ' ') ++i;
+  const std::size_t start = i;
+  if (i >= args.size() || args[i] != '#') {
+    out.ok = false;
+    return out;
+  }
+  ++i;
+  while (i < args.size() && is_alnum(args[i])) ++i;
+  out.label = args.substr(start, i - start);
+  if (i < args.size() && args[i] == '(') {
+    int depth = 0;
+    const std::size_t open = i;
+    for (; i < args.size(); ++i) {
+      if (args[i] == '(' || args[i] == '[') ++depth;
+      if (args[i] == ')' || args[i] == ']') --depth;
+      if (depth == 0) break;
+    }
+    if (i >= args.size()) {
+      out.ok = false;
+      return out;
+    }
+    out.arguments = args.substr(open + 1, i - open - 1);
+    ++i;
+  }
+  while (i < args.size() && args[i] == ' ') ++i;
+  if (i < args.size()) {
+    if (args[i] != ',') {
+      out.ok = false;
+      return out;
+    }
+    out.condition = trim(args.substr(i + 1));
+  }
+  return out;
+}
+
+bool starts_with_word(std::string_view command, std::string_view word) {
+  if (command.substr(0, word.size()) != word) return false;
+  return command.size() == word.size() || !is_alnum(command[word.size()]);
+}
+}  // namespace
+
+bool GalilEmulator::call(Thread& t, std::string_view label, const std::vector<double>& args, std::size_t return_pc) {
+  const auto at = find_label(label);
+  if (!at) return false;
+  Frame frame;
+  frame.return_pc = return_pc;
+  for (std::size_t i = 0; i < args.size() && i < frame.args.size(); ++i) frame.args[i] = args[i];
+  t.frames.push_back(frame);
+  t.pc = *at;
+  return true;
+}
+
+void GalilEmulator::skip_block(Thread& t, bool to_else) {
+  // From an IF whose condition is false (to its ELSE or ENDIF), or from an ELSE reached
+  // at the end of the true branch (to its ENDIF); IFs in between nest.
+  int depth = 0;
+  for (std::size_t i = t.pc; i < code_.size(); ++i) {
+    const std::string_view c = code_[i].text;
+    if (starts_with_word(c, "ENDIF")) {
+      if (depth == 0) {
+        t.pc = i + 1;
+        return;
       }
+      --depth;
+    } else if (starts_with_word(c, "ELSE")) {
+      if (depth == 0 && to_else) {
+        t.pc = i + 1;
+        return;
+      }
+    } else if (c.substr(0, 2) == "IF" && (c.size() == 2 || c[2] == '(' || c[2] == ' ')) {
+      ++depth;
     }
   }
+  t.pc = code_.size();
+}
+
+void GalilEmulator::program_error(int number, Thread& t, const ProgramCommand& command) {
+  error_line_ = static_cast<std::int64_t>(command.line);
+  // #CMDERR, when the program has one, runs instead of halting (thread 0; Galil's
+  // automatic subroutine); EN in it returns after the failing command (assumed).
+  const bool in_handler =
+      std::any_of(t.frames.begin(), t.frames.end(), [](const Frame& f) { return f.error_handler; });
+  if (number == 0 && !in_handler && call(t, "#CMDERR", {}, t.pc)) {
+    t.frames.back().error_handler = true;
+    return;
+  }
+  send_unsolicited(fmt::format("?{} {}\r\n", command.line, program_[command.line]));
+  t.running = false;
+}
+
+void GalilEmulator::check_limit_subroutine() {
+  // #LIMSWI runs in thread 0, while it runs a program, when an axis stops on a limit
+  // switch (Galil's automatic subroutine; it ends with RE).
+  for (int a = 0; a < kRealAxes; ++a) {
+    const StopCode code = controller_.axis(a).stop_code;
+    const bool on_limit = code == StopCode::forward_limit || code == StopCode::reverse_limit;
+    const bool new_stop = on_limit && limit_seen_[static_cast<std::size_t>(a)] != code;
+    limit_seen_[static_cast<std::size_t>(a)] = code;
+    Thread& t = threads_[0];
+    if (new_stop && t.running) (void)call(t, "#LIMSWI", {}, t.pc);
+  }
+}
+
+void GalilEmulator::run_thread_command(int number, Thread& t, const ProgramCommand& command) {
+  const std::string_view text = command.text;
+  current_frame_ = t.frames.empty() ? nullptr : &t.frames.back();
+  const std::string_view name = text.substr(0, std::min<std::size_t>(2, text.size()));
+  const std::string_view args = trim(text.substr(name.size()));
+  if (starts_with_word(text, "ENDIF")) return;
+  if (starts_with_word(text, "ELSE")) {
+    skip_block(t, false);
+    return;
+  }
+  if (name == "IF") {
+    const Value condition = evaluate(args);
+    if (!condition.ok) return program_error(number, t, command);
+    if (condition.number == 0) skip_block(t, true);
+    return;
+  }
+  if (name == "EN" || name == "RE") {
+    // EN ends the thread, or returns from a subroutine: EN,,value sets _JS.
+    if (t.frames.empty()) {
+      t.running = false;
+      return;
+    }
+    const auto fields = split_top(args, ',');
+    if (name == "EN" && fields.size() >= 3 && !trim(fields[2]).empty()) {
+      const Value v = evaluate(fields[2]);
+      if (!v.ok) return program_error(number, t, command);
+      js_return_ = v.number;
+    }
+    t.pc = t.frames.back().return_pc;
+    t.frames.pop_back();
+    return;
+  }
+  if (name == "JP" || name == "JS") {
+    const JumpTarget target = parse_jump(args);
+    if (!target.ok) return program_error(number, t, command);
+    if (!target.condition.empty()) {
+      const Value condition = evaluate(target.condition);
+      if (!condition.ok) return program_error(number, t, command);
+      if (condition.number == 0) return;
+    }
+    if (name == "JP") {
+      const auto at = find_label(target.label);
+      if (!at) {
+        error_code_ = protocol::galil_error_code(GalilError::undefined_label);
+        return program_error(number, t, command);
+      }
+      t.pc = *at;
+      return;
+    }
+    std::vector<double> values;
+    if (!target.arguments.empty()) {
+      for (std::string_view argument : split_top(target.arguments, ',')) {
+        const Value v = evaluate(argument);
+        if (!v.ok) return program_error(number, t, command);
+        values.push_back(v.number);
+      }
+    }
+    if (values.size() > 8 || !call(t, target.label, values, t.pc)) {
+      error_code_ = protocol::galil_error_code(GalilError::undefined_label);
+      return program_error(number, t, command);
+    }
+    return;
+  }
+  if (name == "WT") {
+    const Value ms = evaluate(args);
+    if (ms.ok) t.wait_until = controller_.sample_count() + std::llround(ms.number / 1000.0 * Controller::kSamplesPerSecond);
+    return;
+  }
+  if (name == "AM") {
+    AxisMask mask = 0;
+    for (char c : args) {
+      if (const auto a = axis_from_letter(c)) mask = static_cast<AxisMask>(mask | axis_bit(*a));
+    }
+    t.wait_motion = mask == 0 ? kAllAxes : mask;
+    return;
+  }
+  const Reply reply = execute_command(-1, text, true);
+  current_frame_ = nullptr;
+  if (!reply.ok) program_error(number, t, command);
 }
 
 void GalilEmulator::send_unsolicited(std::string_view text) {

@@ -52,6 +52,17 @@ class GalilEmulator {
   // in a given state, e.g. homed in this power cycle.
   void define_variable(const std::string& name, double value);
   bool program_running() const;
+  // Program commands the threads executed since power-up (each costs
+  // kProgramCommandMicroseconds of controller time: the thread's execution-time model).
+  std::int64_t program_commands_executed() const { return commands_executed_; }
+  // The execution-time model of a DMC-4080 thread: one program command takes this long
+  // (assumed; docs/galil.md, "The language": no published per-command figure was found
+  // to check it against, so the benchmark compares with the thesis' measured times).
+  static constexpr double kProgramCommandMicroseconds = 40.0;
+  // Array memory (DM): elements and arrays (assumed from the DMC-40x0's published 24000 / 30).
+  static constexpr std::size_t kArrayElements = 24000;
+  static constexpr std::size_t kArrays = 30;
+  std::optional<double> array_element(const std::string& name, std::int64_t index) const;
 
   Controller& controller() { return controller_; }
   const Controller& controller() const { return controller_; }
@@ -63,11 +74,25 @@ class GalilEmulator {
     bool downloading = false;   // between DL and '\'
     std::string output;         // unsolicited bytes and data records
   };
+  // A JS call (or an automatic subroutine, #CMDERR / #LIMSWI): where EN or RE returns,
+  // and the arguments ^a..^h.
+  struct Frame {
+    std::size_t return_pc = 0;
+    std::array<std::optional<double>, 8> args{};
+    bool error_handler = false;  // #CMDERR
+  };
   struct Thread {
     bool running = false;
-    std::size_t line = 0;
+    std::size_t pc = 0;           // index into code_
     std::int64_t wait_until = 0;  // sample count
     AxisMask wait_motion = 0;
+    std::vector<Frame> frames;
+    double budget_us = 0;         // controller time left in this sample
+  };
+  // One command of the downloaded program, with its line for error reports.
+  struct ProgramCommand {
+    std::size_t line = 0;
+    std::string text;
   };
   struct Reply {
     bool ok = true;
@@ -91,6 +116,16 @@ class GalilEmulator {
   Reply run_variable(std::string_view command);
   Reply run_program_command(int handle, std::string_view name, std::string_view args);
   void step_threads();
+  void compile_program();
+  std::optional<std::size_t> find_label(std::string_view label) const;
+  // Runs code_[t.pc] (already advanced past); false when the thread stopped or jumped away.
+  void run_thread_command(int number, Thread& t, const ProgramCommand& command);
+  void skip_block(Thread& t, bool to_else);
+  bool call(Thread& t, std::string_view label, const std::vector<double>& args, std::size_t return_pc);
+  void program_error(int number, Thread& t, const ProgramCommand& command);
+  void check_limit_subroutine();
+  Reply run_array_command(std::string_view name, std::string_view args);
+  std::string list_program() const;
   void send_unsolicited(std::string_view text);
   void stream_records();
   std::string format_reply(const Reply& reply) const;
@@ -100,7 +135,15 @@ class GalilEmulator {
   int error_code_ = 0;
   std::map<std::string, double> variables_;
   std::vector<std::string> program_;
+  std::vector<ProgramCommand> code_;
+  std::map<std::string, std::size_t, std::less<>> labels_;  // "#AUTO" -> index into code_
   std::array<Thread, 8> threads_{};
+  std::map<std::string, std::vector<double>, std::less<>> arrays_;
+  Frame* current_frame_ = nullptr;  // the arguments ^a..^h of the command being run
+  double js_return_ = 0;                  // _JS: the value the last EN,,value returned
+  std::int64_t error_line_ = -1;          // _ED: the program line of the last error
+  std::int64_t commands_executed_ = 0;
+  std::array<StopCode, kRealAxes> limit_seen_{};
   int cw_ = 1;
   int cf_handle_ = 0;
   int dr_handle_ = -1;              // -1: not streaming
