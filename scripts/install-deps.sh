@@ -7,6 +7,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libedit-dev libssl-dev
   libsystemd-dev dpkg-dev fakeroot file systemd help2man lintian
   clang libclang-rt-dev python3
+  libtango-dev tango-db mariadb-server dbconfig-no-thanks python3-tango python3-taurus python3-pytest python3-pyqt5
 )
 missing=()
 for p in "${packages[@]}"; do
@@ -17,5 +18,7 @@ echo "installing missing packages: ${missing[*]}"
 sudo=""
 [ "$(id -u)" -ne 0 ] && sudo="sudo"
 export DEBIAN_FRONTEND=noninteractive
+# tango-db must not configure a system Tango database (tests start their own: scripts/tango-db.sh).
+echo "tango-db tango-db/dbconfig-install boolean false" | $sudo debconf-set-selections
 $sudo apt-get update -qq
 $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null

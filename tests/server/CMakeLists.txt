@@ -10,3 +10,4 @@ hexapod_add_test(server_reload_tests
   SOURCES reload_test.cpp
   LIBS hexapod_server spdlog::spdlog
   TIMEOUT 60)
+add_subdirectory(tango)  # the Tango front end, through PyTango

@@ -1,0 +1,226 @@
+"""The Tango front end without a database, through PyTango against the real daemon:
+attribute configuration, read and write, MOVING at once and ON at the end, qualities,
+change events during a move, DevFailed reasons, CheckMove, Stop, Home, a FAULT and its
+recovery, and the lock shared with a JSON client."""
+import json
+import tempfile
+import threading
+import time
+
+import pytest
+import tango
+
+from conftest import CONFIG, Daemon, JsonClient, wait_state
+
+ON, MOVING, FAULT = tango.DevState.ON, tango.DevState.MOVING, tango.DevState.FAULT
+
+
+def reason_of(excinfo):
+    return excinfo.value.args[0].reason
+
+
+def test_attributes_and_commands_come_from_the_schema(daemon, proxy):
+    attrs = set(proxy.get_attribute_list())
+    assert {"x", "y", "z", "theta", "phi", "psi", "position", "leg_lengths", "homed", "diagnostics", "State",
+            "Status"} <= attrs
+    z = proxy.get_attribute_config("z")
+    assert z.unit == "mm" and z.format == "%.6f"
+    assert z.writable == tango.AttrWriteType.READ_WRITE and z.data_type == tango.CmdArgType.DevDouble
+    assert float(z.min_value) == -40 and float(z.max_value) == 40
+    assert float(z.alarms.max_warning) == 36 and float(z.alarms.min_warning) == -36
+    assert float(z.alarms.max_alarm) > 40 - 0.01
+    assert float(z.events.ch_event.abs_change) == pytest.approx(0.001)  # the axis resolution, 1 um
+    assert "vertical" in z.description
+    theta = proxy.get_attribute_config("theta")
+    assert theta.unit == "deg" and float(theta.max_value) == 2
+    position = proxy.get_attribute_config("position")
+    assert position.data_format == tango.AttrDataFormat.SPECTRUM and position.max_dim_x == 6
+    assert proxy.get_attribute_config("homed").data_type == tango.CmdArgType.DevBoolean
+    assert proxy.get_attribute_config("leg_lengths").writable == tango.AttrWriteType.READ
+    commands = {c.cmd_name: c for c in proxy.command_list_query()}
+    assert commands["MoveTo"].in_type == tango.CmdArgType.DevVarDoubleArray
+    assert commands["MoveRelative"].in_type == tango.CmdArgType.DevVarDoubleArray
+    assert commands["CheckMove"].out_type == tango.CmdArgType.DevVarStringArray
+    assert commands["InjectFault"].in_type == tango.CmdArgType.DevString
+    assert commands["Stop"].in_type == tango.CmdArgType.DevVoid
+    assert commands["SetPivot"].in_type == tango.CmdArgType.DevVarDoubleArray
+    json.loads(proxy.read_attribute("diagnostics").value)  # JSON text
+
+
+def test_write_moves_at_once_and_ends_on(proxy):
+    start = proxy.read_attribute("z").value
+    target = round(start + 0.3, 3)
+    t0 = time.monotonic()
+    proxy.write_attribute("z", target)
+    assert time.monotonic() - t0 < 1.0  # returns at once, well inside Tango's 3 s timeout
+    assert proxy.state() == MOVING  # already MOVING when the write returned
+    z = proxy.read_attribute("z")
+    assert z.quality == tango.AttrQuality.ATTR_CHANGING and z.w_value == pytest.approx(target)
+    assert wait_state(proxy, [ON, FAULT]) == ON, proxy.status()
+    z = proxy.read_attribute("z")
+    assert z.quality == tango.AttrQuality.ATTR_VALID
+    assert z.value == pytest.approx(target, abs=0.002)
+    assert proxy.read_attribute("position").value[2] == pytest.approx(target, abs=0.002)
+
+
+def test_change_events_follow_a_move(proxy):
+    events, states = [], []
+    lock = threading.Lock()
+
+    def on_z(event):
+        if not event.err:
+            with lock:
+                events.append((event.attr_value.value, event.attr_value.quality))
+
+    def on_state(event):
+        if not event.err:
+            with lock:
+                states.append(event.attr_value.value)
+
+    z_id = proxy.subscribe_event("z", tango.EventType.CHANGE_EVENT, on_z)
+    s_id = proxy.subscribe_event("State", tango.EventType.CHANGE_EVENT, on_state)
+    try:
+        start = proxy.read_attribute("z").value
+        target = round(start + 0.5, 3)
+        proxy.MoveTo([proxy.read_attribute(a).w_value if a != "z" else target
+                      for a in ("x", "y", "z", "theta", "phi", "psi")])
+        assert wait_state(proxy, [ON, FAULT]) == ON, proxy.status()
+        deadline = time.monotonic() + 3
+        while time.monotonic() < deadline:  # the last events are on their way
+            with lock:
+                if events and events[-1][1] == tango.AttrQuality.ATTR_VALID and states and states[-1] == ON:
+                    break
+            time.sleep(0.05)
+    finally:
+        proxy.unsubscribe_event(z_id)
+        proxy.unsubscribe_event(s_id)
+    with lock:
+        moving = [v for v, q in events if q == tango.AttrQuality.ATTR_CHANGING]
+        assert len(moving) >= 20, events  # the move is ~0.3 s at time scale 4: events at the estimate rate
+        assert all(b >= a - 0.002 for a, b in zip(moving, moving[1:]))  # following the move upward
+        assert events[-1][1] == tango.AttrQuality.ATTR_VALID
+        assert events[-1][0] == pytest.approx(target, abs=0.002)
+        assert MOVING in states and states[-1] == ON
+
+
+def test_errors_are_devfailed_with_the_daemons_reason(proxy):
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.MoveTo([0, 0, 100, 0, 0, 0])
+    assert reason_of(e) == "OUT_OF_RANGE"
+    assert "z = 100 mm is above the maximum 40 mm" in e.value.args[0].desc
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.MoveTo([0, 0, 1])
+    assert reason_of(e) == "INVALID_VALUE"
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.InjectFault("not json")
+    assert reason_of(e) == "INVALID_VALUE"
+    with pytest.raises(tango.DevFailed) as e:  # Tango checks max_value itself, before the daemon
+        proxy.write_attribute("z", 100.0)
+    assert reason_of(e) == "API_WAttrOutsideLimit"
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.write_attribute("pivot", [3000.0, 0.0, 0.0])
+    assert reason_of(e) == "OUT_OF_RANGE" and "beyond 2000 mm" in e.value.args[0].desc
+    assert proxy.state() == ON
+
+
+def test_check_move_answers_reasons(proxy):
+    assert list(proxy.CheckMove([0, 0, 1, 0, 0, 0]) or []) == []
+    reasons = list(proxy.CheckMove([0, 0, 100, 0, 0, 0]))
+    assert "z = 100 mm is above the maximum 40 mm" in reasons
+    assert any("stroke maximum" in r for r in reasons)
+    assert proxy.state() == ON
+
+
+def test_stop_during_a_move(proxy):
+    start = proxy.read_attribute("z").value
+    target = start + 4.0
+    proxy.MoveRelative([0, 0, 4.0, 0, 0, 0])
+    assert proxy.state() == MOVING
+    time.sleep(0.3)
+    assert proxy.Stop() == "stopping"
+    assert wait_state(proxy, [ON, FAULT], timeout=10) == ON, proxy.status()
+    z = proxy.read_attribute("z").value
+    assert start < z < target - 0.5
+    assert proxy.read_attribute("z").w_value == pytest.approx(z, abs=0.002)  # set point = measured pose
+
+
+def test_qualities_warning_and_alarm_bands(proxy):
+    proxy.write_attribute("z", 37.0)  # above max_warning 36
+    assert wait_state(proxy, [ON, FAULT], timeout=30) == ON, proxy.status()
+    assert proxy.read_attribute("z").quality == tango.AttrQuality.ATTR_WARNING
+    proxy.write_attribute("z", 0.0)
+    assert wait_state(proxy, [ON, FAULT], timeout=30) == ON, proxy.status()
+    assert proxy.read_attribute("z").quality == tango.AttrQuality.ATTR_VALID
+
+
+def test_fault_and_recovery(proxy):
+    proxy.InjectFault(json.dumps({"leg": 1, "fault": "stall"}))
+    proxy.MoveRelative([0, 0, 1.0, 0, 0, 0])
+    assert wait_state(proxy, [FAULT, ON], timeout=20) == FAULT
+    assert "leg 1" in proxy.status()
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.MoveRelative([0, 0, 0.1, 0, 0, 0])
+    assert reason_of(e) == "NOT_ALLOWED"
+    proxy.InjectFault(json.dumps({"leg": 1, "fault": "clear"}))
+    proxy.Init()  # the device's Init: reconnects the drive and clears the fault whose cause is gone
+    state = wait_state(proxy, [ON, tango.DevState.STANDBY], timeout=10)
+    if state == tango.DevState.STANDBY:  # the platform counts as not homed after a stalled leg
+        proxy.Home()
+        assert proxy.state() == MOVING
+        state = wait_state(proxy, [ON, FAULT], timeout=120)
+    assert state == ON, proxy.status()
+    proxy.MoveRelative([0, 0, 0.1, 0, 0, 0])
+    assert wait_state(proxy, [ON, FAULT]) == ON, proxy.status()
+
+
+def test_a_json_clients_lock_holds_tango_back(daemon, proxy):
+    """The JSON port's lock refuses Tango writes and moving commands; Stop passes. (A Tango
+    client's own lock() needs a database: tests/server/tango/test_tango_db.py.)"""
+    client = JsonClient(daemon.json_port)
+    try:
+        assert client.request(op="lock")["ok"]
+        with pytest.raises(tango.DevFailed) as e:
+            proxy.write_attribute("z", proxy.read_attribute("z").value + 0.1)
+        assert reason_of(e) == "LOCKED" and "Stop and Abort are still accepted" in e.value.args[0].desc
+        with pytest.raises(tango.DevFailed) as e:
+            proxy.MoveRelative([0, 0, 0.1, 0, 0, 0])
+        assert reason_of(e) == "LOCKED"
+        with pytest.raises(tango.DevFailed) as e:  # cppTango's client locks through the database only
+            proxy.lock()
+        assert reason_of(e) == "API_NonDatabaseDevice"
+        assert proxy.Stop() == "stopping"  # Stop passes any lock
+        assert list(proxy.CheckMove([0, 0, 1, 0, 0, 0]) or []) == []  # questions too
+        assert proxy.state() == ON
+        assert client.request(op="unlock")["ok"]
+        proxy.write_attribute("z", proxy.read_attribute("z").value + 0.05)
+        assert wait_state(proxy, [ON, FAULT]) == ON
+    finally:
+        client.close()
+
+
+def test_home_from_not_homed():
+    with tempfile.TemporaryDirectory(prefix="hexapodd-tango-home-") as tmp:
+        config = f"{tmp}/hexapodd.json"
+        with open(CONFIG) as f:
+            c = json.load(f)
+        c["devices"][0]["hexapod"] = str(__import__("pathlib").Path(CONFIG).parent / c["devices"][0]["hexapod"])
+        c["devices"][0]["drive"]["start_homed"] = False
+        with open(config, "w") as f:
+            json.dump(c, f)
+        d = Daemon(tmp, extra=["--time-scale", "20"], config=config)
+        try:
+            p = d.proxy()
+            assert p.state() == tango.DevState.STANDBY
+            assert p.read_attribute("homed").value is False
+            assert p.read_attribute("z").quality == tango.AttrQuality.ATTR_INVALID  # positions unknown
+            with pytest.raises(tango.DevFailed) as e:
+                p.MoveTo([0, 0, 1, 0, 0, 0])
+            assert reason_of(e) == "NOT_HOMED"
+            t0 = time.monotonic()
+            p.Home()
+            assert time.monotonic() - t0 < 1.0 and p.state() == MOVING
+            assert wait_state(p, [ON, FAULT], timeout=120) == ON, p.status()
+            assert p.read_attribute("homed").value is True
+            assert p.read_attribute("z").quality == tango.AttrQuality.ATTR_VALID
+        finally:
+            assert d.stop() == 0, d.stderr_text()
