@@ -1,5 +1,5 @@
 hexapod_add_test(sim_tests
-  SOURCES plant_test.cpp controller_test.cpp emulator_test.cpp ecam_documented_test.cpp galil_documented_test.cpp galil_program_test.cpp
+  SOURCES plant_test.cpp controller_test.cpp emulator_test.cpp ecam_documented_test.cpp galil_documented_test.cpp galil_program_test.cpp thesis_program_test.cpp
   LIBS hexapod_sim hexapod_config fmt::fmt)
 
 # The pure pieces of the controller and the interpreter, without the plant: the cam
