@@ -505,7 +505,7 @@ void HexapodTangoDevice::add_attributes() {
 class SchemaCommand : public Tango::Command {
  public:
   SchemaCommand(const dev::CommandInfo& info, Shared& shared)
-      : Tango::Command(info.name.c_str(), in_type(info), out_type(info), in_desc(info).c_str(), info.out_type.c_str(),
+      : Tango::Command(info.name.c_str(), in_type(info), out_type(info), in_desc(info).c_str(), out_desc(info).c_str(),
                        Tango::OPERATOR),
         info_(info),
         shared_(shared) {}
@@ -582,6 +582,14 @@ class SchemaCommand : public Tango::Command {
   }
   static Tango::CmdArgType out_type(const dev::CommandInfo& info) {
     return info.result == dev::ResultType::Reasons ? Tango::DEVVAR_STRINGARRAY : Tango::DEV_STRING;
+  }
+  static std::string out_desc(const dev::CommandInfo& info) {
+    switch (info.result) {
+      case dev::ResultType::Text: return "text";
+      case dev::ResultType::Object: return "JSON " + info.out_type;
+      case dev::ResultType::Reasons: return "why not, one reason each (empty: reachable)";
+    }
+    return info.out_type;
   }
   static std::string in_desc(const dev::CommandInfo& info) {
     if (info.arg == dev::ArgType::AxisValues) return "x, y, z (mm), theta, phi, psi (deg)";
