@@ -13,6 +13,8 @@ std::string LockHolder::describe() const {
   gmtime_r(&seconds, &utc);
   char clock[16] = "";
   std::strftime(clock, sizeof clock, "%H:%M:%S", &utc);
+  // A holder from another front end (the Tango front end's session ~0) has no connection of this port.
+  if (session == ~std::uint64_t{0}) return fmt::format("{}, since {} UTC", who, clock);
   return fmt::format("{}, connection {}, since {} UTC", who, session, clock);
 }
 
