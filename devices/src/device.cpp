@@ -46,6 +46,7 @@ Json AttributeInfo::to_json() const {
   put_optional(j, "min_alarm", min_alarm);
   put_optional(j, "max_alarm", max_alarm);
   put_optional(j, "abs_change", abs_change);
+  j["persisted"] = persisted;
   return j;
 }
 

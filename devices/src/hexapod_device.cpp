@@ -69,6 +69,20 @@ std::optional<double> finite_number(const Json& value) {
   return v;
 }
 
+// A rotation centre in the platform frame: [x, y, z] mm, each finite and within 2000 mm.
+Result<kin::Vec3> pivot_from(const Json& value) {
+  if (!value.is_array() || value.size() != 3)
+    return Error{reason::kInvalidValue, "the pivot is [x, y, z] in mm (platform frame), got " + value.dump()};
+  kin::Vec3 p;
+  for (int i = 0; i < 3; ++i) {
+    auto n = finite_number(value[i]);
+    if (!n) return not_finite("pivot[" + std::to_string(i) + "]", value[i]);
+    if (std::abs(*n) > 2000) return Error{reason::kOutOfRange, fmt::format("pivot[{}] = {} mm is beyond 2000 mm", i, *n)};
+    p[i] = *n;
+  }
+  return p;
+}
+
 // The lowest speed and acceleration a move may be planned with: well above the
 // controller's granularity (SP 2 steps/s, AC 1024 steps/s^2), so that rounding to it
 // stays under 1 %, and a full-stroke move still ends within hours, not years.
@@ -215,11 +229,15 @@ struct HexapodDevice::Impl {
     spdlog::warn("{}: set point replaced by the measured pose after {}: {}", options.name, why, replaced);
   }
 
+  // The persisted attributes' set values (values, for read-only ones), by their keys.
   Json properties() const {
-    return Json{{"pivot_mm", {pivot.x(), pivot.y(), pivot.z()}},
-                {"velocity_mm_s", speed},
-                {"acceleration_mm_s2", acceleration},
-                {"thresholds", supervisor.thresholds_json()}};
+    Json p = Json::object();
+    for (const AttributeSpec& spec : schema.attributes()) {
+      if (spec.persisted_as.empty()) continue;
+      const AttributeReading r = spec.read();
+      p[spec.persisted_as] = r.w_value.is_null() ? r.value : r.w_value;
+    }
+    return p;
   }
 
   // Saves the properties; a failure is logged and returned, naming the file.
@@ -252,49 +270,14 @@ struct HexapodDevice::Impl {
     auto refuse = [&](const char* key, const std::string& why) {
       spdlog::error("{}: {}: '{}' refused ({}); the configuration's value stays", options.name, where, key, why);
     };
-    auto number_in = [&](const char* key, double min, double max, const char* unit) -> std::optional<double> {
-      const Json& v = p.at(key);
-      if (!v.is_number() || !std::isfinite(v.get<double>())) {
-        refuse(key, "not a finite number: " + v.dump());
-        return std::nullopt;
-      }
-      const double x = v.get<double>();
-      if (x < min || x > max) {
-        refuse(key, fmt::format("{} {} is outside [{:.6g}, {:.6g}] {}", x, unit, min, max, unit));
-        return std::nullopt;
-      }
-      return x;
-    };
-    if (p.contains("pivot_mm")) {
-      const Json& v = p.at("pivot_mm");
-      bool good = v.is_array() && v.size() == 3;
-      for (std::size_t i = 0; good && i < 3; ++i)
-        good = v[i].is_number() && std::isfinite(v[i].get<double>()) && std::abs(v[i].get<double>()) <= 2000;
-      if (!good) {
-        refuse("pivot_mm", "must be 3 finite numbers within 2000 mm, got " + v.dump());
-      } else {
-        pivot = kin::Vec3(v[0].get<double>(), v[1].get<double>(), v[2].get<double>());
-        pending_pivot = pivot;
-        restored.push_back("pivot " + v.dump() + " mm");
-      }
-    }
-    if (p.contains("velocity_mm_s"))
-      if (auto v = number_in("velocity_mm_s", min_speed(), config.legs.max_speed, "mm/s")) {
-        speed = *v;
-        restored.push_back(fmt::format("velocity {} mm/s", *v));
-      }
-    if (p.contains("acceleration_mm_s2"))
-      if (auto v = number_in("acceleration_mm_s2", min_acceleration(), config.legs.max_acceleration, "mm/s^2")) {
-        acceleration = *v;
-        restored.push_back(fmt::format("acceleration {} mm/s^2", *v));
-      }
-    if (p.contains("thresholds")) {
-      try {
-        supervisor.restore_thresholds(p.at("thresholds"));
-        restored.push_back("thresholds");
-      } catch (const std::exception& e) {
-        refuse("thresholds", e.what());
-      }
+    // Each persisted attribute takes its saved value back through its own checks.
+    for (const AttributeSpec& spec : schema.attributes()) {
+      if (spec.persisted_as.empty() || !p.contains(spec.persisted_as)) continue;
+      const Json& saved = p.at(spec.persisted_as);
+      if (const Status taken = spec.restore(saved); !taken)
+        refuse(spec.persisted_as.c_str(), taken.error().desc);
+      else
+        restored.push_back(fmt::format("{} {}", spec.info.name, saved.dump()));
     }
     // Files of earlier versions held the set point: it belonged to a pose the platform
     // may have left since (a restart, another program, a power cycle), so it is never
@@ -783,9 +766,33 @@ void HexapodDevice::declare_schema() {
         out.w_value = out.value;
         return out;
       },
-      [run, ok_if](const Json& value) { return ok_if(run("SetPivot", value)); });
+      [run, ok_if](const Json& value) { return ok_if(run("SetPivot", value)); })
+      .persist("pivot_mm", [&d](const Json& saved) -> Status {
+        auto p = pivot_from(saved);
+        if (!p) return p.error();
+        d.pivot = p.value();
+        d.pending_pivot = d.pivot;
+        return ok_status();
+      });
   for (const bool is_speed : {true, false}) {
     const std::string attribute = is_speed ? "velocity" : "acceleration";
+    // A limit within what the legs and the controller's granularity allow.
+    auto checked = [&d, is_speed, attribute](const Json& value) -> Result<double> {
+      const auto n = finite_number(value);
+      if (!n) return not_finite(attribute, value);
+      const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
+      const double min = is_speed ? d.min_speed() : d.min_acceleration();
+      const char* unit = is_speed ? "mm/s" : "mm/s^2";
+      if (*n < min)
+        return Error{reason::kOutOfRange,
+                     fmt::format("{} = {:g} {} is below the minimum {:g} {} ({:g} motor steps/s{}, well above the "
+                                 "controller's granularity)",
+                                 attribute, *n, unit, min, unit, is_speed ? kMinSpeedSteps : kMinAccelerationSteps,
+                                 is_speed ? "" : "^2")};
+      if (*n > max)
+        return Error{reason::kOutOfRange, fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
+      return *n;
+    };
     AttributeInfo limit = is_speed ? info("velocity", "double", "mm/s", "leg speed limit for moves")
                                    : info("acceleration", "double", "mm/s^2", "leg acceleration limit for moves");
     limit.min_value = is_speed ? d.min_speed() : d.min_acceleration();
@@ -798,30 +805,40 @@ void HexapodDevice::declare_schema() {
           out.w_value = out.value;
           return out;
         },
-        [&d, is_speed, attribute](const Json& value) -> Status {
-          const auto n = finite_number(value);
-          if (!n) return not_finite(attribute, value);
+        [&d, is_speed, attribute, checked](const Json& value) -> Status {
           std::lock_guard lock(d.mutex);
-          const double max = is_speed ? d.config.legs.max_speed : d.config.legs.max_acceleration;
-          const double min = is_speed ? d.min_speed() : d.min_acceleration();
-          const char* unit = is_speed ? "mm/s" : "mm/s^2";
-          if (*n < min)
-            return Error{reason::kOutOfRange,
-                         fmt::format("{} = {:g} {} is below the minimum {:g} {} ({:g} motor steps/s{}, well above the "
-                                     "controller's granularity)",
-                                     attribute, *n, unit, min, unit, is_speed ? kMinSpeedSteps : kMinAccelerationSteps,
-                                     is_speed ? "" : "^2")};
-          if (*n > max)
-            return Error{reason::kOutOfRange,
-                         fmt::format("{} = {} {} is above the leg limit {} {}", attribute, *n, unit, max, unit)};
+          const auto n = checked(value);
+          if (!n) return n.error();
           if (d.state == DevState::MOVING)
             return Error{reason::kNotAllowed, attribute + " cannot change during a move: Stop or wait for it"};
-          (is_speed ? d.speed : d.acceleration) = *n;
+          (is_speed ? d.speed : d.acceleration) = n.value();
           if (const Status saved = d.persist(); !saved)
             return Error{saved.error().reason, attribute + " is in force but not saved: " + saved.error().desc};
           return ok_status();
+        })
+        .persist(is_speed ? "velocity_mm_s" : "acceleration_mm_s2", [&d, is_speed, checked](const Json& saved) -> Status {
+          const auto n = checked(saved);
+          if (!n) return n.error();
+          (is_speed ? d.speed : d.acceleration) = n.value();
+          return ok_status();
         });
   }
+  schema
+      .add_attribute(info("thresholds", "json", "",
+                          "the supervisor's static (end of move) and dynamic (during a move) thresholds"),
+                     [&d] {
+                       AttributeReading out = d.reading();
+                       out.value = d.supervisor.thresholds_json();
+                       return out;
+                     })
+      .persist("thresholds", [&d](const Json& saved) -> Status {
+        try {
+          d.supervisor.restore_thresholds(saved);
+        } catch (const std::exception& e) {
+          return Error{reason::kInvalidValue, e.what()};
+        }
+        return ok_status();
+      });
   schema.add_attribute(info("homed", "bool", "", "leg positions are known (homed in this power cycle)"), [&d] {
     AttributeReading out = d.reading();
     out.value = d.homed();
@@ -878,15 +895,6 @@ void HexapodDevice::declare_schema() {
                      {"drive", d.drive->describe()}};
     return out;
   });
-  schema.add_attribute(
-      info("sim_true_position", "double[6]", "mm,deg", "simulator only: the plant's true pose (null on real drives)"),
-      [&d] {
-        AttributeReading out = d.reading();
-        const auto truth = d.drive->true_pose();
-        out.value = truth ? d.reported_pose(*truth) : Json(nullptr);
-        out.time = wall_now();
-        return out;
-      });
   schema.add_attribute(info("move", "json", "", "the active or last move: plan, phase, corrections"), [&d] {
     AttributeReading out = d.reading();
     out.value = d.supervisor.move_json();
@@ -1015,19 +1023,10 @@ void HexapodDevice::declare_schema() {
                      [&d](const Json& argument) -> Result<Json> {
                        if (d.state == DevState::MOVING)
                          return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
-                       if (!argument.is_array() || argument.size() != 3)
-                         return Error{reason::kInvalidValue,
-                                      "SetPivot takes [x, y, z] in mm (platform frame), got " + argument.dump()};
-                       kin::Vec3 p;
-                       for (int i = 0; i < 3; ++i) {
-                         auto n = finite_number(argument[i]);
-                         if (!n) return not_finite("pivot[" + std::to_string(i) + "]", argument[i]);
-                         if (std::abs(*n) > 2000)
-                           return Error{reason::kOutOfRange, fmt::format("pivot[{}] = {} mm is beyond 2000 mm", i, *n)};
-                         p[i] = *n;
-                       }
-                       d.pivot = p;
-                       d.pending_pivot = p;
+                       auto p = pivot_from(argument);
+                       if (!p) return p.error();
+                       d.pivot = p.value();
+                       d.pending_pivot = d.pivot;
                        // The pose coordinates depend on the pivot: the set point follows the estimate.
                        d.set_pose_known = false;
                        d.reconcile_pending = "a pivot change";
@@ -1053,28 +1052,15 @@ void HexapodDevice::declare_schema() {
                      pose_json(before).dump(), pose_json(d.set_pose).dump());
         return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
       });
-  schema.add_command(
-      {.name = "InjectFault", .in_type = "{leg: 1-6, fault: name, value}", .out_type = "string",
-       .description = "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear",
-       .moves = true, .arg = ArgType::Object},
-      [&d](const Json& argument) -> Result<Json> {
-        if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
-          return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
-        const int leg =
-            argument.contains("leg") && argument["leg"].is_number_integer() ? argument["leg"].get<int>() - 1 : -1;
-        const double value =
-            argument.contains("value") && argument["value"].is_number() ? argument["value"].get<double>() : 1.0;
-        const DriveResult r = d.drive->inject_fault(argument["fault"].get<std::string>(), leg, value);
-        if (!r.ok()) return Error{reason::kInvalidValue, r.message};
-        spdlog::warn("{}: injected fault {} on leg {} ({})", d.options.name, argument["fault"].get<std::string>(),
-                     leg + 1, value);
-        return Json("injected");
-      });
   schema.add_command({.name = "State", .in_type = "void", .out_type = "string", .description = "the device state"},
                      [&d](const Json&) -> Result<Json> { return Json(to_string(d.state)); });
   schema.add_command({.name = "Status", .in_type = "void", .out_type = "string",
                       .description = "the device status text"},
                      [&d](const Json&) -> Result<Json> { return Json(d.status_text); });
+
+  d.drive->declare_rows(schema, DriveRowContext{.device_name = d.options.name,
+                                                .reading = [&d] { return d.reading(); },
+                                                .reported = [&d](const Pose& pose) { return d.reported_pose(pose); }});
 }
 
 std::vector<AttributeInfo> HexapodDevice::attribute_infos() const { return impl_->schema.attribute_infos(); }

@@ -2,6 +2,9 @@
 // attribute and command by command (the front ends derive everything from it).
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <map>
+
 #include "device_test_support.hpp"
 
 namespace hexapod::dev {
@@ -57,6 +60,49 @@ TEST(Schema, EveryCommandListedIsAcceptedByName) {
   ASSERT_FALSE(unknown_attribute.ok());
   EXPECT_EQ(unknown_attribute.error().reason, reason::kUnknownAttribute);
   EXPECT_EQ(sim.device->write("no_such_attribute", 1).error().reason, reason::kUnknownAttribute);
+}
+
+// (Refused saved values: Properties.* in safety_test.cpp.)
+std::string schema_scratch_file(const std::string& name) {
+  const std::filesystem::path dir = std::filesystem::path(HEXAPOD_BINARY_DIR) / "test-scratch" / ("schema_" + name);
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return (dir / "properties.json").string();
+}
+
+// A value of a persisted, writable attribute other than its present one and inside its
+// range: the middle of [min, max] for a number, the present array shifted otherwise.
+Json another_value(const AttributeInfo& info, const Json& present) {
+  if (info.min_value && info.max_value) return (*info.min_value + *info.max_value) / 2;
+  Json shifted = present;
+  for (auto& item : shifted) item = item.get<double>() + 1.5;
+  return shifted;
+}
+
+TEST(Schema, EveryPersistedAttributeComesBackAfterARestartAndNothingElseDoes) {
+  const std::string file = schema_scratch_file("restart");
+  std::map<std::string, Json> written;
+  {
+    SimDevice sim(20.0, true, {}, file);
+    for (const auto& info : sim.device->attribute_infos()) {
+      if (!info.persisted || !info.writable) continue;
+      const Json present = sim.device->read(info.name).value().w_value;
+      const Json value = another_value(info, present);
+      ASSERT_NE(value, present) << info.name;
+      ASSERT_TRUE(sim.device->write(info.name, value).ok()) << info.name;
+      sim.wait_idle();
+      written[info.name] = sim.device->read(info.name).value().w_value;
+    }
+    ASSERT_GE(written.size(), 3u);  // pivot, velocity, acceleration at least
+    sim.device->shutdown();
+  }
+  SimDevice again(20.0, true, {}, file);
+  for (const auto& [name, value] : written) EXPECT_EQ(again.device->read(name).value().w_value, value) << name;
+  // The set point is not among them: a restart starts at the measured pose.
+  for (const auto& info : again.device->attribute_infos())
+    if (info.name == "position" || info.name == "z") {
+      EXPECT_FALSE(info.persisted) << info.name;
+    }
 }
 
 TEST(Schema, StopsAndMovesAreDeclaredForTheAccessRules) {

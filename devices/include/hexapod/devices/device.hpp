@@ -32,6 +32,7 @@ struct AttributeInfo {
   std::optional<double> min_warning, max_warning;
   std::optional<double> min_alarm, max_alarm;
   std::optional<double> abs_change;  // the smallest change worth a change event (Tango's abs_change)
+  bool persisted = false;            // its set value is kept across restarts (the properties file)
   Json to_json() const;
 };
 

@@ -16,6 +16,19 @@ struct AttributeSpec {
   AttributeInfo info;                                 // info.writable follows `write`
   std::function<AttributeReading()> read;             // called with the device's lock held
   std::function<Status(const Json& value)> write;     // called without it; empty: read-only
+  // Kept across restarts under this key of the properties file (empty: not kept). The
+  // file holds the set value (the value of a read-only one); `restore` takes it back
+  // at start-up, with the lock held, checked as a write is but moving nothing and
+  // saving nothing.
+  std::string persisted_as{};
+  std::function<Status(const Json& saved)> restore{};
+
+  AttributeSpec& persist(std::string key, std::function<Status(const Json&)> restore_saved) {
+    persisted_as = std::move(key);
+    restore = std::move(restore_saved);
+    info.persisted = true;
+    return *this;
+  }
 };
 
 struct CommandSpec {
@@ -33,6 +46,7 @@ class DeviceSchema {
   const AttributeSpec* attribute(const std::string& name) const;  // nullptr: no such attribute
   const CommandSpec* command(const std::string& name) const;      // nullptr: no such command
 
+  const std::deque<AttributeSpec>& attributes() const { return attributes_; }
   std::vector<AttributeInfo> attribute_infos() const;
   std::vector<CommandInfo> command_infos() const;
   std::string command_names() const;  // "Init On Off ...", in declaration order

@@ -5,10 +5,12 @@
 // back as a DriveResult.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 
 #include "hexapod/config/hexapod_config.hpp"
+#include "hexapod/devices/device_schema.hpp"
 #include "hexapod/kinematics/pose.hpp"
 
 namespace hexapod::motion {
@@ -71,6 +73,14 @@ struct LegReadings {
   }
 };
 
+// What a drive's own schema rows need from their device (drive.declare_rows). Called,
+// as every row is, with the device's lock held.
+struct DriveRowContext {
+  std::string device_name;                             // for the log
+  std::function<AttributeReading()> reading;           // time and quality of a reading now
+  std::function<Json(const kin::Pose& pose)> reported; // a pose in the protocol's form (mm, deg)
+};
+
 class Drive {
  public:
   virtual ~Drive() = default;
@@ -99,13 +109,10 @@ class Drive {
   virtual DriveResult stop() = 0;   // decelerate every leg together
   virtual DriveResult abort() = 0;  // stop every leg at once
 
-  // Simulators only: the platform's true pose (forward kinematics of the true leg
-  // lengths), and faults to inject ("stall", "missed_steps", "slip",
-  // "reverse_wire", "forward_wire", "encoder_stop", "clear"). Real drives have neither.
-  virtual std::optional<kin::Pose> true_pose() { return std::nullopt; }
-  virtual DriveResult inject_fault(const std::string& fault, int leg, double value) {
-    (void)fault, (void)leg, (void)value;
-    return {DriveStatus::rejected, "fault injection exists on the simulator drive only"};
+  // The attributes and commands this drive adds to its device's schema (the
+  // simulator's true pose and fault injection); a real drive adds none.
+  virtual void declare_rows(DeviceSchema& schema, const DriveRowContext& device) {
+    (void)schema, (void)device;
   }
 
   // Whether the controller knows absolute positions (homed in this power cycle).

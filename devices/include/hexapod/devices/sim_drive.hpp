@@ -41,9 +41,13 @@ class SimDrive final : public Drive {
   DriveResult abort() override;
   bool positions_known() const override;
   DriveResult set_positions_known(bool known) override;
-  std::optional<kin::Pose> true_pose() override;
+  // `sim_true_position` and `InjectFault`: what only a simulator can show and do.
+  void declare_rows(DeviceSchema& schema, const DriveRowContext& device) override;
+  // The platform's true pose (forward kinematics of the true leg lengths).
+  std::optional<kin::Pose> true_pose();
   LegVector true_leg_deltas();
-  DriveResult inject_fault(const std::string& fault, int leg, double value) override;
+  // "stall", "missed_steps", "slip", "reverse_wire", "forward_wire", "encoder_stop", "clear".
+  DriveResult inject_fault(const std::string& fault, int leg, double value);
 
   // For tests: run `fn` on the controller with the drive's lock held.
   void with_controller(const std::function<void(sim::Controller&)>& fn);
