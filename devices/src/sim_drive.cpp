@@ -282,6 +282,42 @@ DriveResult SimDrive::inject_fault(const std::string& fault, int leg, double val
   return drive_ok();
 }
 
+void SimDrive::declare_rows(DeviceSchema& schema, const DriveRowContext& device) {
+  AttributeInfo truth;
+  truth.name = "sim_true_position";
+  truth.type = "double[6]";
+  truth.unit = "mm,deg";
+  truth.format = "%.6f";
+  truth.description = "simulator only: the plant's true pose, to compare the estimate with";
+  schema.add_attribute(truth, [this, device] {
+    AttributeReading out = device.reading();
+    const auto pose = true_pose();
+    out.value = pose ? device.reported(*pose) : Json(nullptr);
+    if (!pose) out.quality = Quality::INVALID;
+    return out;
+  });
+  schema.add_command(
+      {.name = "InjectFault",
+       .in_type = "{leg: 1-6, fault: name, value}",
+       .out_type = "string",
+       .description = "simulator only: stall, missed_steps, slip, reverse_wire, forward_wire, encoder_stop, clear",
+       .moves = true,
+       .arg = ArgType::Object},
+      [this, device](const Json& argument) -> Result<Json> {
+        if (!argument.is_object() || !argument.contains("fault") || !argument["fault"].is_string())
+          return Error{reason::kInvalidValue, "InjectFault takes {\"leg\": 1-6, \"fault\": \"stall\", \"value\": 1}"};
+        const int leg =
+            argument.contains("leg") && argument["leg"].is_number_integer() ? argument["leg"].get<int>() - 1 : -1;
+        const double value =
+            argument.contains("value") && argument["value"].is_number() ? argument["value"].get<double>() : 1.0;
+        const std::string fault = argument["fault"].get<std::string>();
+        const DriveResult r = inject_fault(fault, leg, value);
+        if (!r.ok()) return Error{reason::kInvalidValue, r.message};
+        spdlog::warn("{}: injected fault {} on leg {} ({})", device.device_name, fault, leg + 1, value);
+        return Json("injected");
+      });
+}
+
 void SimDrive::with_controller(const std::function<void(sim::Controller&)>& fn) {
   std::lock_guard lock(mutex_);
   catch_up();
