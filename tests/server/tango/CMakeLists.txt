@@ -8,8 +8,9 @@ if(NOT HEXAPOD_SANITIZE)
     "HEXAPODD=$<TARGET_FILE:hexapodd>"
     "HEXAPOD_CONFIG=${PROJECT_SOURCE_DIR}/config/hexapodd.json"
     "HEXAPOD_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-    "PYTHONDONTWRITEBYTECODE=1")
-  foreach(suite tango_nodb tango_db)
+    "PYTHONDONTWRITEBYTECODE=1"
+    "QT_QPA_PLATFORM=offscreen")
+  foreach(suite tango_nodb tango_db taurus)
     add_test(NAME server_${suite}_pytest
       COMMAND ${HEXAPOD_SYSTEM_PYTHON} -m pytest -q -p no:cacheprovider -W ignore::DeprecationWarning
         ${CMAKE_CURRENT_SOURCE_DIR}/test_${suite}.py)
