@@ -23,7 +23,7 @@ def test_taurus_form_follows_a_move():
     from taurus.qt.qtgui.panel import TaurusForm
 
     with tempfile.TemporaryDirectory(prefix="hexapodd-taurus-") as tmp:
-        d = Daemon(tmp, extra=["--time-scale", "2"])
+        d = Daemon(tmp, extra=["--time-scale", "1"])
         try:
             app = TaurusApplication.instance() or TaurusApplication([], cmd_line_parser=None)
             base = f"tango-nodb://127.0.0.1:{d.tango_port}/sim/hexapod/m3"
@@ -50,16 +50,16 @@ def test_taurus_form_follows_a_move():
             assert unit("z") == "mm" and unit("theta") == "deg", (unit("z"), unit("theta"))
             before = shown("z")
             proxy = tango.DeviceProxy(d.url())
-            proxy.write_attribute("z", 1.25)
+            proxy.write_attribute("z", 2.0)
             deadline = time.monotonic() + 30
             seen = set()
             while time.monotonic() < deadline and proxy.state() == tango.DevState.MOVING:
-                pump(0.1)
+                pump(0.05)
                 seen.add(shown("z"))
             assert wait_state(proxy, [tango.DevState.ON]) == tango.DevState.ON
             pump(1.0)
             assert len(seen) >= 3, seen  # the label followed the move, not just its end
-            assert shown("z").startswith("1.25"), (before, shown("z"))
+            assert shown("z").startswith("2.0"), (before, shown("z"))
             picture = pathlib.Path(tmp) / "form.png"
             if os.environ.get("HEXAPOD_UPDATE_DOCS") == "1":
                 picture = SOURCE / "docs" / "tango-taurus.png"
