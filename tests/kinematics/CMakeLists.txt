@@ -1,5 +1,5 @@
 hexapod_add_test(kinematics_tests
-  SOURCES inverse_test.cpp round_trip_test.cpp jacobian_test.cpp forward_test.cpp workspace_test.cpp
+  SOURCES inverse_test.cpp round_trip_test.cpp jacobian_test.cpp forward_test.cpp workspace_test.cpp frames_test.cpp
           fast_path_test.cpp ${PROJECT_SOURCE_DIR}/bench/peers/genhexkins_peer.cpp
   LIBS hexapod_kinematics hexapod_config)
 # fast_path_test checks the internal leg evaluation (kinematics/src) and compares with
