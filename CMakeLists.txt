@@ -60,3 +60,5 @@ add_subdirectory(tests)
 if(HEXAPOD_BUILD_BENCH AND NOT HEXAPOD_SANITIZE)
   add_subdirectory(bench)
 endif()
+# Install rules, the systemd units and the Debian package (packaging/CMakeLists.txt).
+add_subdirectory(packaging)

@@ -77,3 +77,9 @@ bench: deps $(BUILD_DIR)/CMakeCache.txt
 
 clean:
 	rm -rf $(BUILD_DIR) $(ASAN_DIR) build-fuzz
+
+# The Debian package of the release build: build/packages/hexapodd_VERSION_ARCH.deb
+# (packaging/CMakeLists.txt; docs/operations.md, "As a service").
+.PHONY: package
+package: build
+	@cmake --build $(BUILD_DIR) --target package $(QUIET_BUILD)

@@ -4,3 +4,5 @@ foreach(module kinematics config motion sim protocol devices server clients tool
     add_subdirectory(${module})
   endif()
 endforeach()
+# The install rules, the systemd units and the Debian package (packaging/), after every program.
+add_subdirectory(install)

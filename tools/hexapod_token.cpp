@@ -6,7 +6,7 @@
 //
 // `add` prints the new token once; the file keeps only its SHA-256. The file is
 // created readable by its owner only (hexapodd refuses any other mode). hexapodd
-// reads it when it starts: restart the daemon after a change.
+// reads it when it starts and again on SIGHUP (systemctl reload hexapodd).
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
   if (remove->parsed()) {
     if (!found) return fail(fmt::format("{} has no token in {}", name, file));
     if (auto error = replace_file(file, kept); !error.empty()) return fail(error);
-    std::printf("removed %s's token from %s; restart hexapodd for it to take effect\n", name.c_str(), file.c_str());
+    std::printf("removed %s's token from %s; reload hexapodd (SIGHUP) for it to take effect\n", name.c_str(), file.c_str());
     return 0;
   }
 
@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
   if (auto error = replace_file(file, kept); !error.empty()) return fail(error);
   if (auto problem = check_file(file); !problem.empty()) return fail(problem);
   std::printf("%s\n", token.value().c_str());
-  std::fprintf(stderr, "token for %s (%s) stored as its SHA-256 in %s; it is shown only now. Restart hexapodd to use it.\n",
+  std::fprintf(stderr, "token for %s (%s) stored as its SHA-256 in %s; it is shown only now. Reload hexapodd (SIGHUP) to use it.\n",
                name.c_str(), role.c_str(), file.c_str());
   return 0;
 }
