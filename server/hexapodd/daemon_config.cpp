@@ -89,7 +89,7 @@ void parse_server(const Fields& f, server::ServerOptions& s, const std::filesyst
 // server.tango: {"port": P} (no database) or {"instance": NAME} (hexapodd/NAME in the
 // database of TANGO_HOST), "address" (an IPv4 literal), "class".
 void parse_tango(const Fields& f, tango::Options& t) {
-  f.only({"port", "instance", "address", "class", "slow_event_period_s"});
+  f.only({"port", "instance", "address", "class", "event_period_s", "slow_event_period_s"});
   t.port = static_cast<int>(f.integer_or("port", t.port, 1, 65535));
   t.instance = f.string_or("instance", t.instance);
   t.address = f.string_or("address", t.address);
@@ -97,6 +97,8 @@ void parse_tango(const Fields& f, tango::Options& t) {
   if (inet_pton(AF_INET, t.address.c_str(), &probe) != 1)
     f.fail("address", "must be an IPv4 literal (omniORB and Tango's ZMQ sockets bind to it), got \"" + t.address + "\"");
   t.class_name = f.string_or("class", t.class_name);
+  t.event_period_s = f.number_or("event_period_s", t.event_period_s);
+  if (!(t.event_period_s >= 0 && t.event_period_s <= 60)) f.fail("event_period_s", "must be in [0, 60]");
   t.slow_event_period_s = f.number_or("slow_event_period_s", t.slow_event_period_s);
   if (!(t.slow_event_period_s >= 0 && t.slow_event_period_s <= 60)) f.fail("slow_event_period_s", "must be in [0, 60]");
 }

@@ -128,6 +128,7 @@ struct Shared {
   std::once_flag shutdown_once;
   std::function<void()> stop_events;  // ends the event thread (before Tango deletes the devices)
 
+  std::mutex push_mutex;  // held by the event thread through a round of pushes; taken before `mutex`
   std::mutex mutex;  // the devices below, the lock mirror
   std::condition_variable wake;
   bool dirty = false;
@@ -220,6 +221,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     init_device();
   }
   ~HexapodTangoDevice() override {
+    std::lock_guard busy(shared_.push_mutex);  // not while the event thread pushes
     std::lock_guard lock(shared_.mutex);
     std::erase(shared_.devices, this);
   }
@@ -331,7 +333,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     std::vector<Due> due;
     for (std::size_t i = 0; i < slots_.size(); ++i) {
       Slot& slot = slots_[i];
-      const double period = slot.info.abs_change ? 0.0 : shared_.options.slow_event_period_s;
+      const double period = slot.info.abs_change ? shared_.options.event_period_s : shared_.options.slow_event_period_s;
       if (slot.pushed && now - slot.last_push < period) continue;
       auto r = device_->read(slot.info.name);
       if (!r) continue;
@@ -757,22 +759,30 @@ struct FrontEnd::Impl {
   // that expired without an unlock (a client that died).
   void event_loop() {
     omni_thread::ensure_self self;
-    std::unique_lock lock(shared.mutex);
-    while (!shared.stopping) {
-      shared.wake.wait_for(lock, std::chrono::milliseconds(100), [&] { return shared.dirty || shared.stopping; });
-      if (shared.stopping) break;
-      shared.dirty = false;
-      const double now = wall_now();
-      for (auto it = shared.tango_locks.begin(); it != shared.tango_locks.end();) {
-        if (now > it->second.expires) {
-          (void)shared.locks->unlock(it->first, kTangoSession);
-          it = shared.tango_locks.erase(it);
-        } else {
-          ++it;
+    while (true) {
+      double now = 0;
+      {
+        std::unique_lock lock(shared.mutex);
+        shared.wake.wait_for(lock, std::chrono::milliseconds(100), [&] { return shared.dirty || shared.stopping; });
+        if (shared.stopping) break;
+        shared.dirty = false;
+        now = wall_now();
+        for (auto it = shared.tango_locks.begin(); it != shared.tango_locks.end();) {
+          if (now > it->second.expires) {
+            (void)shared.locks->unlock(it->first, kTangoSession);
+            it = shared.tango_locks.erase(it);
+          } else {
+            ++it;
+          }
         }
       }
-      const auto devices = shared.devices;
-      lock.unlock();
+      // A device being deleted (Tango's shutdown, DevRestart) waits for this round to end.
+      std::lock_guard busy(shared.push_mutex);
+      std::vector<HexapodTangoDevice*> devices;
+      {
+        std::lock_guard lock(shared.mutex);
+        devices = shared.devices;
+      }
       for (HexapodTangoDevice* d : devices) {
         try {
           d->push_events(now);
@@ -780,7 +790,6 @@ struct FrontEnd::Impl {
           spdlog::debug("tango: events of {}: {}", d->device()->name(), e.errors.length() ? e.errors[0].desc.in() : "");
         }
       }
-      lock.lock();
     }
   }
 

@@ -86,7 +86,7 @@ class Daemon:
     def stderr_text(self):
         try:
             with open(os.path.join(self.tmp, "stderr.log"), errors="replace") as f:
-                return f.read()[-4000:]
+                return f.read()[-int(os.environ.get("HEXAPOD_TEST_LOG_TAIL", "4000")):]
         except OSError:
             return ""
 

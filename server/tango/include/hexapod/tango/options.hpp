@@ -12,6 +12,7 @@ struct Options {
   std::string instance;            // not empty: device server hexapodd/INSTANCE in the Tango database
   std::string address = "127.0.0.1";  // an IP literal: the ORB endpoint and the ZMQ event sockets bind here
   std::string class_name = "Hexapod";  // the Tango device class
+  double event_period_s = 0;           // least period of one attribute's change events (0: every estimate)
   double slow_event_period_s = 0.1;    // least period of change events of attributes without abs_change
   bool enabled() const { return port > 0 || !instance.empty(); }
   bool nodb() const { return instance.empty(); }
