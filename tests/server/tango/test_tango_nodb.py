@@ -3,6 +3,7 @@ attribute configuration, read and write, MOVING at once and ON at the end, quali
 change events during a move, DevFailed reasons, CheckMove, Stop, Home, a FAULT and its
 recovery, and the lock shared with a JSON client."""
 import json
+import os
 import tempfile
 import threading
 import time
@@ -264,3 +265,50 @@ def test_docs_list_every_attribute_and_command(proxy):
     if os.environ.get("HEXAPOD_UPDATE_DOCS") == "1":
         doc.write_text(head + begin + "\n" + tables + "\n" + end + tail)
     assert rest.split(end)[0].strip() == tables.strip(), "docs/tango.md is stale: rerun with HEXAPOD_UPDATE_DOCS=1"
+
+
+def test_polling_works_for_clients_that_poll(proxy):
+    proxy.poll_attribute("estimate_rate", 100)
+    try:
+        deadline = time.monotonic() + 5
+        history = []
+        while time.monotonic() < deadline and len(history) < 3:
+            time.sleep(0.2)
+            history = proxy.attribute_history("estimate_rate", 3)
+        assert len(history) == 3 and all(h.value > 100 for h in history)
+    finally:
+        proxy.stop_poll_attribute("estimate_rate")
+
+
+def listening_sockets(pid):
+    """The TCP sockets the process listens on, as (address, port)."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as f:
+            for line in f.readlines()[1:]:
+                fields = line.split()
+                if fields[3] == "0A" and fields[9] in inodes:  # LISTEN
+                    address, port = fields[1].split(":")
+                    found.append((address, int(port, 16)))
+    return found
+
+
+def test_every_port_listens_on_loopback(daemon, proxy):
+    """The JSON port, the ORB endpoint and Tango's ZMQ heartbeat and event sockets: 127.0.0.1 only."""
+    sub = proxy.subscribe_event("State", tango.EventType.CHANGE_EVENT, lambda e: None)  # opens the event socket
+    try:
+        sockets = listening_sockets(daemon.proc.pid)
+    finally:
+        proxy.unsubscribe_event(sub)
+    ports = {port for _, port in sockets}
+    assert daemon.json_port in ports and daemon.tango_port in ports, sockets
+    assert len(ports) >= 4, sockets  # and the two ZMQ sockets
+    assert all(address == "0100007F" for address, _ in sockets), sockets  # 127.0.0.1, nothing on all interfaces
