@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -10,6 +12,7 @@
 
 #include "hexapod/devices/device_schema.hpp"
 #include "hexapod/devices/move_supervisor.hpp"
+#include "hexapod/kinematics/frames.hpp"
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/workspace.hpp"
 
@@ -69,6 +72,67 @@ std::optional<double> finite_number(const Json& value) {
   return v;
 }
 
+// The frames that make a pivot c (the rotation centre of earlier versions): U = O = (c, 0).
+kin::Frames pivot_frames(const kin::Vec3& c) {
+  const Pose at{c.x(), c.y(), c.z(), 0, 0, 0};
+  return kin::Frames{at, at};
+}
+
+// A frame as the protocol writes it: [x, y, z mm, theta, phi, psi deg], translations
+// within 2000 mm and angles within 180 deg.
+Result<Pose> frame_from(const std::string& name, const Json& value) {
+  if (!value.is_array() || value.size() != 6)
+    return Error{reason::kInvalidValue,
+                 name + " is 6 numbers [x, y, z mm, theta, phi, psi deg], got " + value.dump()};
+  PoseVector v;
+  for (int a = 0; a < 6; ++a) {
+    auto n = finite_number(value[a]);
+    if (!n) return not_finite(fmt::format("{}[{}] ({})", name, a, kin::kAxisNames[a]), value[a]);
+    const double bound = kin::is_angular(a) ? 180 : 2000;
+    if (std::abs(*n) > bound)
+      return Error{reason::kOutOfRange, fmt::format("{} {} = {} {} is beyond {} {}", name, kin::kAxisNames[a], *n,
+                                                    kin::is_angular(a) ? "deg" : "mm", bound,
+                                                    kin::is_angular(a) ? "deg" : "mm")};
+    v[a] = from_protocol(a, *n);
+  }
+  return Pose::from_vector(v);
+}
+
+Json frame_json(const Pose& frame) {
+  const PoseVector v = frame.vector();
+  Json out = Json::array();
+  for (int a = 0; a < 6; ++a) out.push_back(to_protocol(a, v[a]));
+  return out;
+}
+
+// user_limits as written: {axis: [min, max]} (mm, deg), min < max, finite; {} for none.
+Status check_user_limits(const Json& value) {
+  if (!value.is_object())
+    return Error{reason::kInvalidValue, "user_limits is {axis: [min, max]} (mm, deg), e.g. {\"z\": [-1, 1]}, got " +
+                                            value.dump()};
+  for (const auto& [name, range] : value.items()) {
+    if (axis_index(name) < 0)
+      return Error{reason::kInvalidValue, "user_limits: '" + name + "' is not an axis (x, y, z, theta, phi, psi)"};
+    if (!range.is_array() || range.size() != 2 || !finite_number(range[0]) || !finite_number(range[1]))
+      return Error{reason::kInvalidValue, "user_limits: " + name + " takes [min, max], two finite numbers, got " +
+                                              range.dump()};
+    if (!(range[0].get<double>() < range[1].get<double>()))
+      return Error{reason::kInvalidValue, fmt::format("user_limits: {} min {} is not below max {}", name,
+                                                      range[0].get<double>(), range[1].get<double>())};
+  }
+  return ok_status();
+}
+
+// A stored position's name: what a person types after `goto`.
+Status check_position_name(const std::string& name) {
+  const bool fits = !name.empty() && name.size() <= 64 &&
+                    std::all_of(name.begin(), name.end(), [](unsigned char c) {
+                      return std::isalnum(c) != 0 || c == '_' || c == '-' || c == '.';
+                    });
+  if (fits) return ok_status();
+  return Error{reason::kInvalidValue, "a position's name is 1 to 64 letters, digits, '_', '-' or '.', got '" + name + "'"};
+}
+
 // A rotation centre in the platform frame: [x, y, z] mm, each finite and within 2000 mm.
 Result<kin::Vec3> pivot_from(const Json& value) {
   if (!value.is_array() || value.size() != 3)
@@ -104,7 +168,7 @@ struct HexapodDevice::Impl {
         store(o.properties_file),
         estimator(config.geometry, config.pivot),
         supervisor(config, *drive, options) {
-    pivot = config.pivot;
+    frames = pivot_frames(config.pivot);
     speed = config.legs.max_speed;
     acceleration = config.legs.max_acceleration;
   }
@@ -119,8 +183,10 @@ struct HexapodDevice::Impl {
   std::string status_text = "initialising";
   Estimate estimate;
   EstimatorStats stats;
-  Pose set_pose;
-  kin::Vec3 pivot;
+  Pose set_pose;        // about pivot(): the platform's place, not the axes (frames.hpp)
+  kin::Frames frames;   // U in M, O in P: the axes are the pose of O in U
+  Json user_limits = Json::object();  // {axis: [min, max]} in the user frame (mm, deg)
+  Json positions = Json::object();    // name -> {pose, user_frame, object_frame, time}
   double speed = 0;         // mm/s, leg speed limit in force
   double acceleration = 0;  // mm/s^2
   bool have_estimate = false;
@@ -128,6 +194,8 @@ struct HexapodDevice::Impl {
 
   Estimator estimator;  // worker thread only (pivot changes go through pending_pivot)
   std::optional<kin::Vec3> pending_pivot;
+  // Counts frame changes: an estimate solved about the pivot before one is not published.
+  std::uint64_t frames_epoch = 0;
   MoveSupervisor supervisor;  // under mutex
   // Counts commands given to the drive; a reading taken before the latest command
   // must not be judged against it (it would show the legs not yet moving).
@@ -270,6 +338,16 @@ struct HexapodDevice::Impl {
     auto refuse = [&](const char* key, const std::string& why) {
       spdlog::error("{}: {}: '{}' refused ({}); the configuration's value stays", options.name, where, key, why);
     };
+    // Files of earlier versions held a pivot, not frames: it is the frames U = O = (c, 0).
+    if (p.contains("pivot_mm") && !p.contains("object_frame")) {
+      if (auto c = pivot_from(p.at("pivot_mm")); !c) {
+        refuse("pivot_mm", c.error().desc);
+      } else {
+        frames = pivot_frames(c.value());
+        pending_pivot = pivot();
+        restored.push_back("pivot " + p.at("pivot_mm").dump() + " (as user and object frames)");
+      }
+    }
     // Each persisted attribute takes its saved value back through its own checks.
     for (const AttributeSpec& spec : schema.attributes()) {
       if (spec.persisted_as.empty() || !p.contains(spec.persisted_as)) continue;
@@ -289,6 +367,135 @@ struct HexapodDevice::Impl {
     std::string list;
     for (const auto& r : restored) list += (list.empty() ? "" : ", ") + r;
     spdlog::info("{}: restored from {}: {}", options.name, where, list.empty() ? "nothing" : list);
+  }
+
+  // --- frames -------------------------------------------------------------------
+
+  // New frames, at rest: the platform stays where it is (its set point and estimate are
+  // the same place, about the new pivot), which must stay reachable; then saved.
+  Status change_frames(const kin::Frames& next, const std::string& what) {
+    if (state == DevState::MOVING)
+      return Error{reason::kNotAllowed, what + " cannot change during a move: Stop or wait for it"};
+    const kin::Vec3 to = next.pivot();
+    const Pose set_there = kin::pose_about(kin::platform_in_machine(set_pose, pivot()), to);
+    const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, set_there, to);
+    if (!check.reachable) {
+      Error refused = out_of_range(check);
+      refused.desc = what + " refused: the present pose would be out of range in it: " + refused.desc;
+      return refused;
+    }
+    const kin::Frames before = frames;
+    const Pose estimate_there = kin::pose_about(kin::platform_in_machine(estimate.pose, pivot()), to);
+    frames = next;
+    set_pose = set_there;
+    estimate.pose = estimate_there;
+    pending_pivot = to;
+    ++frames_epoch;
+    if (const Status saved = persist(); !saved) {
+      frames = before;
+      set_pose = kin::pose_about(kin::platform_in_machine(set_pose, to), pivot());
+      estimate.pose = kin::pose_about(kin::platform_in_machine(estimate.pose, to), pivot());
+      pending_pivot = pivot();
+      ++frames_epoch;
+      return Error{saved.error().reason, what + " not changed: " + saved.error().desc};
+    }
+    spdlog::info("{}: frames now user {} object {} (mm, deg); the platform stays where it is", options.name,
+                 frame_json(frames.user).dump(), frame_json(frames.object).dump());
+    return ok_status();
+  }
+
+  kin::Vec3 pivot() const { return frames.pivot(); }
+  Pose axes_of(const Pose& about_pivot) const { return kin::axes_from_platform(frames, about_pivot); }
+  Pose platform_of(const Pose& axes) const { return kin::platform_from_axes(frames, axes); }
+  // A pose about another pivot (the plant's, a stored position's) as a pose about ours.
+  Pose about_our_pivot(const Pose& pose, const kin::Vec3& its_pivot) const {
+    return kin::pose_about(kin::platform_in_machine(pose, its_pivot), pivot());
+  }
+
+  // The user limits the axes of `target` (about the pivot) break, each in words.
+  std::vector<kin::Reason> user_limit_reasons(const Pose& target) const {
+    std::vector<kin::Reason> out;
+    const PoseVector axes = axes_of(target).vector();
+    for (const auto& [name, range] : user_limits.items()) {
+      const int a = axis_index(name);
+      const double v = to_protocol(a, axes[a]);
+      const double min = range[0].get<double>(), max = range[1].get<double>();
+      // A value typed equal to a limit may come back from the frames' conversion 1e-15 off.
+      const double slack = 1e-9 * (1 + std::abs(v));
+      if (v >= min - slack && v <= max + slack) continue;
+      const bool above = v > max;
+      const char* unit = kin::is_angular(a) ? "deg" : "mm";
+      kin::Reason r;
+      r.violation = kin::Violation::axis_range;
+      r.index = a;
+      r.value = v;
+      r.limit = above ? max : min;
+      r.unit = unit;
+      r.text = fmt::format("{} = {:.7g} {} is {} the user limit {:.7g} {} (user_limits; the machine's range is "
+                           "[{:.7g}, {:.7g}] {})",
+                           name, v, unit, above ? "above" : "below", above ? max : min, unit,
+                           to_protocol(a, config.workspace.axes[a].min), to_protocol(a, config.workspace.axes[a].max),
+                           unit);
+      out.push_back(std::move(r));
+    }
+    return out;
+  }
+
+  // Whether the axes `axes` (user frame, internal units) can be reached: the user's
+  // limits and every machine check.
+  bool reachable_axes(const PoseVector& axes) const {
+    const Pose platform = platform_of(Pose::from_vector(axes));
+    if (!user_limit_reasons(platform).empty()) return false;
+    return kin::check_pose(config.geometry, config.workspace, platform, pivot()).reachable;
+  }
+
+  // The farthest t in [0, t_max] with `from + t * direction` reachable, from a
+  // reachable `from`: doubling out, then halving the bracket to `resolution` of t.
+  double reach_along(const PoseVector& from, const PoseVector& direction, double t_max, double resolution) const {
+    double lo = 0, hi = t_max / 256;
+    while (hi < t_max && reachable_axes(from + hi * direction)) {
+      lo = hi;
+      hi *= 2;
+    }
+    if (hi >= t_max) {
+      hi = t_max;
+      if (reachable_axes(from + hi * direction)) return hi;
+    }
+    while (hi - lo > resolution) {
+      const double mid = 0.5 * (lo + hi);
+      (reachable_axes(from + mid * direction) ? lo : hi) = mid;
+    }
+    return lo;
+  }
+
+  // Each axis' reachable interval from the set point with the other five fixed
+  // (protocol units), as far as the reachable set is one interval around it.
+  Json reach_json() const {
+    const PoseVector from = axes_of(set_pose).vector();
+    Json out = Json::object();
+    if (!reachable_axes(from)) return out;
+    for (int a = 0; a < 6; ++a) {
+      const auto& range = config.workspace.axes[a];
+      const double span = 2 * (range.max - range.min) + 1e-3;
+      PoseVector unit = PoseVector::Zero();
+      unit[a] = 1;
+      const double resolution = config.axes[a].resolution / 1e5;
+      const double up = reach_along(from, unit, span, resolution);
+      const double down = reach_along(from, -unit, span, resolution);
+      // On the readings' grid, each bound itself reachable: a bound that the halving left
+      // a hair inside a grid point (a limit typed as a round number) is that point.
+      const double per_unit = decimal_grid(to_protocol(a, config.axes[a].resolution / 10));
+      auto on_grid_inside = [&](double internal_bound, bool upper) {
+        const double v = to_protocol(a, internal_bound) * per_unit;
+        const double snapped = (upper ? std::floor(v + 1e-3) : std::ceil(v - 1e-3)) / per_unit + 0.0;
+        PoseVector at = from;
+        at[a] = from_protocol(a, snapped);
+        if (reachable_axes(at)) return snapped;
+        return (upper ? std::floor(v) : std::ceil(v)) / per_unit + 0.0;
+      };
+      out[std::string(kin::kAxisNames[a])] = {on_grid_inside(from[a] - down, false), on_grid_inside(from[a] + up, true)};
+    }
+    return out;
   }
 
   // Why motion may not start now, or nothing.
@@ -313,10 +520,14 @@ struct HexapodDevice::Impl {
     return std::nullopt;
   }
 
-  // Parses {"x": 1, "z": -2} or [x, y, z, theta, phi, psi] (mm, deg) into a pose,
-  // starting from `base` (absolute) or adding to it (relative).
+  // Parses {"x": 1, "z": -2} or [x, y, z, theta, phi, psi] (mm, deg), the axes in the
+  // user frame, into a platform pose: from `base`'s axes (absolute) or adding to them
+  // (relative; with "frame": "object" the delta is along and about the object's own axes).
   Result<Pose> target_from(const Json& arg, const Pose& base, bool relative) const {
-    PoseVector v = base.vector();
+    const PoseVector base_axes = axes_of(base).vector();
+    PoseVector v = base_axes;
+    PoseVector delta = PoseVector::Zero();
+    bool in_object = false;
     // Named with the value as given: a unit conversion of 1e308 deg would say "inf".
     auto absurd = [&](int a, double given) -> std::optional<Error> {
       if (std::abs(given) <= kAbsurdCoordinate) return std::nullopt;
@@ -327,6 +538,10 @@ struct HexapodDevice::Impl {
                                relative ? "delta" : "=", given, unit, to_protocol(a, r.min), to_protocol(a, r.max),
                                unit)};
     };
+    auto take = [&](int a, double given) {
+      if (relative) delta[a] += from_protocol(a, given);
+      else v[a] = from_protocol(a, given);
+    };
     if (arg.is_array()) {
       if (arg.size() != 6)
         return Error{reason::kInvalidValue, "a position is 6 numbers (x, y, z mm, theta, phi, psi deg), got " +
@@ -335,23 +550,38 @@ struct HexapodDevice::Impl {
         auto n = finite_number(arg[a]);
         if (!n) return not_finite(std::string(kin::kAxisNames[a]), arg[a]);
         if (auto e = absurd(a, *n)) return *e;
-        v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
+        take(a, *n);
       }
-      return Pose::from_vector(v);
+    } else {
+      if (!arg.is_object() || arg.empty())
+        return Error{reason::kInvalidValue,
+                     "expected axes and values, e.g. {\"x\": 1, \"z\": -2} (mm, deg), got " + arg.dump()};
+      bool any_axis = false;
+      for (auto it = arg.begin(); it != arg.end(); ++it) {
+        if (it.key() == "frame" && relative) {
+          const std::string frame = it.value().is_string() ? it.value().get<std::string>() : it.value().dump();
+          if (frame != "user" && frame != "object")
+            return Error{reason::kInvalidValue, "frame '" + frame + "': a relative move is in the \"user\" frame "
+                                                                   "(the default) or the \"object\" frame"};
+          in_object = frame == "object";
+          continue;
+        }
+        const int a = axis_index(it.key());
+        if (a < 0)
+          return Error{reason::kUnknownAttribute, "'" + it.key() + "' is not an axis (x, y, z, theta, phi, psi)" +
+                                                      (relative ? ", nor \"frame\"" : "")};
+        auto n = finite_number(it.value());
+        if (!n) return not_finite(it.key(), it.value());
+        if (auto e = absurd(a, *n)) return *e;
+        take(a, *n);
+        any_axis = true;
+      }
+      if (!any_axis) return Error{reason::kInvalidValue, "no axis to move, e.g. {\"x\": 1} (mm, deg)"};
     }
-    if (!arg.is_object() || arg.empty())
-      return Error{reason::kInvalidValue,
-                   "expected axes and values, e.g. {\"x\": 1, \"z\": -2} (mm, deg), got " + arg.dump()};
-    for (auto it = arg.begin(); it != arg.end(); ++it) {
-      const int a = axis_index(it.key());
-      if (a < 0)
-        return Error{reason::kUnknownAttribute, "'" + it.key() + "' is not an axis (x, y, z, theta, phi, psi)"};
-      auto n = finite_number(it.value());
-      if (!n) return not_finite(it.key(), it.value());
-      if (auto e = absurd(a, *n)) return *e;
-      v[a] = relative ? v[a] + from_protocol(a, *n) : from_protocol(a, *n);
-    }
-    return Pose::from_vector(v);
+    if (relative)
+      v = in_object ? kin::move_in_object(Pose::from_vector(base_axes), Pose::from_vector(delta)).vector()
+                    : base_axes + delta;
+    return platform_of(Pose::from_vector(v));
   }
 
   Json check_json(const kin::PoseCheck& check) const {
@@ -374,12 +604,33 @@ struct HexapodDevice::Impl {
     return Error{reason::kOutOfRange, desc};
   }
 
+  // A refusal of a move to `target` that also says how far each axis it changes could
+  // go from the set point (the other axes where they are).
+  Error with_reach(Error refusal, const Pose& target) const {
+    const PoseVector from = axes_of(set_pose).vector(), to = axes_of(target).vector();
+    if (!reachable_axes(from)) return refusal;
+    const Json reach = reach_json();
+    std::string hints;
+    for (int a = 0; a < 6; ++a) {
+      if (std::abs(to[a] - from[a]) < 1e-12) continue;
+      const Json& r = reach[std::string(kin::kAxisNames[a])];
+      hints += fmt::format("{}{} from {:.7g} to {:.7g} {}", hints.empty() ? "" : ", ", kin::kAxisNames[a],
+                           r[0].get<double>(), r[1].get<double>(), kin::is_angular(a) ? "deg" : "mm");
+    }
+    if (!hints.empty()) refusal.desc += "; from here (the other axes where they are) " + hints;
+    return refusal;
+  }
+
   Result<Json> move_to(const Pose& target) {
     if (auto refusal = motion_refusal()) return *refusal;
-    const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot);
-    if (!check.reachable) return out_of_range(check);
+    kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot());
+    for (auto& r : user_limit_reasons(target)) {
+      check.reasons.push_back(std::move(r));
+      check.reachable = false;
+    }
+    if (!check.reachable) return with_reach(out_of_range(check), target);
     const std::string below = below_resolution(target);
-    auto started = supervisor.start_move(estimate, target, pivot, speed, acceleration);
+    auto started = supervisor.start_move(estimate, target, pivot(), speed, acceleration);
     if (!started) return started.error();
     set_pose = target;
     set_pose_known = true;
@@ -402,7 +653,8 @@ struct HexapodDevice::Impl {
     for (int a = 0; a < 6; ++a) {
       const double c = std::abs(change[a]);
       const double resolution = config.axes[a].resolution;
-      if (c == 0 || c >= 0.5 * resolution) continue;
+      // An axis not asked to change may differ by the rounding of the frames' conversion.
+      if (c < 1e-6 * resolution || c >= 0.5 * resolution) continue;
       axes += fmt::format("{}{} {:.3g} {} (resolution {:.3g} {})", axes.empty() ? "" : ", ", kin::kAxisNames[a],
                           kin::is_angular(a) ? c * 1e6 : c * 1e3, kin::is_angular(a) ? "urad" : "um",
                           kin::is_angular(a) ? resolution * 1e6 : resolution * 1e3, kin::is_angular(a) ? "urad" : "um");
@@ -413,13 +665,21 @@ struct HexapodDevice::Impl {
   Result<Json> check_move(const Json& arg) const {
     auto target = target_from(arg, set_pose, false);
     if (!target) return target.error();
-    const kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target.value(), pivot);
+    kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target.value(), pivot());
+    for (auto& r : user_limit_reasons(target.value())) {
+      check.reasons.push_back(std::move(r));
+      check.reachable = false;
+    }
     Json out = check_json(check);
+    // Which limit: the user's (user_limits) or the machine's.
+    for (std::size_t i = 0; i < check.reasons.size(); ++i)
+      out["details"][i]["limit_kind"] =
+          check.reasons[i].text.find("user limit") != std::string::npos ? "user" : "machine";
     if (check.reachable) {
       if (auto refusal = motion_refusal()) {
         out["can_start_now"] = false;
         out["refusal"] = refusal->desc;
-      } else if (auto planned = supervisor.feasibility(estimate, target.value(), pivot, speed, acceleration)) {
+      } else if (auto planned = supervisor.feasibility(estimate, target.value(), pivot(), speed, acceleration)) {
         out["can_start_now"] = true;
         out["duration_s"] = planned.value();
       } else {
@@ -465,12 +725,14 @@ struct HexapodDevice::Impl {
     }
     const DriveResult r = drive->read(readings);
     const double now = wall_now();
+    std::uint64_t frames_at_solve = 0;
     {
       std::lock_guard lock(mutex);
       if (pending_pivot) {
         estimator.set_pivot(*pending_pivot);
         pending_pivot.reset();
       }
+      frames_at_solve = frames_epoch;
     }
     std::optional<Estimate> e;
     if (r.ok()) e = estimator.update(readings, now);
@@ -485,6 +747,8 @@ struct HexapodDevice::Impl {
                           ". The device recovers by itself once the controller answers again (or send Init)",
                       /*link=*/true);
         }
+      } else if (frames_at_solve != frames_epoch) {
+        // Solved about the pivot before a frame change: the next cycle solves about the new one.
       } else {
         estimate = *e;
         have_estimate = true;
@@ -558,11 +822,13 @@ struct HexapodDevice::Impl {
   // What readings report: an axis on the decimal grid just finer than a tenth of its
   // resolution (0.1 um, 1e-6 deg on the M3: finer digits are below anything the axis
   // resolves, and a value typed by a user stays as typed), a leg to one encoder count.
-  double reported(int a, double internal) const {
-    return on_grid(to_protocol(a, internal), decimal_grid(to_protocol(a, config.axes[a].resolution / 10)));
+  // An axis value (internal units) as reported.
+  double reported(int a, double axis_value) const {
+    return on_grid(to_protocol(a, axis_value), decimal_grid(to_protocol(a, config.axes[a].resolution / 10)));
   }
+  // A platform pose (about the pivot) as the six axes report it, in the user frame.
   Json reported_pose(const Pose& p) const {
-    const PoseVector v = p.vector();
+    const PoseVector v = axes_of(p).vector();
     Json out = Json::array();
     for (int a = 0; a < 6; ++a) out.push_back(reported(a, v[a]));
     return out;
@@ -706,10 +972,10 @@ void HexapodDevice::declare_schema() {
         [&d, a] {
           AttributeReading out = d.reading();
           const bool valid = d.estimate_valid();
-          out.value = valid ? Json(d.reported(a, d.estimate.pose.vector()[a])) : Json(nullptr);
-          out.w_value = d.reported(a, d.set_pose.vector()[a]);
+          out.value = valid ? Json(d.reported(a, d.axes_of(d.estimate.pose).vector()[a])) : Json(nullptr);
+          out.w_value = d.reported(a, d.axes_of(d.set_pose).vector()[a]);
           const auto b = d.bands(a);
-          const double internal = d.estimate.pose.vector()[a];
+          const double internal = d.estimate.pose.vector()[a];  // the machine's side: its bands
           if (!valid || d.positions_unknown())
             out.quality = Quality::INVALID;
           else if (d.state == DevState::MOVING)
@@ -754,24 +1020,113 @@ void HexapodDevice::declare_schema() {
                        });
   schema.add_attribute(info("leg_errors", "double[6]", "um", "encoder minus reference leg position"), [&d] {
     AttributeReading out = d.reading();
-    out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot), 1e3);
+    out.value = legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot()), 1e3);
     out.quality = d.quality_of_legs();
     return out;
   });
   schema.add_attribute(
-      info("pivot", "double[3]", "mm", "rotation centre in the platform frame"),
+      info("pivot", "double[3]", "mm",
+           "rotation centre in the platform frame: the object frame's origin (writing it sets user and object "
+           "frames to it, unrotated)"),
       [&d] {
         AttributeReading out = d.reading();
-        out.value = Json{d.pivot.x(), d.pivot.y(), d.pivot.z()};
+        const kin::Vec3 c = d.pivot();
+        out.value = Json{c.x(), c.y(), c.z()};
         out.w_value = out.value;
         return out;
       },
-      [run, ok_if](const Json& value) { return ok_if(run("SetPivot", value)); })
-      .persist("pivot_mm", [&d](const Json& saved) -> Status {
-        auto p = pivot_from(saved);
-        if (!p) return p.error();
-        d.pivot = p.value();
-        d.pending_pivot = d.pivot;
+      [run, ok_if](const Json& value) { return ok_if(run("SetPivot", value)); });
+  // The frames (frames.hpp, docs/frames.md): written at rest, the platform stays where
+  // it is and the axes report it in the new frames.
+  for (const bool user : {true, false}) {
+    const std::string name = user ? "user_frame" : "object_frame";
+    AttributeInfo frame = info(name, "double[6]", "mm,deg",
+                               user ? "the user frame U as a pose in the machine frame: the axes are the object in U"
+                                    : "the object frame O as a pose in the platform frame: rotations are about its "
+                                      "origin");
+    schema
+        .add_attribute(
+            frame,
+            [&d, user] {
+              AttributeReading out = d.reading();
+              out.value = frame_json(user ? d.frames.user : d.frames.object);
+              out.w_value = out.value;
+              return out;
+            },
+            [&d, user, name](const Json& value) -> Status {
+              auto pose = frame_from(name, value);
+              if (!pose) return pose.error();
+              std::lock_guard lock(d.mutex);
+              kin::Frames next = d.frames;
+              (user ? next.user : next.object) = pose.value();
+              return d.change_frames(next, name);
+            })
+        .persist(name, [&d, user, name](const Json& saved) -> Status {
+          auto pose = frame_from(name, saved);
+          if (!pose) return pose.error();
+          (user ? d.frames.user : d.frames.object) = pose.value();
+          d.pending_pivot = d.pivot();
+          return ok_status();
+        });
+  }
+  schema.add_attribute(
+      info("machine_position", "double[6]", "mm,deg",
+           "the platform in the machine frame (T_MP as x, y, z mm, theta, phi, psi deg), whatever the frames"),
+      [&d] {
+        AttributeReading out = d.reading();
+        out.value = d.estimate_valid()
+                        ? frame_json(kin::platform_in_machine(d.estimate.pose, d.pivot()).to_pose())
+                        : Json(nullptr);
+        out.quality = d.quality_of_estimate();
+        return out;
+      });
+  schema
+      .add_attribute(
+          info("user_limits", "json", "",
+               "limits of your own on the axes, in the user frame, on top of the machine's: {axis: [min, max]} "
+               "(mm, deg); {} for none"),
+          [&d] {
+            AttributeReading out = d.reading();
+            out.value = d.user_limits;
+            out.w_value = d.user_limits;
+            return out;
+          },
+          [&d](const Json& value) -> Status {
+            if (const Status good = check_user_limits(value); !good) return good;
+            std::lock_guard lock(d.mutex);
+            const Json before = d.user_limits;
+            d.user_limits = value;
+            if (const Status saved = d.persist(); !saved) {
+              d.user_limits = before;
+              return Error{saved.error().reason, "user_limits not changed: " + saved.error().desc};
+            }
+            spdlog::info("{}: user_limits {} (were {})", d.options.name, value.dump(), before.dump());
+            return ok_status();
+          })
+      .persist("user_limits", [&d](const Json& saved) -> Status {
+        if (const Status good = check_user_limits(saved); !good) return good;
+        d.user_limits = saved;
+        return ok_status();
+      });
+  schema
+      .add_attribute(info("positions", "json", "",
+                          "stored positions: name -> {pose (user frame), user_frame, object_frame, time}; "
+                          "SavePosition, GotoPosition, DeletePosition"),
+                     [&d] {
+                       AttributeReading out = d.reading();
+                       out.value = d.positions;
+                       return out;
+                     })
+      .persist("positions", [&d](const Json& saved) -> Status {
+        if (!saved.is_object()) return Error{reason::kInvalidValue, "positions is an object, got " + saved.dump()};
+        for (const auto& [name, stored] : saved.items()) {
+          if (const Status good = check_position_name(name); !good) return good;
+          if (!stored.is_object() || !stored.contains("pose") || !frame_from("pose", stored["pose"]) ||
+              !frame_from("user_frame", stored.value("user_frame", Json())) ||
+              !frame_from("object_frame", stored.value("object_frame", Json())))
+            return Error{reason::kInvalidValue, "position '" + name + "' is not {pose, user_frame, object_frame}"};
+        }
+        d.positions = saved;
         return ok_status();
       });
   for (const bool is_speed : {true, false}) {
@@ -1010,7 +1365,7 @@ void HexapodDevice::declare_schema() {
                        if (auto refusal = d.motion_refusal(/*allow_unhomed=*/true)) {
                          if (refusal->reason != reason::kNotAllowed || d.state != DevState::ALARM) return *refusal;
                        }
-                       auto started = d.supervisor.start_homing(d.estimate, d.pivot, d.speed, d.acceleration);
+                       auto started = d.supervisor.start_homing(d.estimate, d.pivot(), d.speed, d.acceleration);
                        if (!started) return started.error();
                        d.set_pose = kin::Pose{};  // homing ends at the home pose
                        d.set_pose_known = true;
@@ -1025,13 +1380,8 @@ void HexapodDevice::declare_schema() {
                          return Error{reason::kNotAllowed, "the pivot cannot change during a move"};
                        auto p = pivot_from(argument);
                        if (!p) return p.error();
-                       d.pivot = p.value();
-                       d.pending_pivot = d.pivot;
-                       // The pose coordinates depend on the pivot: the set point follows the estimate.
-                       d.set_pose_known = false;
-                       d.reconcile_pending = "a pivot change";
-                       if (const Status saved = d.persist(); !saved)
-                         return Error{saved.error().reason, "pivot set but not saved: " + saved.error().desc};
+                       if (const Status changed = d.change_frames(pivot_frames(p.value()), "the pivot"); !changed)
+                         return changed.error();
                        return Json("pivot set");
                      });
   schema.add_command({.name = "Reset", .in_type = "void", .out_type = "string",
@@ -1052,6 +1402,109 @@ void HexapodDevice::declare_schema() {
                      pose_json(before).dump(), pose_json(d.set_pose).dump());
         return Json{{"set_position", d.reported_pose(d.set_pose)}, {"previous", d.reported_pose(before)}};
       });
+  // Stored positions (Symetrie's and PI's named poses), kept with the frames they were
+  // saved in: a position saved in other frames goes to the same place of the platform.
+  schema.add_command(
+      {.name = "SavePosition", .in_type = "name, or {name, pose: {axis: value}} (mm, deg)", .out_type = "string",
+       .description = "store a named position: the set point, or the pose given (user frame)", .moves = true,
+       .arg = ArgType::Object, .verb = "save"},
+      [&d](const Json& argument) -> Result<Json> {
+        const Json name_json = argument.is_object() ? argument.value("name", Json()) : argument;
+        if (!name_json.is_string())
+          return Error{reason::kInvalidValue, "SavePosition takes a name, or {\"name\": ..., \"pose\": {axis: value}}"};
+        const std::string name = name_json.get<std::string>();
+        if (const Status good = check_position_name(name); !good) return good.error();
+        Pose platform = d.set_pose;
+        if (argument.is_object() && argument.contains("pose")) {
+          auto given = d.target_from(argument["pose"], d.set_pose, false);
+          if (!given) return given.error();
+          platform = given.value();
+        }
+        if (!d.positions.contains(name) && d.positions.size() >= 256)
+          return Error{reason::kNotAllowed, "256 positions are stored already: DeletePosition one first"};
+        const Json before = d.positions;
+        d.positions[name] = {{"pose", frame_json(d.axes_of(platform))},
+                             {"user_frame", frame_json(d.frames.user)},
+                             {"object_frame", frame_json(d.frames.object)},
+                             {"time", wall_now()}};
+        if (const Status saved = d.persist(); !saved) {
+          d.positions = before;
+          return Error{saved.error().reason, "position '" + name + "' not stored: " + saved.error().desc};
+        }
+        return Json("stored " + name + " " + d.positions[name]["pose"].dump());
+      });
+  schema.add_command(
+      {.name = "GotoPosition", .in_type = "name", .out_type = "plan",
+       .description = "MoveTo a stored position (converted through the machine frame if the frames changed)",
+       .moves = true, .arg = ArgType::Object, .result = ResultType::Object, .verb = "goto"},
+      [&d](const Json& argument) -> Result<Json> {
+        if (!argument.is_string()) return Error{reason::kInvalidValue, "GotoPosition takes a name, got " + argument.dump()};
+        const std::string name = argument.get<std::string>();
+        if (!d.positions.contains(name)) {
+          std::string names;
+          for (const auto& [known, stored] : d.positions.items()) names += (names.empty() ? "" : ", ") + known;
+          return Error{reason::kInvalidValue,
+                       "no position '" + name + "' (stored: " + (names.empty() ? "none" : names) + ")"};
+        }
+        if (auto refusal = d.motion_refusal()) return *refusal;
+        const Json& stored = d.positions[name];
+        const kin::Frames saved_in{frame_from("user_frame", stored["user_frame"]).value(),
+                                   frame_from("object_frame", stored["object_frame"]).value()};
+        const Pose axes = frame_from("pose", stored["pose"]).value();
+        const Pose there = d.about_our_pivot(kin::platform_from_axes(saved_in, axes), saved_in.pivot());
+        auto reply = d.move_to(there);
+        if (reply && saved_in != d.frames) {
+          reply.value()["converted"] = "saved in other frames: the same place of the platform, now " +
+                                       d.reported_pose(there).dump() + " in the present frames";
+          spdlog::info("{}: position '{}' was saved in other frames: going to the same place of the platform",
+                       d.options.name, name);
+        }
+        return reply;
+      });
+  schema.add_command({.name = "DeletePosition", .in_type = "name", .out_type = "string",
+                      .description = "forget a stored position", .moves = true, .arg = ArgType::Object,
+                      .verb = "forget"},
+                     [&d](const Json& argument) -> Result<Json> {
+                       if (!argument.is_string() || !d.positions.contains(argument.get<std::string>()))
+                         return Error{reason::kInvalidValue, "no stored position " + argument.dump()};
+                       const Json before = d.positions;
+                       d.positions.erase(argument.get<std::string>());
+                       if (const Status saved = d.persist(); !saved) {
+                         d.positions = before;
+                         return Error{saved.error().reason, "not forgotten: " + saved.error().desc};
+                       }
+                       return Json("forgot " + argument.get<std::string>());
+                     });
+  schema.add_command(
+      {.name = "Reach", .in_type = "void, or {direction: double[6]} (mm, deg)", .out_type = "{axis: [min, max]}",
+       .description = "from the set point: each axis' reachable interval with the others fixed, or the longest "
+                      "reachable step along a direction",
+       .arg = ArgType::Object, .result = ResultType::Object, .verb = "reach"},
+      [&d](const Json& argument) -> Result<Json> {
+        const PoseVector from = d.axes_of(d.set_pose).vector();
+        if (!d.reachable_axes(from))
+          return Error{reason::kNotAllowed, "the set point itself is out of range: nothing is reachable from it"};
+        if (argument.is_null()) return d.reach_json();
+        if (!argument.is_object() || !argument.contains("direction") || !argument["direction"].is_array() ||
+            argument["direction"].size() != 6)
+          return Error{reason::kInvalidValue, "Reach takes nothing, or {\"direction\": [6 numbers]} (mm, deg)"};
+        PoseVector direction;
+        for (int a = 0; a < 6; ++a) {
+          auto n = finite_number(argument["direction"][a]);
+          if (!n) return not_finite(fmt::format("direction[{}]", a), argument["direction"][a]);
+          direction[a] = from_protocol(a, *n);
+        }
+        const double norm = direction.norm();
+        if (norm == 0) return Error{reason::kInvalidValue, "the direction is all zeros"};
+        double span = 0;
+        for (int a = 0; a < 6; ++a) span += d.config.workspace.axes[a].max - d.config.workspace.axes[a].min;
+        // t scales the direction as given; the resolution is a thousandth of the finest axis step.
+        const double step = d.reach_along(from, direction, 2 * span / norm + 1e-3, 1e-9 / norm);
+        Json end = Json::object();
+        const PoseVector to = from + step * direction;
+        for (int a = 0; a < 6; ++a) end[std::string(kin::kAxisNames[a])] = to_protocol(a, to[a]);
+        return Json{{"step", step}, {"end", end}};
+      });
   schema.add_command({.name = "State", .in_type = "void", .out_type = "string", .description = "the device state"},
                      [&d](const Json&) -> Result<Json> { return Json(to_string(d.state)); });
   schema.add_command({.name = "Status", .in_type = "void", .out_type = "string",
@@ -1060,7 +1513,10 @@ void HexapodDevice::declare_schema() {
 
   d.drive->declare_rows(schema, DriveRowContext{.device_name = d.options.name,
                                                 .reading = [&d] { return d.reading(); },
-                                                .reported = [&d](const Pose& pose) { return d.reported_pose(pose); }});
+                                                .reported = [&d](const Pose& pose) {
+                                                  // The plant's pose is about the configured pivot.
+                                                  return d.reported_pose(d.about_our_pivot(pose, d.config.pivot));
+                                                }});
 }
 
 std::vector<AttributeInfo> HexapodDevice::attribute_infos() const { return impl_->schema.attribute_infos(); }
