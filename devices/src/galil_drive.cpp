@@ -352,7 +352,10 @@ DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   for (int i = 0; i < 6; ++i) {
     if (!legs[static_cast<std::size_t>(i)]) continue;
-    if (auto s = send(fmt::format("JG{0}={1};FI{0}", kLetters[i], round_steps(speed * steps_per_mm))); !s.ok()) return s;
+    // FI returns to the index at HV (Galil's FI): the return runs at the search's speed.
+    const auto steps = round_steps(speed * steps_per_mm);
+    if (auto s = send(fmt::format("JG{0}={1};HV{0}={2};FI{0}", kLetters[i], steps, steps < 0 ? -steps : steps)); !s.ok())
+      return s;
   }
   const std::string letters = axes_of(legs);
   return letters.empty() ? drive_ok() : send("BG" + letters);

@@ -197,6 +197,7 @@ DriveResult SimDrive::find_index(const std::array<bool, 6>& legs, double speed) 
   return begin_legs("find index", [&](sim::Controller& c, int i) -> std::optional<sim::Status> {
     if (!legs[static_cast<std::size_t>(i)]) return std::nullopt;
     sim::Status s = c.set_jog_speed(i, speed * steps_per_mm);
+    if (s.ok()) s = c.set_home_speed(i, std::abs(speed * steps_per_mm));  // FI returns at HV
     if (s.ok()) s = c.find_index(i);
     return s;
   });

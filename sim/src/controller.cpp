@@ -37,6 +37,7 @@ std::optional<int> axis_from_letter(char letter) {
 }
 
 Controller::Controller(Plant plant, ControllerOptions options) : plant_(std::move(plant)), options_(options) {
+  cam_.interval = 256;  // EP's default: 256,0 (Galil's EP)
   const auto& legs = plant_.config().legs;
   limit_polarity_ = options_.factory_defaults ? assumed::kFactoryLimitPolarity : assumed::kM3LimitPolarity;
   for (int a = 0; a < kControllerAxes; ++a) {
@@ -286,8 +287,8 @@ void Controller::update_profile(int axis) {
       } else if (m.phase == 1) {  // index seen: stop
         approach_velocity(m, 0.0);
         if (m.velocity == 0.0) m.phase = 2;
-      } else {  // back to the latched position
-        if (approach_target(m, m.return_target, std::max(std::abs(s.jog_speed), 1.0))) {
+      } else {  // back to the latched position, at HV (Galil: FI's return speed is HV)
+        if (approach_target(m, m.return_target, std::max(s.home_speed, 1.0))) {
           define_zero_here(axis, m.return_target, m.latched_encoder);
           finish(axis, StopCode::homing_done);
         }
@@ -485,8 +486,17 @@ Status Controller::set_limit_disable(int axis, int mode) {
     return kOk;                                                             \
   }
 HEXAPOD_SIM_SETTER(set_speed, speed, 0.0, assumed::kMaxStepRate)
-HEXAPOD_SIM_SETTER(set_acceleration, acceleration, 1024.0, 1073740800.0)
-HEXAPOD_SIM_SETTER(set_deceleration, deceleration, 1024.0, 1073740800.0)
+// AC and DC: the controller keeps a multiple of 1024 counts/s^2, rounded down (Galil's AC, DC).
+#define HEXAPOD_SIM_RATE_SETTER(name, field)                                        \
+  Status Controller::name(int axis, double value) {                                \
+    if (Status s = check_settable(axis); !s.ok()) return s;                        \
+    if (!in_range(value, 1024.0, 1073740800.0)) return fail(GalilError::number_out_of_range); \
+    axes_[idx(axis)].settings.field = std::floor(value / 1024.0) * 1024.0;         \
+    return kOk;                                                                    \
+  }
+HEXAPOD_SIM_RATE_SETTER(set_acceleration, acceleration)
+HEXAPOD_SIM_RATE_SETTER(set_deceleration, deceleration)
+#undef HEXAPOD_SIM_RATE_SETTER
 HEXAPOD_SIM_SETTER(set_switch_deceleration, switch_deceleration, 1024.0, 1073740800.0)
 HEXAPOD_SIM_SETTER(set_home_speed, home_speed, 0.0, assumed::kMaxStepRate)
 HEXAPOD_SIM_SETTER(set_smoothing, smoothing, 0.25, 64.0)
@@ -734,8 +744,8 @@ Status Controller::cam_set_cycle(int axis, std::int64_t value) {
 }
 
 Status Controller::cam_set_interval(std::int64_t interval, std::int64_t start) {
+  // Galil's EP may change while ECAM runs (EP,n shifts the table along the master).
   cam_.shape_changed();
-  if (cam_running()) return fail(GalilError::ecam_running);
   if (interval < 1 || interval > 32767) return fail(GalilError::number_out_of_range);
   if (cam_.master && cam_.cycle[idx(*cam_.master)] > 256 * interval) return fail(GalilError::ecam_modulus_too_large);
   cam_.interval = interval;

@@ -298,7 +298,7 @@ GalilEmulator::Reply GalilEmulator::execute_command(int handle, std::string_view
     }
     if (name == "TC") {
       const int code = error_code_;
-      if (rest.empty() || rest == "0") {
+      if (rest.empty() || rest == "0" || rest == "?") {  // TC ? is TC0 (Galil's TC)
         error_code_ = 0;
         return Reply{true, galil_format_integer(code), false};
       }
@@ -659,8 +659,9 @@ GalilEmulator::Reply GalilEmulator::run_ecam(std::string_view name, std::string_
     if (trim(fields[0]) == "?") {
       return Reply{true, fmt::format("{},{}", galil_format_integer(c.cam_interval()), galil_format_integer(c.cam_start())), false};
     }
-    std::int64_t interval = 0, start = c.cam_start();
-    if (!integer(fields[0], interval)) return reject(GalilError::unrecognized_command);
+    // EP m,n; EP,n keeps the interval and shifts the start (Galil's EP).
+    std::int64_t interval = c.cam_interval(), start = c.cam_start();
+    if (!trim(fields[0]).empty() && !integer(fields[0], interval)) return reject(GalilError::unrecognized_command);
     if (fields.size() > 1 && !trim(fields[1]).empty() && !integer(fields[1], start)) {
       return reject(GalilError::unrecognized_command);
     }
@@ -702,8 +703,12 @@ GalilEmulator::Reply GalilEmulator::run_ecam(std::string_view name, std::string_
       index = static_cast<int>(i);
       rest = trim(rest.substr(close + 1));
     }
-    if (rest.empty() || rest[0] != '=') return reject(GalilError::unrecognized_command);
-    rest = trim(rest.substr(1));
+    // ET n,n,... without '=' writes at EC too (Galil's ET).
+    if (!rest.empty() && rest[0] == '=') {
+      rest = trim(rest.substr(1));
+    } else if (index || rest.empty()) {
+      return reject(GalilError::unrecognized_command);
+    }
     const auto fields = split_top(rest, ',');
     if (fields.size() > static_cast<std::size_t>(kRealAxes)) return reject(GalilError::unrecognized_command);
     if (index && trim(fields[0]) == "?") {

@@ -211,7 +211,8 @@ TEST(Controller, EcamSlavesFollowTheTableWithinOneCountAtEverySample) {
   ASSERT_TRUE(c.begin(axis_bit(kAxisM)).ok());
   // Changing the table while the cam runs is refused.
   EXPECT_EQ(c.cam_set_point(3, kAxisA, 5).error, GalilError::ecam_running);
-  EXPECT_EQ(c.cam_set_interval(500, 0).error, GalilError::ecam_running);
+  // EP may change while ECAM runs (Galil), but not below the cycle: 256 x 500 < 256000 (TC 103).
+  EXPECT_EQ(c.cam_set_interval(500, 0).error, GalilError::ecam_modulus_too_large);
   EXPECT_EQ(c.load_cam(table).error, GalilError::ecam_running);
   EXPECT_EQ(c.position_relative(kAxisA, 10).error, GalilError::ecam_axis_in_cam);
   int samples = 0;

@@ -509,7 +509,10 @@ TEST_F(EmulatorCamReady, EcamTableAndMasterMoveMakeTheLegsFollowWithinOneCount) 
   // EB1 modularizes the master to its EM (Galil, DMC-40x0 user manual, Electronic Cam):
   // the cycle is one segment longer than the move and ET[129] holds ET[128], so the
   // master stops at 256000 inside its cycle and never wraps back to ET[0].
-  EXPECT_EQ(send("EAM;EMM=258000;EP 2000,0"), ":::");
+  // EP first: EP's default is 256 (Galil), and EM may not exceed 256 x EP (TC 103).
+  EXPECT_EQ(send("EAM;EMM=258000"), ":?");
+  EXPECT_EQ(send("TC1"), " 103 Master axis modulus greater than 256*EP value\r\n:");
+  EXPECT_EQ(send("EP 2000,0;EMM=258000"), "::");
   std::vector<std::array<std::int64_t, 6>> table;
   for (int i = 0; i <= 128; ++i) {
     std::array<std::int64_t, 6> row{};

@@ -4,6 +4,7 @@
 
 #include "hexapod/protocol/galil_record.hpp"
 #include "hexapod/sim/controller.hpp"
+#include "hexapod/sim/galil_emulator.hpp"
 #include "sim_test_support.hpp"
 
 namespace hexapod::sim {
@@ -28,6 +29,75 @@ TEST(GalilDocumented, TheDataRecordVelocityIs64TimesTv) {
   const auto decoded = protocol::decode_galil_record(bytes);
   ASSERT_TRUE(decoded.ok());
   EXPECT_EQ(decoded.record.axes[kAxisB].velocity, 1280000);
+}
+
+
+TEST(GalilDocumented, FindIndexReturnsToTheIndexAtHv) {
+  // Galil's FI (DMC-40x0 command reference): after the index the axis stops and
+  // returns to it at the homing speed HV, not at the jog speed. Leg A searches upward
+  // at 20000 steps/s from just below its index with HV 500: the return is never faster
+  // than 500 steps/s.
+  PlantStart start;
+  start.leg_deltas[0] = m3().legs.index_position[0] - 0.05;  // 10000 steps below the index
+  Controller c(Plant(m3(), {}, start));
+  ASSERT_TRUE(c.set_home_speed(kAxisA, 500).ok());
+  ASSERT_TRUE(c.jog(kAxisA, 20000).ok());
+  ASSERT_TRUE(c.find_index(kAxisA).ok());
+  ASSERT_TRUE(c.begin(axis_bit(kAxisA)).ok());
+  double fastest_return = 0;
+  bool returned = false;
+  for (int i = 0; i < 10 * 1024 && c.axis(kAxisA).moving; ++i) {
+    c.tick();
+    const double v = c.axis(kAxisA).velocity;
+    if (v < 0) {
+      returned = true;
+      fastest_return = std::max(fastest_return, -v);
+    }
+  }
+  EXPECT_FALSE(c.axis(kAxisA).moving);
+  EXPECT_EQ(c.axis(kAxisA).stop_code, StopCode::homing_done);
+  EXPECT_TRUE(returned);
+  EXPECT_LE(fastest_return, 500.0 + 1e-9);
+  EXPECT_GT(fastest_return, 400.0);  // it did reach HV (the overshoot is ~780 steps)
+}
+
+
+class GalilDocumentedCommands : public ::testing::Test {
+ protected:
+  GalilDocumentedCommands() : e_(Controller(Plant(m3(), {}, {}))), h_(*e_.open_handle()) {}
+  std::string send(const std::string& line) { return e_.receive(h_, line + "\r"); }
+  GalilEmulator e_;
+  int h_;
+};
+
+TEST_F(GalilDocumentedCommands, TcQueryIsTcZero) {
+  // Galil's TC: TC ? answers the code as TC0 does (and clears it).
+  EXPECT_EQ(send("XX"), "?");
+  EXPECT_EQ(send("TC ?"), " 1\r\n:");
+  EXPECT_EQ(send("TC0"), " 0\r\n:");
+}
+
+TEST_F(GalilDocumentedCommands, EtWithoutEqualsWritesAtTheCounter) {
+  // Galil's ET: "ET n,n,..." (positional, no '=') writes the point at EC and increments EC.
+  EXPECT_EQ(send("EC 4;ET 11,22;ET 33"), ":::");
+  EXPECT_EQ(send("ET[4]=?"), " 11, 22, 0, 0, 0, 0, 0, 0\r\n:");
+  EXPECT_EQ(send("ET[5]=?"), " 33, 0, 0, 0, 0, 0, 0, 0\r\n:");
+  EXPECT_EQ(send("EC ?"), " 6\r\n:");
+}
+
+TEST_F(GalilDocumentedCommands, EpDefaultsTo256ZeroAndEpCommaNShiftsThePhaseOnly) {
+  // Galil's EP: default 256,0; "EP,n" keeps the interval and sets the start.
+  EXPECT_EQ(send("EP ?"), " 256, 0\r\n:");
+  EXPECT_EQ(send("EP,100"), ":");
+  EXPECT_EQ(send("EP ?"), " 256, 100\r\n:");
+  EXPECT_EQ(send("EP 500"), ":");
+  EXPECT_EQ(send("EP ?"), " 500, 100\r\n:");
+}
+
+TEST_F(GalilDocumentedCommands, AccelerationsAreKeptAsMultiplesOf1024RoundedDown) {
+  // Galil's AC and DC: the value is rounded down to a multiple of 1024.
+  EXPECT_EQ(send("ACA=2047;DCA=400000"), "::");
+  EXPECT_EQ(send("MG _ACA,_DCA"), " 1024.0000 399360.0000\r\n:");
 }
 
 }  // namespace

@@ -56,7 +56,7 @@ inline constexpr double kFixedPointResolution = 1.0 / 65536.0;
 inline constexpr int kAbortStopCode = 7;
 // FI stops at the index and defines the position there as zero (TD = 0 at the
 // latched step position, TP = 0 at the encoder's index count); its stop code is
-// 10, as HM's. The return to the latched position runs at |JG|.
+// 10, as HM's. (Its return to the latched position runs at HV: Galil's FI, not assumed.)
 inline constexpr int kFindIndexStopCode = 10;
 // HM on a stepper: phase 1 at SP to the home-input edge, decelerate, phase 2 back
 // at HV to the edge, stop there, TD = TP = 0 (no index phase for steppers).
