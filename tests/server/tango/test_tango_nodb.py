@@ -4,6 +4,7 @@ change events during a move, DevFailed reasons, CheckMove, Stop, Home, a FAULT a
 recovery, and the lock shared with a JSON client."""
 import json
 import os
+import pathlib
 import tempfile
 import threading
 import time
@@ -312,3 +313,17 @@ def test_every_port_listens_on_loopback(daemon, proxy):
     assert daemon.json_port in ports and daemon.tango_port in ports, sockets
     assert len(ports) >= 4, sockets  # and the two ZMQ sockets
     assert all(address == "0100007F" for address, _ in sockets), sockets  # 127.0.0.1, nothing on all interfaces
+
+
+def test_the_tango_address_must_be_an_ip_literal(tmp_path):
+    with open(CONFIG) as f:
+        config = json.load(f)
+    config["devices"][0]["hexapod"] = str(pathlib.Path(CONFIG).parent / config["devices"][0]["hexapod"])
+    config["server"]["tango"] = {"port": 10000, "address": "localhost"}
+    (tmp_path / "hexapodd.json").write_text(json.dumps(config))
+    from conftest import HEXAPODD
+    import subprocess
+    out = subprocess.run([HEXAPODD, "--config", str(tmp_path / "hexapodd.json"), "--port", "0", "--state-dir",
+                          str(tmp_path)], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2
+    assert "server.tango.address: must be an IPv4 literal" in out.stderr, out.stderr
