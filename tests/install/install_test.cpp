@@ -190,7 +190,7 @@ void check_contents(const std::string& deb, const std::string& dir) {
   for (const char* absent : {"/usr/local", "_tests", "test-scratch", "__pycache__", "CMakeFiles"})
     EXPECT_EQ(contents.output.find(absent), std::string::npos) << absent;
   EXPECT_NE(contents.output.find("root/root"), std::string::npos);  // files owned by root in the package
-  const Outcome stripped = run("dpkg-deb --fsys-tarfile " + deb + " | tar -xOf - ./usr/sbin/hexapodd > " + dir_ +
+  const Outcome stripped = run("dpkg-deb --fsys-tarfile " + deb + " | tar -xOf - ./usr/sbin/hexapodd > " + dir +
                            "/hexapodd && file " + dir + "/hexapodd");
   EXPECT_NE(stripped.output.find(", stripped"), std::string::npos) << stripped.output;
 }
