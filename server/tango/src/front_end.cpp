@@ -536,13 +536,14 @@ class SchemaCommand : public Tango::Command {
         break;
       }
       case dev::ArgType::Object: {
+        // JSON text; empty is no argument, and text that is not JSON is a string ("p1" or p1).
         const char* text = nullptr;
         extract(in, text);
-        argument = Json::parse(text ? text : "", nullptr, false);
-        if (argument.is_discarded() || !argument.is_object())
-          throw_error({dev::reason::kInvalidValue,
-                       fmt::format("{} takes a JSON object {}, got {}", info_.name, info_.in_type, text ? text : "")},
-                      "SchemaCommand::execute");
+        const std::string given = text ? text : "";
+        if (!given.empty()) {
+          argument = Json::parse(given, nullptr, false);
+          if (argument.is_discarded()) argument = given;
+        }
         break;
       }
     }
@@ -595,7 +596,7 @@ class SchemaCommand : public Tango::Command {
   }
   static std::string in_desc(const dev::CommandInfo& info) {
     if (info.arg == dev::ArgType::AxisValues) return "x, y, z (mm), theta, phi, psi (deg)";
-    if (info.arg == dev::ArgType::Object) return "JSON " + info.in_type;
+    if (info.arg == dev::ArgType::Object) return "JSON " + info.in_type + " (text that is not JSON: a string)";
     return info.in_type;
   }
 

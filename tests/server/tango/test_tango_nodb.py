@@ -327,3 +327,13 @@ def test_the_tango_address_must_be_an_ip_literal(tmp_path):
                           str(tmp_path)], capture_output=True, text=True, timeout=30)
     assert out.returncode == 2
     assert "server.tango.address: must be an IPv4 literal" in out.stderr, out.stderr
+
+
+def test_rows_added_to_the_schema_later_need_no_tango_code(proxy):
+    """SavePosition, Reach, positions (issue 16's rows) over Tango, as generated."""
+    assert proxy.SavePosition("tango_p1")  # text that is not JSON: the name
+    assert "tango_p1" in json.loads(proxy.read_attribute("positions").value)
+    reach = json.loads(proxy.Reach(""))  # no argument
+    assert reach["z"][0] < 0 < reach["z"][1]
+    proxy.DeletePosition('"tango_p1"')  # or JSON text
+    assert "tango_p1" not in json.loads(proxy.read_attribute("positions").value)
