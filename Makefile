@@ -71,7 +71,7 @@ run: build
 bench: deps $(BUILD_DIR)/CMakeCache.txt
 	@cmake -S . -B $(BUILD_DIR) -DHEXAPOD_BUILD_BENCH=ON > /dev/null
 	@cmake --build $(BUILD_DIR) -j $(JOBS)
-	@for b in kinematics motion sim server; do echo "== $$b"; $(BUILD_DIR)/bench/$${b}_bench; done
+	@for b in kinematics motion sim server frames; do echo "== $$b"; $(BUILD_DIR)/bench/$${b}_bench; done
 	@echo "== move (thesis move classes on the simulator)"; $(BUILD_DIR)/bench/move_bench
 	@echo "== daemon"; $(BUILD_DIR)/bench/daemon_bench
 

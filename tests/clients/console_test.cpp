@@ -263,7 +263,8 @@ TEST(Console, InteractiveSessionOnAPseudoTerminal) {
     pty.mark();
     pty.send("move z=100\r");
     ASSERT_TRUE(pty.expect("ERROR OUT_OF_RANGE: z = 100 mm is above the maximum 40 mm")) << pty.since_mark();
-    ASSERT_TRUE(pty.expect("47.3 mm\r\nsim/hexapod/m3 ON> ")) << pty.since_mark();
+    // ... every reason, then how far z could go from here, and the prompt again.
+    ASSERT_TRUE(pty.expect("z from -40 to 40 mm\r\nsim/hexapod/m3 ON> ")) << pty.since_mark();
 
     // Ctrl-D at an empty prompt ends the session.
     pty.send("\x04");

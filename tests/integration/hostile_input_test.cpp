@@ -598,7 +598,9 @@ TEST(BrokenConfiguration, ABrokenHexapodFileIsNamedWithItsField) {
 
 json pivot_in(const std::string& properties_file) {
   json j = json::parse(file_text(properties_file), nullptr, false);
-  return j.is_object() && j.contains("pivot_mm") ? j["pivot_mm"] : json();
+  // The pivot is kept as the object frame's origin (docs/frames.md).
+  return j.is_object() && j.contains("object_frame") ? json({j["object_frame"][0], j["object_frame"][1], j["object_frame"][2]})
+                                                     : json();
 }
 
 // Makes the next write of `file` fail: a read-only state directory, or, where the
@@ -676,8 +678,8 @@ TEST(PropertiesFile, AFailedWriteKeepsTheSavedFileAndARestartHasTheLastSavedValu
   const FailedWrite w = failed_write("props_failed_write");
   EXPECT_EQ(pivot_in(w.file), json({0.0, 0.0, 20.0}));
   // Both saved versions, the last and the one before, are as they were.
-  EXPECT_EQ(json::parse(w.saved)["pivot_mm"], json({0.0, 0.0, 20.0}));
-  EXPECT_EQ(json::parse(w.saved_backup)["pivot_mm"], json({0.0, 0.0, 10.0}));
+  EXPECT_EQ(json::parse(w.saved)["object_frame"], json({0.0, 0.0, 20.0, 0.0, 0.0, 0.0}));
+  EXPECT_EQ(json::parse(w.saved_backup)["object_frame"], json({0.0, 0.0, 10.0, 0.0, 0.0, 0.0}));
   EXPECT_EQ(w.file_after, w.saved) << w.how;
   EXPECT_EQ(w.backup_after, w.saved_backup) << w.how;
   EXPECT_FALSE(std::filesystem::exists(w.file + ".tmp")) << "a temporary file was left behind";
