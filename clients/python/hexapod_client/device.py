@@ -184,6 +184,62 @@ class Hexapod:
     def destroy(self) -> None:
         self.client.close()
 
+    # ---- frames, user limits, stored positions, reach (docs/frames.md) ---------------
+
+    @property
+    def user_frame(self) -> List[float]:
+        """The user frame U in the machine frame: [x, y, z mm, theta, phi, psi deg]."""
+        return self.client.read("user_frame")["user_frame"].value
+
+    @user_frame.setter
+    def user_frame(self, frame: Sequence[float]) -> None:
+        self.client.write("user_frame", [float(v) for v in frame])
+
+    @property
+    def object_frame(self) -> List[float]:
+        """The object frame O in the platform frame: rotations turn about its origin."""
+        return self.client.read("object_frame")["object_frame"].value
+
+    @object_frame.setter
+    def object_frame(self, frame: Sequence[float]) -> None:
+        self.client.write("object_frame", [float(v) for v in frame])
+
+    @property
+    def user_limits(self) -> Dict[str, List[float]]:
+        """Limits of your own, {axis: [min, max]} in the user frame; {} for none."""
+        return self.client.read("user_limits")["user_limits"].value
+
+    @user_limits.setter
+    def user_limits(self, limits: Mapping[str, Sequence[float]]) -> None:
+        self.client.write("user_limits", {axis: [float(lo), float(hi)] for axis, (lo, hi) in limits.items()})
+
+    @property
+    def positions(self) -> Dict[str, Any]:
+        """Stored positions: name -> {pose, user_frame, object_frame, time}."""
+        return self.client.read("positions")["positions"].value
+
+    def save_position(self, name: str, pose: Optional[Mapping[str, float]] = None) -> str:
+        """Stores the set point (or ``pose``, in the user frame) under ``name``."""
+        return self.client.command("SavePosition", name if pose is None else {"name": name, "pose": dict(pose)})
+
+    def goto_position(self, name: str, timeout: Optional[float] = None) -> MoveStatus:
+        """Moves to a stored position (the same place of the platform, whatever the frames)."""
+        stored = self.positions.get(name)
+        target = dict(zip(AXES, stored["pose"])) if stored else {}
+        status = MoveStatus(target, timeout if timeout is not None else self.timeout, self.settle_time)
+        self.client.command("GotoPosition", name)
+        self._active = status
+        threading.Thread(target=self._supervise, args=(status,), daemon=True).start()
+        return status
+
+    def delete_position(self, name: str) -> str:
+        return self.client.command("DeletePosition", name)
+
+    def reach(self, direction: Optional[Sequence[float]] = None) -> Dict[str, Any]:
+        """From the set point: {axis: [min, max]} with the other axes where they are, or
+        with ``direction`` (six numbers, mm and deg) the longest step along it."""
+        return self.client.command("Reach", None if direction is None else {"direction": [float(v) for v in direction]})
+
     # ---- locks (not ophyd's: hexapodd's, docs/security.md) -----------------------------
 
     def lock(self) -> str:

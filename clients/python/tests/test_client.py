@@ -305,6 +305,26 @@ class DeviceTest(unittest.TestCase):
         self.assertAlmostEqual(self.hexapod.z.position, 0.1, delta=STATIC_LINEAR)
         self.assertAlmostEqual(self.hexapod.y.position, 0.0, delta=STATIC_LINEAR)
 
+    def test_frames_limits_positions_and_reach(self):
+        # The daemon is shared by the tests: every setting is put back.
+        self.addCleanup(lambda: setattr(self.hexapod, "user_frame", [0] * 6))
+        self.addCleanup(lambda: setattr(self.hexapod, "user_limits", {}))
+        self.hexapod.user_frame = [0, 0, 0.5, 0, 0, 0]  # U 0.5 mm up: the platform at home reads z = -0.5
+        self.assertAlmostEqual(self.hexapod.z.position, -0.5, delta=STATIC_LINEAR)
+        self.hexapod.user_limits = {"z": [-1, 0]}
+        with self.assertRaises(HexapodError) as refused:
+            self.hexapod.set({"z": 0.2})
+        self.assertEqual(refused.exception.reason, "OUT_OF_RANGE")
+        self.assertIn("user limit", str(refused.exception))
+        reach = self.hexapod.reach()
+        self.assertEqual(reach["z"][1], 0)
+        self.hexapod.save_position("py-test", {"z": -0.2})
+        self.addCleanup(lambda: self.hexapod.delete_position("py-test"))
+        self.hexapod.goto_position("py-test").wait(WAIT)
+        self.assertAlmostEqual(self.hexapod.z.position, -0.2, delta=STATIC_LINEAR)
+        self.assertIn("py-test", self.hexapod.positions)
+        self.hexapod.set({"z": -0.5}).wait(WAIT)
+
     def test_an_axis_is_a_positioner(self):
         axis = self.hexapod.phi
         self.assertEqual(axis.name, "m3_phi")
