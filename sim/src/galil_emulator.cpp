@@ -858,8 +858,7 @@ GalilEmulator::Reply GalilEmulator::run_program_command(int handle, std::string_
   if (name == "DL") {
     if (handle < 0 || program_running()) return reject(GalilError::not_valid_while_running);
     program_.clear();
-    compile_program();
-    arrays_.clear();  // a download reinitializes the program's memory (assumed)
+    compile_program();  // arrays and variables stay (DA and variables are the program's own business)
     handles_[static_cast<std::size_t>(handle)].downloading = true;
     return Reply{};
   }
