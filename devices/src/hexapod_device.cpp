@@ -1074,9 +1074,11 @@ void HexapodDevice::declare_schema() {
            "the platform in the machine frame (T_MP as x, y, z mm, theta, phi, psi deg), whatever the frames"),
       [&d] {
         AttributeReading out = d.reading();
-        out.value = d.estimate_valid()
-                        ? frame_json(kin::platform_in_machine(d.estimate.pose, d.pivot()).to_pose())
-                        : Json(nullptr);
+        if (d.estimate_valid()) {
+          const PoseVector mp = kin::platform_in_machine(d.estimate.pose, d.pivot()).to_pose().vector();
+          out.value = Json::array();
+          for (int a = 0; a < 6; ++a) out.value.push_back(d.reported(a, mp[a]));
+        }
         out.quality = d.quality_of_estimate();
         return out;
       });
@@ -1423,7 +1425,7 @@ void HexapodDevice::declare_schema() {
         if (!d.positions.contains(name) && d.positions.size() >= 256)
           return Error{reason::kNotAllowed, "256 positions are stored already: DeletePosition one first"};
         const Json before = d.positions;
-        d.positions[name] = {{"pose", frame_json(d.axes_of(platform))},
+        d.positions[name] = {{"pose", d.reported_pose(platform)},
                              {"user_frame", frame_json(d.frames.user)},
                              {"object_frame", frame_json(d.frames.object)},
                              {"time", wall_now()}};

@@ -107,6 +107,9 @@ constexpr ConsoleVerb kConsoleVerbs[] = {
     {"watch", "watch ATTR... [PERIOD]", "print values every PERIOD s (default 1) until the next line"},
     {"watch", "watch ATTR change [abs=N] [rel=PERCENT]", "print values when they change"},
     {"unwatch", "unwatch", "stop watching"},
+    {"frame", "frame [user|object X Y Z THETA PHI PSI]", "the user and object frames, or set one (docs/frames.md)"},
+    {"limits", "limits [{\"z\": [MIN, MAX]} | none]", "the user limits (user frame), or set them"},
+    {"positions", "positions", "the stored positions"},
     {"cmd", "cmd NAME [ARG]", "any command; ARG is JSON, a value or NAME=VALUE..."},
     {"info", "info [NAME...]", "attribute and command descriptions"},
     {"list", "list", "devices, their attributes and commands"},
@@ -283,6 +286,43 @@ Decoded parse_text(std::string_view line, const std::vector<dev::CommandInfo>& c
       if (!arg) return fail(std::move(decoded), arg.error());
       request.arg = std::move(arg.value());
     }
+  } else if (verb == "frame") {
+    const std::string which = lower(next_word(rest));
+    if (which.empty()) {
+      request.op = Op::Read;
+      request.attrs = {"user_frame", "object_frame"};
+      return decoded;
+    }
+    const std::string usage = "usage: frame [user|object X Y Z THETA PHI PSI]   (mm, deg)";
+    if ((which != "user" && which != "object") || words(rest).size() != 6)
+      return fail(std::move(decoded), bad_request(usage));
+    auto value = parse_text_value(rest);
+    if (!value) return fail(std::move(decoded), value.error());
+    if (!value.value().is_array()) return fail(std::move(decoded), bad_request(usage));
+    request.op = Op::Write;
+    request.attr = which + "_frame";
+    request.value = std::move(value.value());
+  } else if (verb == "limits") {
+    if (rest.empty()) {
+      request.op = Op::Read;
+      request.attrs = {"user_limits"};
+      return decoded;
+    }
+    request.op = Op::Write;
+    request.attr = "user_limits";
+    if (lower(rest) == "none") {
+      request.value = Json::object();
+      return decoded;
+    }
+    auto value = parse_text_value(rest);
+    if (!value) return fail(std::move(decoded), value.error());
+    if (!value.value().is_object())
+      return fail(std::move(decoded), bad_request("usage: limits {\"z\": [-1, 1], ...} | none   (user frame, mm, deg)"));
+    request.value = std::move(value.value());
+  } else if (verb == "positions") {
+    if (!rest.empty()) return fail(std::move(decoded), bad_request("positions takes no arguments"));
+    request.op = Op::Read;
+    request.attrs = {"positions"};
   } else if (verb == "state") {
     request.op = Op::State;
   } else if (verb == "status") {

@@ -372,6 +372,24 @@ TEST(TextFormat, HelpListsExactlyTheVerbsThatDecode) {
   EXPECT_EQ(parse_text("move x=1", {}).error->desc, "unknown command 'move'; type help");
 }
 
+TEST(TextParse, FramesLimitsAndPositions) {
+  EXPECT_EQ(parse_ok("frame").attrs, (std::vector<std::string>{"user_frame", "object_frame"}));
+  const Request user = parse_ok("frame user 0 0 25 0 0.11459 0");
+  EXPECT_EQ(user.op, Op::Write);
+  EXPECT_EQ(user.attr, "user_frame");
+  EXPECT_EQ(user.value, (Json{0, 0, 25, 0, 0.11459, 0}));
+  EXPECT_EQ(parse_ok("frame OBJECT 1 2 3 4 5 6").attr, "object_frame");
+  EXPECT_THAT(parse_error("frame tool 1 2 3 4 5 6").desc, StartsWith("usage: frame"));
+  EXPECT_THAT(parse_error("frame user 1 2 3").desc, StartsWith("usage: frame"));
+  EXPECT_EQ(parse_ok("limits").attrs, std::vector<std::string>{"user_limits"});
+  const Request limits = parse_ok(R"(limits {"z": [-1, 1]})");
+  EXPECT_EQ(limits.attr, "user_limits");
+  EXPECT_EQ(limits.value, (Json{{"z", {-1, 1}}}));
+  EXPECT_EQ(parse_ok("limits none").value, Json::object());
+  EXPECT_THAT(parse_error("limits 3").desc, StartsWith("usage: limits"));
+  EXPECT_EQ(parse_ok("positions").attrs, std::vector<std::string>{"positions"});
+}
+
 TEST(TextParse, EachKindOfCommandArgument) {
   const Request pivot = parse_ok("pivot 0 0 10");
   EXPECT_EQ(pivot.name, "SetPivot");
