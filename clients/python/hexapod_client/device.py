@@ -227,10 +227,7 @@ class Hexapod:
         stored = self.positions.get(name)
         target = dict(zip(AXES, stored["pose"])) if stored else {}
         status = MoveStatus(target, timeout if timeout is not None else self.timeout, self.settle_time)
-        self.client.command("GotoPosition", name)
-        self._active = status
-        threading.Thread(target=self._supervise, args=(status,), daemon=True).start()
-        return status
+        return self._start(status, "GotoPosition", name)
 
     def delete_position(self, name: str) -> str:
         return self.client.command("DeletePosition", name)
@@ -271,8 +268,11 @@ class Hexapod:
         return {}
 
     def _move(self, target: Dict[str, float], timeout: Optional[float]) -> MoveStatus:
-        status = MoveStatus(target, timeout, self.settle_time)
-        self.client.command("MoveTo", target)  # raises HexapodError when refused
+        return self._start(MoveStatus(target, timeout, self.settle_time), "MoveTo", target)
+
+    def _start(self, status: MoveStatus, command: str, arg: Any) -> MoveStatus:
+        """Sends the command that moves (raises HexapodError when refused), then watches it."""
+        self.client.command(command, arg)
         self._active = status
         threading.Thread(target=self._supervise, args=(status,), name="hexapod-move", daemon=True).start()
         return status
