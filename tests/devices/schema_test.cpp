@@ -85,7 +85,8 @@ TEST(Schema, EveryPersistedAttributeComesBackAfterARestartAndNothingElseDoes) {
   {
     SimDevice sim(20.0, true, {}, file);
     for (const auto& info : sim.device->attribute_infos()) {
-      if (!info.persisted || !info.writable) continue;
+      // (json ones, user_limits and positions, have their own tests: frames_test.cpp.)
+      if (!info.persisted || !info.writable || info.type == "json") continue;
       const Json present = sim.device->read(info.name).value().w_value;
       const Json value = another_value(info, present);
       ASSERT_NE(value, present) << info.name;
@@ -93,7 +94,7 @@ TEST(Schema, EveryPersistedAttributeComesBackAfterARestartAndNothingElseDoes) {
       sim.wait_idle();
       written[info.name] = sim.device->read(info.name).value().w_value;
     }
-    ASSERT_GE(written.size(), 3u);  // pivot, velocity, acceleration at least
+    ASSERT_GE(written.size(), 4u);  // velocity, acceleration, user and object frames at least
     sim.device->shutdown();
   }
   SimDevice again(20.0, true, {}, file);
