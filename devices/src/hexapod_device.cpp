@@ -12,6 +12,7 @@
 
 #include "hexapod/devices/device_schema.hpp"
 #include "hexapod/devices/move_supervisor.hpp"
+#include "hexapod/kinematics/forward.hpp"
 #include "hexapod/kinematics/frames.hpp"
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/kinematics/workspace.hpp"
@@ -1506,6 +1507,36 @@ void HexapodDevice::declare_schema() {
         const PoseVector to = from + step * direction;
         for (int a = 0; a < 6; ++a) end[std::string(kin::kAxisNames[a])] = to_protocol(a, to[a]);
         return Json{{"step", step}, {"end", end}};
+      });
+  // For the engineer who replaces a strut (ESRF's MoveActuators): the legs to lengths
+  // of one's own, reached as a move to the pose they make, with every check of a move.
+  schema.add_command(
+      {.name = "MoveLegs", .in_type = "double[6]: leg deltas (mm, as leg_deltas reads them)", .out_type = "plan",
+       .description = "maintenance: move the legs to these deltas (a straight-line move to the pose they make)",
+       .moves = true, .arg = ArgType::Doubles, .arg_count = 6, .result = ResultType::Object},
+      [&d](const Json& argument) -> Result<Json> {
+        if (auto refusal = d.motion_refusal()) return *refusal;
+        if (!argument.is_array() || argument.size() != 6)
+          return Error{reason::kInvalidValue,
+                       "MoveLegs takes six leg deltas (mm, as leg_deltas reads them), got " + argument.dump()};
+        kin::LegVector legs;
+        std::string beyond;
+        const kin::Geometry& g = d.config.geometry;
+        for (int i = 0; i < 6; ++i) {
+          auto n = finite_number(argument[i]);
+          if (!n) return not_finite(fmt::format("leg {}", i + 1), argument[i]);
+          legs[i] = *n;
+          if (*n > g.stroke_max[i] || *n < g.stroke_min[i])
+            beyond += fmt::format("{}leg {} delta {} mm is outside its stroke [{}, {}] mm", beyond.empty() ? "" : "; ",
+                                  i + 1, *n, g.stroke_min[i], g.stroke_max[i]);
+        }
+        if (!beyond.empty()) return Error{reason::kOutOfRange, beyond};
+        const kin::ForwardResult pose = kin::forward_from_deltas(d.config.geometry, legs, d.set_pose, d.pivot());
+        if (!pose.ok())
+          return Error{reason::kOutOfRange, fmt::format("no pose of the platform has these leg deltas {} mm "
+                                                        "(forward kinematics: {})",
+                                                        argument.dump(), kin::to_string(pose.status))};
+        return d.move_to(pose.pose);
       });
   schema.add_command({.name = "State", .in_type = "void", .out_type = "string", .description = "the device state"},
                      [&d](const Json&) -> Result<Json> { return Json(to_string(d.state)); });

@@ -189,5 +189,24 @@ TEST(Reach, AgreesWithCheckMoveAtItsBounds) {
   EXPECT_FALSE(sim.device->command("CheckMove", beyond).value()["reachable"].get<bool>()) << along.dump();
 }
 
+TEST(MoveLegs, MovesTheLegsToTheirNewDeltasAndNoOtherLeg) {
+  SimDevice sim(20.0);
+  const Json before = sim.device->read("leg_deltas").value().value;
+  Json target = before;
+  target[0] = before[0].get<double>() + 0.01;
+  run(sim, "MoveLegs", target);
+  const Json after = sim.device->read("leg_deltas").value().value;
+  EXPECT_NEAR(after[0].get<double>(), before[0].get<double>() + 0.01, kLegTolerance);
+  for (int i = 1; i < 6; ++i) EXPECT_NEAR(after[i].get<double>(), before[i].get<double>(), kLegTolerance) << "leg " << i + 1;
+  // Beyond the stroke: refused, naming the leg, and nothing moves.
+  target[3] = 100.0;
+  auto refused = sim.device->command("MoveLegs", target);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.error().reason, reason::kOutOfRange);
+  EXPECT_NE(refused.error().desc.find("leg 4"), std::string::npos) << refused.error().desc;
+  EXPECT_EQ(sim.device->state(), DevState::ON);
+  EXPECT_FALSE(sim.device->command("MoveLegs", Json{1, 2, 3}).ok());
+}
+
 }  // namespace
 }  // namespace hexapod::dev
