@@ -17,6 +17,7 @@
 #include <string_view>
 
 #include "fuzz_check.hpp"
+#include "request_checks.hpp"
 #include "hexapod/protocol/json_codec.hpp"
 #include "hexapod/protocol/request.hpp"
 
@@ -29,58 +30,15 @@ using hexapod::protocol::Op;
 using hexapod::protocol::Request;
 namespace reason = hexapod::dev::reason;
 
-bool finite_non_negative(const std::optional<double>& value) {
-  return !value || (std::isfinite(*value) && *value >= 0);
-}
-
 void check_request(const Request& r) {
   FUZZ_CHECK(r.form == hexapod::protocol::Form::Json, "a JSON line decoded into a text request");
   const auto op = hexapod::protocol::op_from_string(r.verb);
   FUZZ_CHECK(op && *op == r.op, "verb '" + r.verb + "' does not name op " + hexapod::protocol::to_string(r.op));
-  for (const auto& name : r.attrs) FUZZ_CHECK(!name.empty(), "an empty attribute name was accepted");
-  switch (r.op) {
-    case Op::Write:
-      FUZZ_CHECK(!r.attr.empty(), "write without an attribute name");
-      break;
-    case Op::Command:
-      FUZZ_CHECK(!r.name.empty(), "command without a name");
-      break;
-    case Op::Subscribe:
-      FUZZ_CHECK(!r.attrs.empty(), "subscribe without attributes");
-      FUZZ_CHECK(r.subscription.period >= 0.001 && r.subscription.period <= 3600,
-                 "period " + std::to_string(r.subscription.period) + " outside [0.001, 3600]");
-      FUZZ_CHECK(finite_non_negative(r.subscription.abs_change), "abs_change not finite or negative");
-      FUZZ_CHECK(finite_non_negative(r.subscription.rel_change), "rel_change not finite or negative");
-      FUZZ_CHECK(r.subscription.kind == EventKind::Change || r.subscription.kind == EventKind::Periodic,
-                 "unknown event kind");
-      break;
-    case Op::Unsubscribe:
-      FUZZ_CHECK(r.all || r.sub > 0, "unsubscribe with neither all nor a subscription id");
-      break;
-    case Op::Select:
-      FUZZ_CHECK(!r.device.empty(), "select without a device");
-      break;
-    case Op::Login:
-      FUZZ_CHECK(!r.token.empty(), "login without a token");
-      break;
-    case Op::Wait:
-      FUZZ_CHECK(r.timeout > 0 && r.timeout <= hexapod::protocol::kMaxWaitTimeout,
-                 "wait timeout " + std::to_string(r.timeout) + " outside (0, kMaxWaitTimeout]");
-      break;
-    // Ops without fields to check; listed so that a new op is a compile-time question here.
-    case Op::Read:
-    case Op::Info:
-    case Op::List:
-    case Op::Ping:
-    case Op::Stats:
-    case Op::State:
-    case Op::Status:
-    case Op::Help:
-    case Op::Quit:
-    case Op::Lock:
-    case Op::Unlock:
-      break;
-  }
+  hexapod::fuzz::check_request_fields(r);
+  if (r.op == Op::Subscribe)
+    FUZZ_CHECK(r.subscription.kind == EventKind::Change || r.subscription.kind == EventKind::Periodic,
+               "unknown event kind");
+  if (r.op == Op::Select) FUZZ_CHECK(!r.device.empty(), "select without a device");
 }
 
 void check_line(std::string_view line) {

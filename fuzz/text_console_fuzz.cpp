@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "fuzz_check.hpp"
+#include "request_checks.hpp"
 #include "hexapod/protocol/request.hpp"
 #include "hexapod/protocol/text_console.hpp"
 
@@ -50,10 +51,6 @@ bool is_text_reason(const std::string& r) {
   return r == reason::kBadRequest || r == reason::kInvalidValue;
 }
 
-bool finite_non_negative(const std::optional<double>& value) {
-  return !value || (std::isfinite(*value) && *value >= 0);
-}
-
 void check_request(const Request& r) {
   FUZZ_CHECK(r.form == hexapod::protocol::Form::Text, "a text line decoded into a JSON request");
   FUZZ_CHECK(!r.verb.empty(), "a request without a verb");
@@ -61,50 +58,13 @@ void check_request(const Request& r) {
              "verb '" + r.verb + "' is not lower case");
   FUZZ_CHECK(hexapod::fuzz::all_numbers_finite(r.value), "a non-finite number in the written value");
   FUZZ_CHECK(hexapod::fuzz::all_numbers_finite(r.arg), "a non-finite number in the command argument");
-  for (const auto& name : r.attrs) FUZZ_CHECK(!name.empty(), "an empty attribute name");
-  switch (r.op) {
-    case Op::Write:
-      FUZZ_CHECK(!r.attr.empty(), "write without an attribute name");
-      break;
-    case Op::Command:
-      FUZZ_CHECK(!r.name.empty(), "command without a name");
-      if (r.verb == "move") {
-        FUZZ_CHECK(r.arg.is_object(), r.verb + " did not make an AXIS=VALUE object");
-        for (const auto& [key, value] : r.arg.items()) {
-          FUZZ_CHECK(!key.empty(), "an empty axis name");
-          FUZZ_CHECK(!value.is_null(), "axis " + key + " without a value");
-        }
-      }
-      break;
-    case Op::Subscribe:
-      FUZZ_CHECK(!r.attrs.empty(), "watch without attributes");
-      FUZZ_CHECK(r.subscription.period >= 0.001 && r.subscription.period <= 3600,
-                 "period " + std::to_string(r.subscription.period) + " outside [0.001, 3600]");
-      FUZZ_CHECK(finite_non_negative(r.subscription.abs_change), "abs threshold not finite or negative");
-      FUZZ_CHECK(finite_non_negative(r.subscription.rel_change), "rel threshold not finite or negative");
-      break;
-    case Op::Login:
-      FUZZ_CHECK(!r.token.empty(), "login without a token");
-      break;
-    case Op::Wait:
-      FUZZ_CHECK(r.timeout > 0 && r.timeout <= hexapod::protocol::kMaxWaitTimeout,
-                 "wait timeout " + std::to_string(r.timeout) + " outside (0, kMaxWaitTimeout]");
-      break;
-    // Ops without fields to check; listed so that a new op is a compile-time question here.
-    case Op::Read:
-    case Op::Unsubscribe:
-    case Op::Info:
-    case Op::List:
-    case Op::Ping:
-    case Op::Stats:
-    case Op::State:
-    case Op::Status:
-    case Op::Select:
-    case Op::Help:
-    case Op::Quit:
-    case Op::Lock:
-    case Op::Unlock:
-      break;
+  hexapod::fuzz::check_request_fields(r);
+  if (r.op == Op::Command && r.verb == "move") {
+    FUZZ_CHECK(r.arg.is_object(), r.verb + " did not make an AXIS=VALUE object");
+    for (const auto& [key, value] : r.arg.items()) {
+      FUZZ_CHECK(!key.empty(), "an empty axis name");
+      FUZZ_CHECK(!value.is_null(), "axis " + key + " without a value");
+    }
   }
 }
 
