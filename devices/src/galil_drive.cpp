@@ -19,6 +19,19 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr char kLetters[] = "ABCDEF";
 constexpr auto kMaxBackoff = std::chrono::milliseconds(5000);
+// How long a Stop or Abort waits for the drive's lock before leaving itself pending: far
+// more than one exchange with an answering controller (well under 10 ms), far less than
+// a command or a connection waiting out its timeout on one that does not answer.
+constexpr auto kStopLockWait = std::chrono::milliseconds(20);
+// The longest that leftover motion may take to stand after its stop (a cam's master at
+// a gentle deceleration from full speed takes seconds): beyond it the controller is
+// not doing what it was told.
+constexpr auto kMaxSettle = std::chrono::seconds(60);
+// The bound of every exchange a Stop or Abort makes (the stop itself, a reconnection for
+// it): a DMC answers ST in about a millisecond, and a Stop must not hang for the whole
+// command timeout on a controller that has stopped answering. One that does not answer
+// in time has its link closed, and the reconnection stops the motion when it answers.
+constexpr auto kStopExchangeTimeout = std::chrono::milliseconds(150);
 
 std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
 
@@ -38,6 +51,39 @@ std::string per_axis(const char* command, F value) {
 }
 
 }  // namespace
+
+namespace {
+// Marks the exchanges of a Stop or Abort, which get the short timeout.
+struct StopScope {
+  explicit StopScope(bool& flag) : flag_(flag), was_(flag) { flag_ = true; }
+  ~StopScope() { flag_ = was_; }
+  StopScope(const StopScope&) = delete;
+  StopScope& operator=(const StopScope&) = delete;
+  bool& flag_;
+  bool was_;
+};
+}  // namespace
+
+// The drive's lock: a Stop or Abort left pending while it was held is sent before the
+// lock is given back, so no other command of this drive comes between.
+class GalilDrive::DriveLock {
+ public:
+  explicit DriveLock(GalilDrive& drive) : drive_(drive), owned_(true) { drive_.mutex_.lock(); }
+  DriveLock(GalilDrive& drive, std::chrono::milliseconds within)
+      : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)) {}
+  ~DriveLock() {
+    if (!owned_) return;
+    drive_.honour_pending_stop();
+    drive_.mutex_.unlock();
+  }
+  DriveLock(const DriveLock&) = delete;
+  DriveLock& operator=(const DriveLock&) = delete;
+  bool owns_lock() const { return owned_; }
+
+ private:
+  GalilDrive& drive_;
+  bool owned_;
+};
 
 GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec)
     : config_(config),
@@ -74,6 +120,9 @@ DriveResult GalilDrive::from(const GalilCommandResult& r, const std::string& wha
 }
 
 DriveResult GalilDrive::send(const std::string& line, std::string* value) {
+  // A Stop or Abort came while this drive was busy: nothing goes before it.
+  if (pending_stop_.load() != PendingStop::none)
+    return {DriveStatus::rejected, "'" + line + "' not sent: a Stop or Abort is pending and goes first"};
   const auto r = link_.command(line, command_timeout());
   if (!r.ok()) {
     if (!link_.connected()) lost_ = true;
@@ -129,10 +178,10 @@ DriveResult GalilDrive::read_homed_flag() {
   return drive_ok();
 }
 
-DriveResult GalilDrive::ensure_connected() {
+DriveResult GalilDrive::ensure_connected(bool urgent) {
   if (link_.connected()) return drive_ok();
   const auto t = Clock::now();
-  if (t < next_reconnect_)
+  if (t < next_reconnect_ && !urgent)
     return {DriveStatus::not_connected,
             fmt::format("link to {}:{} lost; reconnecting (next try in {} ms)", spec_.host, spec_.port,
                         std::chrono::duration_cast<std::chrono::milliseconds>(next_reconnect_ - t).count())};
@@ -142,6 +191,7 @@ DriveResult GalilDrive::ensure_connected() {
     next_reconnect_ = t + backoff_;
     backoff_ = std::min(backoff_ * 2, kMaxBackoff);
     lost_ = true;
+    settling_ = false;
     return why;
   };
   std::string error;
@@ -149,71 +199,123 @@ DriveResult GalilDrive::ensure_connected() {
     return retry_later({DriveStatus::not_connected, error});
   const bool was_lost = lost_;
   if (auto s = identify(); !s.ok()) return retry_later(s);
+  lost_ = true;  // until re-synchronised: nothing is planned on this link before that
   if (auto s = start_record_stream(); !s.ok()) return retry_later(s);
   // Whatever runs on the controller (a cam left by a daemon that was killed, a move
-  // from before the link dropped) is not ours to continue: stop it and end the cam.
-  // The setup that follows is refused while an axis still decelerates (TC 7), so
-  // wait, bounded, until every axis stands.
+  // from before the link dropped) is not ours to continue: it is stopped on its line,
+  // and the link is re-synchronised once every axis stands (settle_leftover_motion).
+  if (auto s = stop_leftover_motion(); !s.ok()) return retry_later(s);
+  settling_ = true;
+  settle_deadline_ = Clock::now() + kMaxSettle;
+  if (was_lost) spdlog::warn("galil: link to {}:{} re-established; stopping what still runs on the controller",
+                             spec_.host, spec_.port);
+  return settle_leftover_motion();
+}
+
+DriveResult GalilDrive::stop_leftover_motion() {
+  // A trigger program left running first (its pulses belong to a plan no longer ours);
+  // the edges it fired before are kept for fired_triggers.
+  port_.set_pvt_start_commands("");
+  if (auto s = send(fmt::format("HX{}", galil_trigger::kThread)); !s.ok()) return s;
+  if (triggers_ && triggers_->started)
+    if (auto s = upload_edges(fired_); !s.ok()) spdlog::warn("galil: reading the fired triggers: {}", s.message);
+  triggers_.reset();
+  const bool ours = sequencer_.running();
   sequencer_.end();
-  if (auto s = stop_leftover_motion(); !s.ok()) {
+  std::string text;
+  if (auto s = send("MG _BGM,_TVA,_TVB,_TVC,_TVD,_TVE,_TVF", &text); !s.ok()) return s;
+  const auto v = protocol::parse_galil_numbers(text);
+  if (!v || v->size() != 7)
+    return {DriveStatus::rejected, "MG _BGM,_TVA.._TVF answered '" + printable_reply(text) + "': expected 7 numbers"};
+  if ((*v)[0] != 0) {
+    // A cam: the master decelerates at the DCM its plan set, and the engaged legs follow
+    // it down the table: the platform stays on the plan's line.
+    spdlog::warn("galil: {} cam move was running: its master stopped (STM), the legs follow it on the line",
+                 ours ? "this daemon's" : "a");
+    return send("STM");
+  }
+  std::array<double, 6> speeds{};
+  bool any = false;
+  for (int i = 0; i < 6; ++i) {
+    speeds[static_cast<std::size_t>(i)] = (*v)[static_cast<std::size_t>(i) + 1];
+    any = any || speeds[static_cast<std::size_t>(i)] != 0;
+  }
+  if (!any) return send("ST ABCDEFM");  // nothing moves; ST disengages any slave
+  // Legs that run on their own (a take-up, PVT, a jog, homing): each braked in
+  // proportion to its speed, so that all stand at once, the fastest at the plan's
+  // deceleration (the configured one for motion this daemon did not start).
+  const double acceleration = plan_leg_acceleration_ > 0 ? plan_leg_acceleration_ : config_.legs.max_acceleration;
+  const motion::LegSteps dc = braking_in_one_time(speeds, acceleration * config_.legs.motor_steps_per_mm);
+  spdlog::warn("galil: legs were moving (steps/s {:.0f}, {:.0f}, {:.0f}, {:.0f}, {:.0f}, {:.0f}): braked together "
+               "at {:.3f} mm/s^2 at most",
+               speeds[0], speeds[1], speeds[2], speeds[3], speeds[4], speeds[5], acceleration);
+  if (auto s = send(fmt::format("DC {},{},{},{},{},{}", dc[0], dc[1], dc[2], dc[3], dc[4], dc[5])); !s.ok()) return s;
+  return send("ST ABCDEF");
+}
+
+DriveResult GalilDrive::settle_leftover_motion() {
+  if (!settling_) return drive_ok();
+  auto failed = [&](DriveResult why) {
     link_.close();
     lost_ = true;
-    return s;
+    settling_ = false;
+    return why;
+  };
+  std::string text;
+  if (auto s = send("MG _BGA,_BGB,_BGC,_BGD,_BGE,_BGF,_BGM", &text); !s.ok()) return failed(s);
+  const auto moving = protocol::parse_galil_numbers(text);
+  if (!moving || moving->size() != 7)
+    return failed({DriveStatus::rejected, "MG _BGA.._BGM answered '" + printable_reply(text) + "': expected 7 numbers"});
+  // Engaged legs read as moving while their master stands: the master alone says.
+  if ((*moving)[6] != 0 || !std::all_of(moving->begin(), moving->end() - 1, [](double m) { return m == 0; })) {
+    const bool master = (*moving)[6] != 0;
+    if (!master) {
+      // Only engaged legs of a standing master left: ST ends the cam where they are.
+      std::string tv;
+      if (auto s = send("MG _TVA,_TVB,_TVC,_TVD,_TVE,_TVF", &tv); !s.ok()) return failed(s);
+      const auto v = protocol::parse_galil_numbers(tv);
+      if (v && v->size() == 6 && std::all_of(v->begin(), v->end(), [](double x) { return x == 0; }))
+        if (auto s = send("ST ABCDEFM"); !s.ok()) return failed(s);
+    }
+    if (Clock::now() > settle_deadline_)
+      return failed({DriveStatus::rejected,
+                     fmt::format("the axes still move {} s after they were stopped: check the controller",
+                                 std::chrono::duration_cast<std::chrono::seconds>(kMaxSettle).count())});
+    return {DriveStatus::not_connected, master ? "re-synchronising: the motion left on the controller is being "
+                                                 "stopped (the cam's master decelerates; the legs follow it)"
+                                               : "re-synchronising: the motion left on the controller is being "
+                                                 "stopped (the legs decelerate)"};
   }
+  if (auto s = send("EB0"); !s.ok()) return failed(s);
   // Re-synchronised means set up as configure() and activate() left it: a controller
   // that was power-cycled behind the link lost its setup and its motors are off.
   if (configured_) {
     DriveResult s = send_setup();
     if (s.ok() && motors_on_) s = send(std::string("SH ") + galil_setup::kAxes);
-    if (!s.ok()) {
-      link_.close();
-      lost_ = true;
-      return s;
-    }
+    if (!s.ok()) return failed(s);
   }
-  if (was_lost)
-    spdlog::warn("galil: link re-established; motion stopped, setup sent again and state re-read (homed: {})",
-                 positions_known_);
+  settling_ = false;
+  lost_ = false;
+  spdlog::info("galil: re-synchronised: every axis stands, setup sent again and state re-read (homed: {})",
+               positions_known_);
   return drive_ok();
-}
-
-DriveResult GalilDrive::stop_leftover_motion() {
-  // A trigger program left running (its pulses belong to a plan no longer ours).
-  triggers_.reset();
-  port_.set_pvt_start_commands("");
-  if (auto s = send(fmt::format("HX{}", galil_trigger::kThread)); !s.ok()) return s;
-  if (auto s = send("ST ABCDEFM"); !s.ok()) return s;
-  const auto deadline = Clock::now() + std::chrono::seconds(5);
-  for (;;) {
-    std::string text;
-    if (auto s = send("MG _BGA,_BGB,_BGC,_BGD,_BGE,_BGF,_BGM", &text); !s.ok()) return s;
-    const auto moving = protocol::parse_galil_numbers(text);
-    if (!moving || moving->size() != 7)
-      return {DriveStatus::rejected, "MG _BGA.._BGM answered '" + printable_reply(text) + "': expected 7 numbers"};
-    bool any = false;
-    for (double m : *moving) any = any || m != 0;
-    if (!any) break;
-    if (Clock::now() > deadline)
-      return {DriveStatus::rejected, "the axes still move 5 s after ST ABCDEFM: check the controller"};
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return send("EB0");
 }
 
 DriveResult GalilDrive::configure(const config::HexapodConfig&) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   next_reconnect_ = {};
-  const bool was_connected = link_.connected();
-  if (auto s = ensure_connected(); !s.ok()) return s;
-  // Init on a live link: the controller may have been homed (or power-cycled) since.
-  if (was_connected)
-    if (auto s = read_homed_flag(); !s.ok()) return s;
-  // A new connection of a configured drive was set up by ensure_connected() already.
-  const bool set_up_on_connect = !was_connected && configured_;
-  if (!set_up_on_connect)
-    if (auto s = send_setup(); !s.ok()) return s;
+  const bool was_connected = link_.connected() && !settling_;
+  // From now on every connection is set up (here on a live link, or by
+  // settle_leftover_motion once what runs on a new one stands). No wait here for legs
+  // that still decelerate: this runs under the device's lock, which a Stop needs.
   configured_ = true;
-  return drive_ok();
+  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (settling_)
+    if (auto s = settle_leftover_motion(); !s.ok()) return s;
+  if (!was_connected) return drive_ok();  // set up as the new connection settled
+  // Init on a live link: the controller may have been homed (or power-cycled) since.
+  if (auto s = read_homed_flag(); !s.ok()) return s;
+  return send_setup();
 }
 
 DriveResult GalilDrive::send_setup() {
@@ -232,15 +334,17 @@ DriveResult GalilDrive::send_setup() {
 }
 
 DriveResult GalilDrive::activate() {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
+  if (settling_)
+    if (auto s = settle_leftover_motion(); !s.ok()) return s;
   const DriveResult r = send(std::string("SH ") + galil_setup::kAxes);
   if (r.ok()) motors_on_ = true;
   return r;
 }
 
 DriveResult GalilDrive::deactivate() {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   sequencer_.end();
   disarm_triggers(true);
@@ -307,7 +411,8 @@ GalilSend GalilDrive::sender() {
 }
 
 std::chrono::milliseconds GalilDrive::command_timeout() const {
-  return std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
+  const auto configured = std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
+  return stopping_ ? std::min(configured, kStopExchangeTimeout) : configured;
 }
 
 DriveResult GalilDrive::fetch_record(std::vector<std::uint8_t>& bytes, std::chrono::steady_clock::time_point deadline) {
@@ -427,12 +532,23 @@ double GalilDrive::time_of_sample(double controller_time) {
 
 DriveResult GalilDrive::read(LegReadings& out) {
   // The wait for the stream's next record (up to a record period) is spent without the
-  // lock: a Stop, or a client's read of the drive, does not queue behind it.
-  // The wait with the lock, if any, has what is left of the one command timeout.
+  // lock: a Stop, or a client's read of the drive, does not queue behind it. It looks
+  // at the command link every few record periods, so that a controller that closed it
+  // (and stopped streaming) is noticed then, not after the command timeout.
   const auto deadline = std::chrono::steady_clock::now() + command_timeout();
-  if (streaming_.load()) (void)stream_.wait_readable(command_timeout());
-  std::lock_guard lock(mutex_);
+  if (streaming_.load()) {
+    const auto slice = std::max(std::chrono::milliseconds(10),
+                                std::chrono::milliseconds(static_cast<int>(5000 * spec_.record_period_s)));
+    while (!stream_.wait_readable(std::min(slice, command_timeout()))) {
+      if (std::chrono::steady_clock::now() >= deadline) break;
+      DriveLock look(*this, std::chrono::milliseconds(0));
+      if (look.owns_lock() && (!link_.connected() || lost_ || !link_.still_connected())) break;
+    }
+  }
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
+  if (settling_)
+    if (auto s = settle_leftover_motion(); !s.ok()) return s;
   if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
   if (auto s = read_record(out, deadline); !s.ok()) return s;
   if (sequencer_.running()) {
@@ -448,10 +564,11 @@ DriveResult GalilDrive::read(LegReadings& out) {
 }
 
 DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: stop it first"};
   if (plan.null_move()) return drive_ok();
+  plan_leg_acceleration_ = plan.max_leg_acceleration;
   port_.set_pvt_start_commands("");
   if (triggers_)
     if (auto s = start_triggers(plan); !s.ok()) return s;
@@ -466,7 +583,7 @@ DriveResult GalilDrive::arm_triggers(const TriggerPlan& t) {
   if (t.times.size() > galil_trigger::kMaxTriggers)
     return {DriveStatus::rejected, fmt::format("{} trigger times: at most {} (the controller's array memory)",
                                                t.times.size(), galil_trigger::kMaxTriggers)};
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: arm the triggers before it"};
   disarm_triggers(true);
@@ -553,7 +670,7 @@ void GalilDrive::disarm_triggers(bool halt_program) {
 }
 
 DriveResult GalilDrive::fired_triggers(std::vector<double>& edges) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (!triggers_ || !triggers_->started) {
     edges = fired_;
     return drive_ok();
@@ -565,7 +682,7 @@ DriveResult GalilDrive::fired_triggers(std::vector<double>& edges) {
 DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, double acceleration) {
   LegReadings now;
   if (auto s = read(now); !s.ok()) return s;
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (sequencer_.running() || now.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   std::array<bool, 6> axes{};
@@ -584,7 +701,7 @@ DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, 
 }
 
 DriveResult GalilDrive::jog(const LegVector& speeds) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   const auto accel = round_steps(config_.legs.max_acceleration * steps_per_mm);
@@ -601,7 +718,7 @@ DriveResult GalilDrive::jog(const LegVector& speeds) {
 }
 
 DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   for (int i = 0; i < 6; ++i) {
@@ -616,7 +733,7 @@ DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed
 }
 
 DriveResult GalilDrive::define_position(const LegVector& deltas) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   for (int i = 0; i < 6; ++i) {
     if (auto s = send(fmt::format("DP{0}={1};DE{0}={2}", kLetters[i], round_steps(deltas[i] * config_.legs.motor_steps_per_mm),
@@ -628,24 +745,72 @@ DriveResult GalilDrive::define_position(const LegVector& deltas) {
 }
 
 DriveResult GalilDrive::stop() {
-  std::lock_guard lock(mutex_);
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  DriveLock lock(*this, kStopLockWait);
+  if (!lock.owns_lock()) {
+    // Busy with a controller that does not answer: the stop goes first once it does.
+    PendingStop none = PendingStop::none;
+    pending_stop_.compare_exchange_strong(none, PendingStop::stop);
+    return {DriveStatus::ok, "stop pending: the controller has not answered the drive's last command yet; the Stop is "
+                             "sent the moment it does, before anything else"};
+  }
+  return stop_now();
+}
+
+DriveResult GalilDrive::stop_now() {
+  const StopScope scope(stopping_);
+  // A closed link is reconnected at once (no back-off): the reconnection stops what
+  // runs on the controller, on its line.
+  auto stop_by_reconnecting = [&] {
+    const DriveResult reconnected = ensure_connected(/*urgent=*/true);
+    return reconnected.ok() || settling_ ? drive_ok() : reconnected;
+  };
+  if (link_.connected() && !link_.still_connected()) lost_ = true;
+  if (!link_.connected()) return stop_by_reconnecting();
+  if (settling_) return drive_ok();  // the leftover motion is being stopped already
   // The trigger program first (one command: no pulse after the stop), the legs at once
   // after it, then the output low and the edges read.
   if (triggers_) (void)send(fmt::format("HX{}", galil_trigger::kThread));
   const DriveResult stopped = sequencer_.stop();
   disarm_triggers(false);
-  return stopped;
+  if (stopped.ok() || link_.connected()) return stopped;
+  // The link went as the stop was sent. A controller that closed it is reconnected at
+  // once, which stops the motion; one that did not answer in time gets the same on its
+  // reconnection, as soon as it answers.
+  if (stopped.status != DriveStatus::timeout) return stop_by_reconnecting();
+  return {DriveStatus::ok, "the controller did not answer the Stop within " +
+                               std::to_string(kStopExchangeTimeout.count()) +
+                               " ms: its link is closed, and the reconnection stops the motion, on its line, the "
+                               "moment the controller answers"};
 }
 
 DriveResult GalilDrive::abort() {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this, kStopLockWait);
+  if (!lock.owns_lock()) {
+    pending_stop_.store(PendingStop::abort);  // an Abort outranks a pending Stop
+    return {DriveStatus::ok, "abort pending: the controller has not answered the drive's last command yet; the Abort is "
+                             "sent the moment it does, before anything else"};
+  }
+  return abort_now();
+}
+
+DriveResult GalilDrive::abort_now() {
+  const StopScope scope(stopping_);
   sequencer_.end();
-  if (auto s = ensure_connected(); !s.ok()) return s;
-  const DriveResult r = send("AB");  // AB (without 1) also halts the programs
+  if (auto s = ensure_connected(/*urgent=*/true); !s.ok() && !link_.connected()) return s;
+  // AB (without 1) also halts the programs; during a reconnection's settling it cuts
+  // the leftover motion's deceleration short.
+  const DriveResult r = send("AB");
   (void)send("EB0");
   disarm_triggers(false);
   return r;
+}
+
+void GalilDrive::honour_pending_stop() {
+  const PendingStop pending = pending_stop_.exchange(PendingStop::none);
+  if (pending == PendingStop::none) return;
+  const DriveResult r = pending == PendingStop::abort ? abort_now() : stop_now();
+  spdlog::warn("galil: the pending {} was sent: {}", pending == PendingStop::abort ? "Abort" : "Stop",
+               r.ok() ? std::string("ok") : r.message);
 }
 
 bool GalilDrive::positions_known() const {
@@ -654,7 +819,7 @@ bool GalilDrive::positions_known() const {
 }
 
 DriveResult GalilDrive::set_positions_known(bool known) {
-  std::lock_guard lock(mutex_);
+  DriveLock lock(*this);
   if (auto s = ensure_connected(); !s.ok()) return s;
   if (auto s = send(fmt::format("{}={}", galil_setup::kHomedVariable, known ? 1 : 0)); !s.ok()) return s;
   positions_known_ = known;

@@ -1220,9 +1220,11 @@ struct HexapodDevice::Impl {
     const std::string was = first_fault;
     leave_fault();
     reconcile_set_point("the link came back");
+    const std::optional<std::string> rest = supervisor.rest_off_abandoned_line(estimate);
+    if (rest) spdlog::warn("{}: the platform {}, where the motion left on the controller was stopped", options.name, *rest);
     set_state(idle_state(), "link to the controller is back and re-synchronised: " +
                                 std::string(homed() ? "ready" : "ready, not homed: send Home before moving") +
-                                " (the fault was: " + was + ")");
+                                (rest ? "; the platform " + *rest : std::string()) + " (the fault was: " + was + ")");
   }
 
   void apply(const SupervisorOutcome& outcome) {
@@ -1758,6 +1760,8 @@ void HexapodDevice::declare_schema() {
       if (was_moving)
         d.set_state(DevState::MOVING,
                     abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
+      // A drive that could not send it yet says so (a controller that does not answer).
+      if (!r.message.empty()) return Json(r.message);
       return Json(abort ? "aborted" : "stopping");
     };
   };

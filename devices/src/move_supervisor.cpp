@@ -183,18 +183,41 @@ Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose&
   return plan::duration(*p.value());
 }
 
+namespace {
+// The largest |deviation| / threshold of `pose` from the segment from -> to, and the
+// axis where it is largest: the nearest point of the segment, with each axis scaled by
+// its threshold so that mm and rad weigh alike.
+std::pair<double, int> off_segment(const kin::Pose& from_pose, const kin::Pose& to, const kin::Pose& pose,
+                                   const kin::PoseVector& threshold) {
+  const kin::PoseVector from = from_pose.vector();
+  const kin::PoseVector span = to.vector() - from;
+  const kin::PoseVector scaled_span = span.cwiseQuotient(threshold);
+  const kin::PoseVector scaled_offset = (pose.vector() - from).cwiseQuotient(threshold);
+  const double length2 = scaled_span.squaredNorm();
+  const double s = length2 > 0 ? std::clamp(scaled_offset.dot(scaled_span) / length2, 0.0, 1.0) : 0.0;
+  return pose_ratio(pose.vector() - (from + s * span), threshold);
+}
+
+// "psi 12.7 urad" / "z 3.1 um": an axis' deviation in the units a person reads.
+std::string deviation_text(int axis, double value) {
+  return kin::is_angular(axis) ? fmt::format("{} {:.1f} urad", kin::kAxisNames[axis], value * 1e6)
+                               : fmt::format("{} {:.1f} um", kin::kAxisNames[axis], value * 1e3);
+}
+}  // namespace
+
 std::pair<double, int> MoveSupervisor::off_line(const Estimate& e) const {
   const Active& a = *active_;
   if (!a.line_known) return {0.0, 0};
-  // The nearest point of the segment, with each axis scaled by its threshold so that
-  // mm and rad weigh alike.
-  const kin::PoseVector from = a.line_from.vector();
-  const kin::PoseVector span = a.target.vector() - from;
-  const kin::PoseVector scaled_span = span.cwiseQuotient(dynamic_.pose);
-  const kin::PoseVector scaled_offset = (e.pose.vector() - from).cwiseQuotient(dynamic_.pose);
-  const double length2 = scaled_span.squaredNorm();
-  const double s = length2 > 0 ? std::clamp(scaled_offset.dot(scaled_span) / length2, 0.0, 1.0) : 0.0;
-  return pose_ratio(e.pose.vector() - (from + s * span), dynamic_.pose);
+  return off_segment(a.line_from, a.target, e.pose, dynamic_.pose);
+}
+
+std::optional<std::string> MoveSupervisor::rest_off_abandoned_line(const Estimate& e) {
+  if (!abandoned_line_) return std::nullopt;
+  const auto [worst, axis] = off_segment(abandoned_line_->first, abandoned_line_->second, e.pose, dynamic_.pose);
+  abandoned_line_.reset();
+  return fmt::format("came to rest {} off the straight line of the move ({} the dynamic threshold {})",
+                     deviation_text(axis, worst * dynamic_.pose[axis]), worst <= 1.0 ? "within" : "BEYOND",
+                     deviation_text(axis, dynamic_.pose[axis]));
 }
 
 std::string MoveSupervisor::leg_fault_text(const Estimate& e) const {
@@ -335,6 +358,9 @@ void MoveSupervisor::request_stop(bool abort) {
 }
 
 void MoveSupervisor::abandon() {
+  // Where the platform comes to rest is judged against this line once it stands.
+  if (active_ && active_->line_known && phase_ != Phase::idle)
+    abandoned_line_ = std::make_pair(active_->line_from, active_->target);
   phase_ = Phase::idle;
   homing_step_ = HomingStep::none;
   active_.reset();

@@ -174,19 +174,22 @@ motion::LegSteps braking_together(const motion::MovePlan& plan, double t) {
   // so that no controller's velocity filter comes into it.
   constexpr double h = 1e-3;  // s
   const motion::MoveSample before = motion::sample(plan, std::max(0.0, t - h)), after = motion::sample(plan, t + h);
-  const double maximum = plan.max_leg_acceleration * plan.steps_per_mm;
-  const double resolution = double(motion::galil::kAccelerationResolution);
   std::array<double, 6> speed{};
+  for (int i = 0; i < 6; ++i) speed[i] = std::abs(after.motor_steps[i] - before.motor_steps[i]) / (2 * h);
+  return braking_in_one_time(speed, plan.max_leg_acceleration * plan.steps_per_mm);
+}
+
+motion::LegSteps braking_in_one_time(const std::array<double, 6>& speeds, double maximum) {
+  const double resolution = double(motion::galil::kAccelerationResolution);
   double fastest = 0;
-  for (int i = 0; i < 6; ++i) {
-    speed[i] = std::abs(after.motor_steps[i] - before.motor_steps[i]) / (2 * h);
-    fastest = std::max(fastest, speed[i]);
-  }
+  for (double v : speeds) fastest = std::max(fastest, std::abs(v));
+  // Never below the controller's granularity, and the top a multiple of it that does
+  // not exceed the maximum (rounding up would brake harder than allowed).
   const double top = std::max(resolution, std::floor(maximum / resolution) * resolution);
   motion::LegSteps out{};
   for (int i = 0; i < 6; ++i) {
     // All legs stop after fastest / maximum seconds: each brakes in proportion to its speed.
-    const double wanted = fastest > 0 ? maximum * speed[i] / fastest : maximum;
+    const double wanted = fastest > 0 ? maximum * std::abs(speeds[i]) / fastest : maximum;
     out[i] = std::int64_t(std::clamp(std::round(wanted / resolution) * resolution, resolution, top));
   }
   return out;

@@ -29,6 +29,15 @@ if(TARGET hexapodd AND TARGET galil-sim)
   add_dependencies(galil_tests hexapodd galil-sim)
 endif()
 
+# A dropped, frozen or reconnecting controller link during a move (issue 24, items 3-5).
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(galil_link_tests
+    SOURCES galil_link_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json fmt::fmt
+    LABELS integration)
+  add_dependencies(galil_link_tests hexapodd galil-sim)
+endif()
+
 if(TARGET hexapodd AND TARGET galil-sim)
   hexapod_add_test(hostile_input_tests
     SOURCES hostile_input_test.cpp

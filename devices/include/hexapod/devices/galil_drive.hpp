@@ -77,8 +77,27 @@ class GalilDrive final : public Drive {
   // when no record can be read. Reads a record first, to place it against one from
   // now. Assumes the record's 16-bit sample number is TIME's low 16 bits (docs/galil.md).
   double time_of_sample(double controller_time);
-  DriveResult ensure_connected();
-  DriveResult stop_leftover_motion();  // ST, wait until every axis stands, EB0
+  // Connects (at once when `urgent`: a Stop does not wait out the back-off) and
+  // re-synchronises; a connection that found motion left on the controller is
+  // `settling_` until it stands.
+  DriveResult ensure_connected(bool urgent = false);
+  // The motion left on the controller by a dropped link or a killed daemon, stopped as
+  // the daemon's own Stop stops it: a cam by its master (the legs follow it down the
+  // line), legs that run on their own each braked in one common time from the speeds
+  // the controller reports, within the plan's (or the configured) deceleration. Sends
+  // the stop and returns: nothing waits for the legs to stand (settle_leftover_motion).
+  DriveResult stop_leftover_motion();
+  // While settling_: whether the legs stand now; once they do, the cam ended, the setup
+  // sent again and the motors on. One or two short exchanges a call, from read().
+  DriveResult settle_leftover_motion();
+  // The lock of the drive, taken by Stop and Abort within a short bound: a drive busy
+  // with a controller that does not answer (a command or a connection waiting out its
+  // timeout) gets the Stop as pending instead, sent before anything else once the
+  // exchange ends (DriveLock's release).
+  class DriveLock;
+  void honour_pending_stop();  // lock held
+  DriveResult stop_now();      // lock held
+  DriveResult abort_now();     // lock held
   DriveResult identify();
   // The controller's homed flag (MG hxhomed): undefined after a power cycle, so a
   // refusal means "not homed since power-up", not a fault.
@@ -93,7 +112,9 @@ class GalilDrive final : public Drive {
 
   const config::HexapodConfig& config_;
   GalilDriveSpec spec_;
-  mutable std::mutex mutex_;
+  mutable std::timed_mutex mutex_;
+  enum class PendingStop { none, stop, abort };
+  std::atomic<PendingStop> pending_stop_{PendingStop::none};
   GalilConnection link_;
   GalilRecordStream stream_;   // DR records and program messages, when streaming_
   std::atomic<bool> streaming_{false};  // records from stream_; false: QR on link_ (read unlocked by read())
@@ -105,6 +126,10 @@ class GalilDrive final : public Drive {
   int axes_ = 8;          // from QZ
   bool positions_known_ = false;
   bool lost_ = false;     // the link dropped: re-synchronise before anything moves
+  bool settling_ = false;  // connected, the leftover motion stopped and not yet standing
+  std::chrono::steady_clock::time_point settle_deadline_{};
+  double plan_leg_acceleration_ = 0;  // mm/s^2, of the last plan executed (0: none yet)
+  bool stopping_ = false;  // in a Stop's or Abort's exchanges: each with the short timeout
   bool configured_ = false;  // configure() succeeded: a reconnection sends the setup again
   bool motors_on_ = false;   // activate() succeeded (and no deactivate since): a reconnection turns them on again
   std::chrono::steady_clock::time_point next_reconnect_{};

@@ -130,6 +130,9 @@ class MoveSupervisor {
 
   void request_stop(bool abort);  // the drive was told already
   void abandon();                 // forget the active move (fault, re-init)
+  // After a move abandoned mid-line (a lost link): how far `e`, the pose at rest, is
+  // off that move's straight line, said once; nothing when no line was abandoned.
+  std::optional<std::string> rest_off_abandoned_line(const Estimate& e);
 
   // One supervision step for a new estimate; `state` is the device's present state.
   SupervisorOutcome step(const Estimate& estimate, DevState state);
@@ -197,6 +200,7 @@ class MoveSupervisor {
   Phase phase_ = Phase::idle;
   HomingStep homing_step_ = HomingStep::none;
   std::unique_ptr<Active> active_;
+  std::optional<std::pair<kin::Pose, kin::Pose>> abandoned_line_;  // from, to of a move abandoned mid-line
   std::array<int, 6> last_direction_{};  // +1 / -1 / 0 per leg: the backlash state
   // mm per leg: the motor's place within its lash (0 .. backlash), NaN until known.
   LegVector band_ = LegVector::Constant(std::numeric_limits<double>::quiet_NaN());

@@ -39,6 +39,9 @@ CamLayout cam_layout(const motion::CamMove& cam);
 // brakes in proportion to its speed, the fastest at the plan's acceleration limit, so
 // the platform stops on its line (to first order) and no leg brakes harder than allowed.
 motion::LegSteps braking_together(const motion::MovePlan& plan, double t);
+// Decelerations (steps/s^2, on the controller's granularity) that stop legs running at
+// `speeds` (steps/s) in one common time, the fastest at `maximum` (steps/s^2).
+motion::LegSteps braking_in_one_time(const std::array<double, 6>& speeds, double maximum);
 
 class PlanSequencer {
  public:
