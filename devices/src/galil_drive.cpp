@@ -55,11 +55,11 @@ std::string per_axis(const char* command, F value) {
 namespace {
 // Marks the exchanges of a Stop or Abort, which get the short timeout.
 struct StopScope {
-  explicit StopScope(bool& flag) : flag_(flag), was_(flag) { flag_ = true; }
+  explicit StopScope(std::atomic<bool>& flag) : flag_(flag), was_(flag.exchange(true)) {}
   ~StopScope() { flag_ = was_; }
   StopScope(const StopScope&) = delete;
   StopScope& operator=(const StopScope&) = delete;
-  bool& flag_;
+  std::atomic<bool>& flag_;
   bool was_;
 };
 }  // namespace
@@ -410,9 +410,12 @@ GalilSend GalilDrive::sender() {
   return [this](const std::string& line, std::string* reply) { return send(line, reply); };
 }
 
+std::chrono::milliseconds GalilDrive::configured_timeout() const {
+  return std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
+}
+
 std::chrono::milliseconds GalilDrive::command_timeout() const {
-  const auto configured = std::chrono::milliseconds(static_cast<int>(spec_.command_timeout_s * 1000));
-  return stopping_ ? std::min(configured, kStopExchangeTimeout) : configured;
+  return stopping_ ? std::min(configured_timeout(), kStopExchangeTimeout) : configured_timeout();
 }
 
 DriveResult GalilDrive::fetch_record(std::vector<std::uint8_t>& bytes, std::chrono::steady_clock::time_point deadline) {
@@ -535,11 +538,11 @@ DriveResult GalilDrive::read(LegReadings& out) {
   // lock: a Stop, or a client's read of the drive, does not queue behind it. It looks
   // at the command link every few record periods, so that a controller that closed it
   // (and stopped streaming) is noticed then, not after the command timeout.
-  const auto deadline = std::chrono::steady_clock::now() + command_timeout();
+  const auto deadline = std::chrono::steady_clock::now() + configured_timeout();
   if (streaming_.load()) {
     const auto slice = std::max(std::chrono::milliseconds(10),
                                 std::chrono::milliseconds(static_cast<int>(5000 * spec_.record_period_s)));
-    while (!stream_.wait_readable(std::min(slice, command_timeout()))) {
+    while (!stream_.wait_readable(std::min(slice, configured_timeout()))) {
       if (std::chrono::steady_clock::now() >= deadline) break;
       DriveLock look(*this, std::chrono::milliseconds(0));
       if (look.owns_lock() && (!link_.connected() || lost_ || !link_.still_connected())) break;

@@ -65,7 +65,8 @@ class GalilDrive final : public Drive {
   DriveResult read_record(LegReadings& out, std::chrono::steady_clock::time_point deadline);
   DriveResult read_record_now(LegReadings& out);  // waited for one command timeout
   DriveResult fetch_record(std::vector<std::uint8_t>& bytes, std::chrono::steady_clock::time_point deadline);
-  std::chrono::milliseconds command_timeout() const;  // spec_.command_timeout_s
+  std::chrono::milliseconds configured_timeout() const;  // spec_.command_timeout_s
+  std::chrono::milliseconds command_timeout() const;     // the configured one, shorter in a Stop's exchanges
   // The UDP handle (WH), CW2, CF and DR to it; without one, CW1 and QR. On each connection.
   DriveResult start_record_stream();
   void log_program_messages();  // the UDP handle's messages so far, one log line each
@@ -129,7 +130,8 @@ class GalilDrive final : public Drive {
   bool settling_ = false;  // connected, the leftover motion stopped and not yet standing
   std::chrono::steady_clock::time_point settle_deadline_{};
   double plan_leg_acceleration_ = 0;  // mm/s^2, of the last plan executed (0: none yet)
-  bool stopping_ = false;  // in a Stop's or Abort's exchanges: each with the short timeout
+  // In a Stop's or Abort's exchanges (each with the short timeout); read unlocked by read().
+  std::atomic<bool> stopping_{false};
   bool configured_ = false;  // configure() succeeded: a reconnection sends the setup again
   bool motors_on_ = false;   // activate() succeeded (and no deactivate since): a reconnection turns them on again
   std::chrono::steady_clock::time_point next_reconnect_{};
