@@ -1,5 +1,6 @@
-// plan_trajectory: a C2 cubic spline in pose space through the points, timed to the
-// legs' limits, validated along its length, as leg PVT segments.
+// plan_trajectory: a shape-preserving piecewise cubic in pose space through the points
+// (or a C2 spline within an overshoot the caller allows), timed to the legs' limits,
+// validated along its length, as leg PVT segments.
 #include "hexapod/motion/trajectory.hpp"
 
 #include <algorithm>
@@ -12,6 +13,7 @@
 #include "hexapod/kinematics/workspace.hpp"
 #include "hexapod/motion/controller_limits.hpp"
 #include "internal.hpp"
+#include "knot_velocities.hpp"
 
 namespace hexapod::motion {
 
@@ -26,33 +28,19 @@ constexpr double kLongestTrajectory_s = 3600;  // s: a plan that long has ~30000
 constexpr double kSamePose = 1e-9;          // mm (and mm of leg): points closer are the same point
 constexpr int kTimingRounds = 12;           // scaling rounds with a speed (two or three in practice)
 
-// The C2 cubic spline through (times[j], points[j]) with zero velocity at both ends, in
-// Hermite form: on [t_j, t_j+1] the cubic of the two points and their velocities m_j.
+// The piecewise cubic through (times[j], points[j]) in Hermite form: on [t_j, t_j+1]
+// the cubic of the two points and their velocities m_j (detail::knot_velocities: zero
+// at both ends, shape-preserving within `overshoot` per coordinate).
 class PoseSpline {
  public:
   struct State {
     kin::PoseVector position, velocity, acceleration;  // mm, rad; per s; per s^2
   };
 
-  PoseSpline(const std::vector<kin::Pose>& points, std::vector<double> times) : times_(std::move(times)) {
-    const int n = int(points.size());
+  PoseSpline(const std::vector<kin::Pose>& points, std::vector<double> times, const kin::PoseVector& overshoot)
+      : times_(std::move(times)) {
     for (const kin::Pose& p : points) knots_.push_back(p.vector());
-    velocities_.assign(n, kin::PoseVector::Zero());
-    if (n < 3) return;
-    // C2 at every inner knot: h_j m_{j-1} + 2 (h_{j-1} + h_j) m_j + h_{j-1} m_{j+1}
-    // = 3 (h_j d_{j-1} + h_{j-1} d_j), d the chords' slopes; m_0 = m_{n-1} = 0. Solved
-    // by the Thomas algorithm (the system is diagonally dominant).
-    std::vector<double> upper(n, 0.0);
-    std::vector<kin::PoseVector> rhs(n, kin::PoseVector::Zero());
-    for (int j = 1; j + 1 < n; ++j) {
-      const double h0 = times_[j] - times_[j - 1], h1 = times_[j + 1] - times_[j];
-      const kin::PoseVector d0 = (knots_[j] - knots_[j - 1]) / h0, d1 = (knots_[j + 1] - knots_[j]) / h1;
-      const double lower = j > 1 ? h1 : 0.0;
-      const double diagonal = 2 * (h0 + h1) - lower * upper[j - 1];
-      upper[j] = (j + 2 < n ? h0 : 0.0) / diagonal;
-      rhs[j] = (3 * (h1 * d0 + h0 * d1) - lower * rhs[j - 1]) / diagonal;
-    }
-    for (int j = n - 2; j >= 1; --j) velocities_[j] = rhs[j] - upper[j] * velocities_[j + 1];
+    velocities_ = knot_velocities(knots_, times_, overshoot);
   }
 
   double duration() const { return times_.back(); }
@@ -66,8 +54,9 @@ class PoseSpline {
     return std::clamp(int(it - times_.begin()) - 1, 0, segments() - 1);
   }
 
-  State at(double t) const {
-    const int j = segment_of(t);
+  State at(double t) const { return at(t, segment_of(t)); }
+  // On segment j's cubic (at its end point: the acceleration with which it arrives).
+  State at(double t, int j) const {
     const double h = times_[j + 1] - times_[j];
     const double u = std::clamp((t - times_[j]) / h, 0.0, 1.0), u2 = u * u, u3 = u2 * u;
     const kin::PoseVector &p0 = knots_[j], &p1 = knots_[j + 1];
@@ -83,25 +72,10 @@ class PoseSpline {
   // Times inside segment j where coordinate `axis` has an extremum (its velocity's roots).
   std::vector<double> extrema(int j, int axis) const {
     const double h = times_[j + 1] - times_[j];
-    const double p0 = knots_[j][axis], p1 = knots_[j + 1][axis];
-    const double m0 = velocities_[j][axis] * h, m1 = velocities_[j + 1][axis] * h;
-    // h v(u) = a u^2 + b u + c
-    const double a = 6 * (p0 - p1) + 3 * m0 + 3 * m1, b = -6 * (p0 - p1) - 4 * m0 - 2 * m1, c = m0;
-    std::vector<double> roots;
-    if (std::abs(a) < 1e-300) {
-      if (b != 0) roots.push_back(-c / b);
-    } else {
-      const double disc = b * b - 4 * a * c;
-      if (disc >= 0) {
-        const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
-        if (q != 0) roots.push_back(c / q);
-        roots.push_back(q / a);
-      }
-    }
+    const CubicExtrema e = hermite_extrema(knots_[j][axis], knots_[j + 1][axis], velocities_[j][axis] * h,
+                                           velocities_[j + 1][axis] * h);
     std::vector<double> out;
-    for (double u : roots) {
-      if (u > 0 && u < 1) out.push_back(times_[j] + u * h);
-    }
+    for (int k = 0; k < e.count; ++k) out.push_back(times_[j] + e.u[k] * h);
     return out;
   }
 
@@ -182,7 +156,9 @@ struct SplinePeak {
 
 // The legs sampled densely along the spline (every knot among the samples), with the
 // largest speeds and accelerations; a sampled peak is refined by the parabola through
-// it and its neighbours.
+// it and its neighbours on the same segment. The path's acceleration may jump at a
+// point (only its velocity is continuous there), so each segment is also sampled at
+// its end, with the acceleration it arrives with.
 struct SplineScan {
   std::vector<double> time;                  // s from the start
   std::vector<SplineLegs::Motion> legs;
@@ -208,21 +184,27 @@ struct SplineScan {
   }
 };
 
-// The largest f, a sampled maximum refined by the parabola through it and its two
-// neighbours (the samples need not be equally spaced).
+// The largest f over one segment's samples (smooth between its ends), a sampled maximum
+// refined by the parabola through three neighbouring samples (the samples need not be
+// equally spaced): inside, it and its two neighbours; at an end, the end and the two
+// next to it, the maximum kept between the end and the next sample.
 SplinePeak refined_peak(const std::vector<double>& f, const std::vector<double>& time) {
+  const std::size_t n = f.size();
   SplinePeak best;
-  for (std::size_t k = 0; k < f.size(); ++k) {
+  for (std::size_t k = 0; k < n; ++k) {
     double value = f[k], at = time[k];
-    if (k > 0 && k + 1 < f.size() && f[k] >= f[k - 1] && f[k] >= f[k + 1]) {
-      // f = f[k] + beta x + alpha x^2 with x = t - time[k].
-      const double a = time[k] - time[k - 1], b = time[k + 1] - time[k];
-      const double d0 = f[k - 1] - f[k], d2 = f[k + 1] - f[k];
+    const bool local_max = (k == 0 || f[k] >= f[k - 1]) && (k + 1 == n || f[k] >= f[k + 1]);
+    if (local_max && n >= 3) {
+      // f = f[c] + beta x + alpha x^2 with x = t - time[c], c the middle sample.
+      const std::size_t c = std::clamp<std::size_t>(k, 1, n - 2);
+      const double a = time[c] - time[c - 1], b = time[c + 1] - time[c];
+      const double d0 = f[c - 1] - f[c], d2 = f[c + 1] - f[c];
       const double alpha = (d0 / a + d2 / b) / (a + b), beta = (d2 - alpha * b * b) / b;
+      const double lo = time[k == 0 ? 0 : k - 1] - time[c], hi = time[k + 1 == n ? n - 1 : k + 1] - time[c];
       if (alpha < 0) {
-        const double x = std::clamp(-beta / (2 * alpha), -a, b);
-        value = f[k] + beta * x + alpha * x * x;
-        at = time[k] + x;
+        const double x = std::clamp(-beta / (2 * alpha), lo, hi);
+        value = std::max(value, f[c] + beta * x + alpha * x * x);
+        if (value > f[k]) at = time[c] + x;
       }
     }
     if (value > best.value) best = SplinePeak{value, at};
@@ -233,7 +215,8 @@ SplinePeak refined_peak(const std::vector<double>& f, const std::vector<double>&
 SplineScan scan_spline(const PoseSpline& spline, const SplineLegs& legs) {
   SplineScan out;
   const double total = spline.duration();
-  for (int j = 0; j < spline.segments(); ++j) {
+  const int segments = spline.segments();
+  for (int j = 0; j < segments; ++j) {
     const double t0 = spline.times()[j], h = spline.times()[j + 1] - t0;
     const int count = std::max(kSplineScanPerSegment, int(std::ceil(kSplineScanSamples * h / total)));
     out.knot_sample.push_back(int(out.time.size()));
@@ -248,13 +231,27 @@ SplineScan scan_spline(const PoseSpline& spline, const SplineLegs& legs) {
     out.legs.push_back(legs.of(s));
     translational[k] = s.velocity.head<3>().norm();
   }
-  out.translational_speed = refined_peak(translational, out.time);
-  std::vector<double> f(out.time.size());
-  for (int i = 0; i < kin::kLegs; ++i) {
-    for (std::size_t k = 0; k < f.size(); ++k) f[k] = std::abs(out.legs[k].velocity[i]);
-    out.speed[i] = refined_peak(f, out.time);
-    for (std::size_t k = 0; k < f.size(); ++k) f[k] = std::abs(out.legs[k].acceleration[i]);
-    out.acceleration[i] = refined_peak(f, out.time);
+  // Segment by segment, its samples and its end as it arrives there.
+  const auto keep = [](SplinePeak& best, const SplinePeak& peak) {
+    if (peak.value > best.value) best = peak;
+  };
+  std::vector<double> t, f;
+  for (int j = 0; j < segments; ++j) {
+    const int begin = out.knot_sample[j], end = out.knot_sample[j + 1];  // end: the next knot's sample
+    const SplineLegs::Motion arrival = j + 1 < segments ? legs.of(spline.at(out.time[end], j)) : out.legs[end];
+    t.assign(out.time.begin() + begin, out.time.begin() + end + 1);
+    f.resize(t.size());
+    const auto peak_of = [&](const auto& value_at) {
+      for (int k = begin; k < end; ++k) f[k - begin] = value_at(out.legs[k]);
+      f.back() = value_at(arrival);
+      return refined_peak(f, t);
+    };
+    f.assign(translational.begin() + begin, translational.begin() + end + 1);  // continuous at the knots
+    keep(out.translational_speed, refined_peak(f, t));
+    for (int i = 0; i < kin::kLegs; ++i) {
+      keep(out.speed[i], peak_of([i](const SplineLegs::Motion& m) { return std::abs(m.velocity[i]); }));
+      keep(out.acceleration[i], peak_of([i](const SplineLegs::Motion& m) { return std::abs(m.acceleration[i]); }));
+    }
   }
   return out;
 }
@@ -376,6 +373,17 @@ void check_trajectory_request(const std::vector<kin::Pose>& points, const Trajec
   }
 }
 
+// The overshoot allowed: 0 or more in each unit, infinity meaning the C2 spline.
+void check_shape(const TrajectoryShape& shape, std::vector<Reason>& reasons) {
+  for (const auto& [value, unit] : {std::pair{shape.overshoot_mm, "mm"}, std::pair{shape.overshoot_rad, "rad"}}) {
+    if (value >= 0) continue;  // NaN and negative values are not
+    reasons.push_back(trajectory_request_reason(
+        std::isnan(value) ? Problem::not_finite : Problem::invalid_option, value, 0, unit,
+        fmt::format("the trajectory's overshoot tolerance {} {} must be 0 (never past the points) or more",
+                    number(value), unit)));
+  }
+}
+
 // Every point as a pose, each reason with its point.
 void check_points(const config::HexapodConfig& config, const std::vector<kin::Pose>& points, const kin::Vec3& pivot,
                   std::vector<Reason>& reasons) {
@@ -454,7 +462,7 @@ struct TimedSpline {
 // clock, rescaled until that holds too.
 std::optional<TimedSpline> time_by_speed(const std::vector<kin::Pose>& points, const std::vector<kin::LegVector>& legs,
                                         double speed, const LegLimits& limits, const SplineLegs& spline_legs,
-                                        std::vector<Reason>& reasons) {
+                                        const kin::PoseVector& overshoot, std::vector<Reason>& reasons) {
   std::vector<double> times{0};
   for (std::size_t j = 1; j < points.size(); ++j) {
     const double chord = (points[j].vector() - points[j - 1].vector()).head<3>().norm();
@@ -473,7 +481,7 @@ std::optional<TimedSpline> time_by_speed(const std::vector<kin::Pose>& points, c
   const LegLimits planned = with_margin(limits);
   for (int round = 0; round < kTimingRounds; ++round) {
     if (round > 0) times = on_pvt_clock(times);
-    TimedSpline timed{PoseSpline(points, times), {}};
+    TimedSpline timed{PoseSpline(points, times, overshoot), {}};
     timed.scan = scan_spline(timed.spline, spline_legs);
     const SplineScan& scan = timed.scan;
     const double excess = std::max({scan.translational_speed.value / speed, scan.speed_ratio(planned),
@@ -499,9 +507,11 @@ std::optional<TimedSpline> time_by_speed(const std::vector<kin::Pose>& points, c
 }  // namespace
 
 PlanResult plan_trajectory(const config::HexapodConfig& config, const std::vector<kin::Pose>& points,
-                           const TrajectoryTiming& timing, const PlanRequest& request) {
+                           const TrajectoryTiming& timing, const PlanRequest& request,
+                           const TrajectoryShape& shape) {
   PlanResult result;
   check_trajectory_request(points, timing, request, result.reasons);
+  check_shape(shape, result.reasons);
   const ResolvedRequest resolved = resolve_request(config, request, result.reasons);
   if (refused(result, PlanStatus::invalid_request)) return result;
   const kin::Geometry& g = config.geometry;
@@ -513,12 +523,15 @@ PlanResult plan_trajectory(const config::HexapodConfig& config, const std::vecto
   std::vector<kin::LegVector> point_legs;
   for (const kin::Pose& p : points) point_legs.push_back(kin::leg_deltas(g, p, pivot));
   const SplineLegs spline_legs(g, pivot);
+  kin::PoseVector overshoot;
+  overshoot << shape.overshoot_mm, shape.overshoot_mm, shape.overshoot_mm, shape.overshoot_rad, shape.overshoot_rad,
+      shape.overshoot_rad;
   std::optional<TimedSpline> timed;
   if (timing.speed_mm_s) {
-    timed = time_by_speed(points, point_legs, *timing.speed_mm_s, limits, spline_legs, result.reasons);
+    timed = time_by_speed(points, point_legs, *timing.speed_mm_s, limits, spline_legs, overshoot, result.reasons);
     if (!timed && refused(result, PlanStatus::invalid_request)) return result;
   } else {
-    PoseSpline given(points, on_pvt_clock(timing.times_s));
+    PoseSpline given(points, on_pvt_clock(timing.times_s), overshoot);
     SplineScan scan = scan_spline(given, spline_legs);
     timed = TimedSpline{std::move(given), std::move(scan)};
   }

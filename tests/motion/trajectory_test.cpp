@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "hexapod/kinematics/forward.hpp"
@@ -118,12 +119,18 @@ void expect_reported_peaks(const MovePlan& p) {
     speed = speed.cwiseMax(((legs[k + 1] - legs[k - 1]) / (2 * dt)).cwiseAbs());
     acceleration = acceleration.cwiseMax(((legs[k + 1] - 2 * legs[k] + legs[k - 1]) / (dt * dt)).cwiseAbs());
   }
-  // The PVT knots' velocities likewise, at each knot.
+  // The PVT knots' velocities likewise, at each knot. The acceleration may jump at a
+  // via point, which puts an error proportional to h into a central difference there:
+  // Richardson's extrapolation from h and 2h removes it.
   for (std::size_t k = 1; k + 1 < p.pvt.knot_samples.size(); ++k) {
     const double t = p.pvt.start_time_s + p.pvt.knot_samples[k] / kRate, h = 1e-5;
-    const kin::LegVector ahead = kin::leg_deltas(m3().geometry, sample(p, t + h).reference_pose, p.pivot);
-    const kin::LegVector behind = kin::leg_deltas(m3().geometry, sample(p, t - h).reference_pose, p.pivot);
-    EXPECT_LE((p.pvt.knot_leg_velocity[k] - (ahead - behind) / (2 * h)).cwiseAbs().maxCoeff(), 1e-6) << "knot " << k;
+    const auto central = [&](double step) {
+      const kin::LegVector ahead = kin::leg_deltas(m3().geometry, sample(p, t + step).reference_pose, p.pivot);
+      const kin::LegVector behind = kin::leg_deltas(m3().geometry, sample(p, t - step).reference_pose, p.pivot);
+      return kin::LegVector((ahead - behind) / (2 * step));
+    };
+    const kin::LegVector velocity = 2 * central(h) - central(2 * h);
+    EXPECT_LE((p.pvt.knot_leg_velocity[k] - velocity).cwiseAbs().maxCoeff(), 1e-6) << "knot " << k;
   }
   for (int i = 0; i < 6; ++i) {
     EXPECT_NEAR(p.legs[i].max_speed, speed[i], 1e-4 * m3().legs.max_speed) << "leg " << i + 1;
@@ -265,13 +272,20 @@ TEST(Trajectory, PointOutsideTheWorkspaceIsRefusedByIndex) {
   EXPECT_NE(middle.reasons[0].text.find("point 1: y"), std::string::npos) << middle.reasons[0].text;
 }
 
-// A sharp turn near the edge of x's range: every point inside it, the spline through
-// them overshoots it between points 1 and 2.
+// A sharp turn near the edge of x's range: every point inside it, the C2 spline through
+// them (an unlimited overshoot allowed) overshoots it between points 1 and 2.
 const std::vector<kin::Pose> kOvershoot = {mm_deg(0, 0, 0), mm_deg(9.5, 0, 0), mm_deg(9.9, 3, 0),
                                            mm_deg(0, 3, 0)};
 
+TrajectoryShape c2_spline() {
+  TrajectoryShape shape;
+  shape.overshoot_mm = std::numeric_limits<double>::infinity();
+  shape.overshoot_rad = std::numeric_limits<double>::infinity();
+  return shape;
+}
+
 TEST(Trajectory, PathLeavingTheWorkspaceBetweenPointsIsRefusedNamingThem) {
-  const PlanResult r = plan_trajectory(m3(), kOvershoot, at_speed(2), traj_request());
+  const PlanResult r = plan_trajectory(m3(), kOvershoot, at_speed(2), traj_request(), c2_spline());
   ASSERT_EQ(r.status, PlanStatus::unreachable) << reasons_of(r);
   ASSERT_FALSE(r.reasons.empty());
   const Reason& reason = r.reasons[0];
@@ -286,7 +300,7 @@ TEST(Trajectory, PathLeavingTheWorkspaceBetweenPointsIsRefusedNamingThem) {
   // is beyond 10 mm at the reason's time, between the two points it names.
   config::HexapodConfig wide = m3();
   wide.workspace.axes[0].max = 20;
-  const PlanResult planned = plan_trajectory(wide, kOvershoot, at_speed(2), traj_request());
+  const PlanResult planned = plan_trajectory(wide, kOvershoot, at_speed(2), traj_request(), c2_spline());
   ASSERT_TRUE(planned.ok()) << reasons_of(planned);
   const MovePlan& p = planned.plan;
   const double t = p.pvt.start_time_s + reason.time_s;
@@ -300,15 +314,16 @@ TEST(Trajectory, PathLeavingTheWorkspaceBetweenPointsIsRefusedNamingThem) {
 
 TEST(Trajectory, StrokeLeftBetweenPointsIsRefused) {
   // High z with the axis range out of the way: up to 48.5 mm (the legs within their
-  // stroke), 20 s there and down again. The spline arcs over 48.5 mm between the two
-  // points at 48.5 mm, beyond the legs' stroke.
+  // stroke), 20 s there and down again. The C2 spline arcs over 48.5 mm between the two
+  // points at 48.5 mm, beyond the legs' stroke (the default path stays at 48.5 mm).
   config::HexapodConfig wide = m3();
   wide.workspace.axes[2] = {-80, 80};
   const kin::LegVector high = kin::leg_deltas(wide.geometry, mm_deg(0, 0, 48.5));
   ASSERT_LT(high.maxCoeff(), wide.geometry.stroke_max[0]);
   const std::vector<kin::Pose> points = {mm_deg(0, 0, 0), mm_deg(0, 0, 48.5), mm_deg(0, 0, 48.5), mm_deg(0, 0, 0)};
   const std::vector<double> times = {0, 90, 110, 200};
-  const PlanResult r = plan_trajectory(wide, points, at_times(times), traj_request());
+  ASSERT_TRUE(plan_trajectory(wide, points, at_times(times), traj_request()).ok());
+  const PlanResult r = plan_trajectory(wide, points, at_times(times), traj_request(), c2_spline());
   ASSERT_EQ(r.status, PlanStatus::unreachable) << reasons_of(r);
   ASSERT_FALSE(r.reasons.empty());
   for (const Reason& reason : r.reasons) {
