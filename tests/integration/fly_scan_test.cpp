@@ -4,7 +4,10 @@
 // speed ripple is within 1 % and it stays on the line within one resolution.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "daemon_fixture.hpp"
 
@@ -203,6 +206,99 @@ TEST(Trajectory, ThroughThreePointsWithoutStopping) {
   r = command(c, "Trajectory", {{"points", json::array({{{"z", 0.1}}, {{"x", 30}}})}, {"speed", 0.5}});
   EXPECT_NE(r["error"]["desc"].get<std::string>().find("point 2"), std::string::npos) << r.dump();
   EXPECT_EQ(state_of(c), "ON");
+}
+
+// Issue 24, item 12: from (0, 0, 1) mm the C2 spline took the issue's three points'
+// path to y = -0.0948 mm (the points span 0..0.2), x = 0.2512 (0..0.2) and z = 0.0736
+// (the lowest point 0.1). The recorded set point between two consecutive points stays
+// within the interval they span; so does the estimate, within what the stepper plant
+// adds (steps, counts, noise), and allowing for its lag behind the set point; with an
+// overshoot_tolerance, within that.
+constexpr double kEstimateLag_s = 0.2;  // s of plan time: more than the estimate lags by on the simulator
+
+struct Beyond {
+  double set_mm = 0, estimate_mm = 0;  // the largest, x, y, z
+  int rows = 0;                        // rows between the first and the last point
+};
+
+// The recorded trajectory through `points` (one per via time) against the intervals of
+// consecutive points, the first from where it started: the set point in the first row
+// of the plan (the pose it planned from, within a static threshold of the one asked).
+Beyond beyond_the_points(LineClient& c, const json& vias, const std::vector<std::array<double, 3>>& points) {
+  Beyond out;
+  const json data = command(c, "RecordedData");
+  EXPECT_TRUE(data.value("ok", false)) << data.dump();
+  std::vector<std::array<double, 3>> pose;
+  for (const auto& row : data["result"]["rows"]) {
+    if (row[1].is_null()) continue;
+    if (pose.empty()) {
+      pose.push_back({row[8].get<double>(), row[9].get<double>(), row[10].get<double>()});
+      pose.insert(pose.end(), points.begin(), points.end());
+    }
+    const double t = row[1].get<double>();
+    if (t > vias.back().get<double>()) continue;
+    std::size_t k = 0;
+    while (t > vias[k].get<double>()) ++k;  // between point k and point k + 1
+    ++out.rows;
+    // The estimate follows the set point some 50 ms late: just after a point it may
+    // still be on the stretch before.
+    const bool just_after = k > 0 && t - vias[k - 1].get<double>() < kEstimateLag_s;
+    for (int a = 0; a < 3; ++a) {
+      const auto interval = [&](std::size_t j) {
+        return std::pair{std::min(pose[j][a], pose[j + 1][a]), std::max(pose[j][a], pose[j + 1][a])};
+      };
+      const auto beyond = [](double v, std::pair<double, double> i) {
+        return std::max({0.0, v - i.second, i.first - v});
+      };
+      const auto [lo, hi] = interval(k);
+      std::pair<double, double> either{lo, hi};
+      if (just_after) either = {std::min(lo, interval(k - 1).first), std::max(hi, interval(k - 1).second)};
+      out.set_mm = std::max(out.set_mm, beyond(row[8 + a].get<double>(), {lo, hi}));
+      out.estimate_mm = std::max(out.estimate_mm, beyond(row[2 + a].get<double>(), either));
+    }
+  }
+  return out;
+}
+
+TEST(Trajectory, RecordedPathStaysWithinEachPairOfPoints) {
+  Daemon daemon("trajectory_shape", {}, kTimeScale);
+  LineClient c = daemon.client();
+  ASSERT_TRUE(command(c, "MoveTo", {{"z", 1}}).value("ok", false));
+  ASSERT_EQ(wait_not_moving(c), "ON");
+  ASSERT_TRUE(command(c, "Record", {{"on", true}, {"clear", true}}).value("ok", false));
+  const json points = json::array({{{"x", 0.2}, {"z", 0.1}}, {{"x", 0.0}, {"y", 0.2}, {"z", 0.2}}, {{"z", 0.3}}});
+  json r = command(c, "Trajectory", {{"points", points}, {"speed", 0.5}});
+  ASSERT_TRUE(r.value("ok", false)) << r.dump();
+  const json vias = r["result"]["via_times_s"];  // plan times of points 1, 2, 3
+  ASSERT_EQ(vias.size(), 3u);
+  EXPECT_EQ(wait_not_moving(c), "ON");
+  const double margin_mm = 3e-3;  // the estimate against the plan: steps, counts, noise
+  const Beyond b = beyond_the_points(c, vias, {{0.2, 0, 0.1}, {0, 0.2, 0.2}, {0, 0.2, 0.3}});
+  EXPECT_GT(b.rows, 100);
+  EXPECT_LE(b.set_mm, 1e-9);
+  EXPECT_LE(b.estimate_mm, margin_mm);
+  std::printf("%d rows: the set point at most %.3g mm beyond its points' interval, the estimate %.3g mm\n", b.rows,
+              b.set_mm, b.estimate_mm);
+  EXPECT_NEAR(read_value(c, "z"), 0.3, 2e-3);
+
+  // A tolerance: refused below 0, naming the field; else the path passes the points by
+  // no more than it (here back from (0, 0.2, 0.3) through the same points).
+  r = command(c, "Trajectory", {{"points", points}, {"speed", 0.5}, {"overshoot_tolerance", -0.01}});
+  EXPECT_FALSE(r.value("ok", true));
+  EXPECT_NE(r.dump().find("overshoot_tolerance"), std::string::npos) << r.dump();
+  EXPECT_EQ(state_of(c), "ON");
+  ASSERT_TRUE(command(c, "Record", {{"on", true}, {"clear", true}}).value("ok", false));
+  const double tolerance_mm = 0.02;
+  r = command(c, "Trajectory", {{"points", points}, {"speed", 0.5}, {"overshoot_tolerance", tolerance_mm}});
+  ASSERT_TRUE(r.value("ok", false)) << r.dump();
+  EXPECT_EQ(wait_not_moving(c), "ON");
+  const Beyond t = beyond_the_points(c, r["result"]["via_times_s"], {{0.2, 0, 0.1}, {0, 0.2, 0.2}, {0, 0.2, 0.3}});
+  EXPECT_GT(t.rows, 100);
+  EXPECT_LE(t.set_mm, tolerance_mm + 1e-9);
+  EXPECT_GT(t.set_mm, 0.5 * tolerance_mm);  // smoother: it uses what it was given
+  EXPECT_LE(t.estimate_mm, tolerance_mm + margin_mm);
+  std::printf("overshoot_tolerance %g mm: the set point at most %.3g mm beyond, the estimate %.3g mm\n", tolerance_mm,
+              t.set_mm, t.estimate_mm);
 }
 
 TEST(Recorder, RecordsAndReturnsTheRowsAskedFor) {
