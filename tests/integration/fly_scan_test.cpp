@@ -218,6 +218,7 @@ constexpr double kEstimateLag_s = 0.2;  // s of plan time: more than the estimat
 
 struct Beyond {
   double set_mm = 0, estimate_mm = 0;  // the largest, x, y, z
+  double tracking_mm = 0;              // the largest |estimate - set point|, x, y, z
   int rows = 0;                        // rows between the first and the last point
 };
 
@@ -255,6 +256,7 @@ Beyond beyond_the_points(LineClient& c, const json& vias, const std::vector<std:
       if (just_after) either = {std::min(lo, interval(k - 1).first), std::max(hi, interval(k - 1).second)};
       out.set_mm = std::max(out.set_mm, beyond(row[8 + a].get<double>(), {lo, hi}));
       out.estimate_mm = std::max(out.estimate_mm, beyond(row[2 + a].get<double>(), either));
+      out.tracking_mm = std::max(out.tracking_mm, std::abs(row[2 + a].get<double>() - row[8 + a].get<double>()));
     }
   }
   return out;
@@ -277,8 +279,10 @@ TEST(Trajectory, RecordedPathStaysWithinEachPairOfPoints) {
   EXPECT_GT(b.rows, 100);
   EXPECT_LE(b.set_mm, 1e-9);
   EXPECT_LE(b.estimate_mm, margin_mm);
-  std::printf("%d rows: the set point at most %.3g mm beyond its points' interval, the estimate %.3g mm\n", b.rows,
-              b.set_mm, b.estimate_mm);
+  std::printf(
+      "%d rows: the set point at most %.3g mm beyond its points' interval, the estimate %.3g mm (tracking "
+      "%.3g mm)\n",
+      b.rows, b.set_mm, b.estimate_mm, b.tracking_mm);
   EXPECT_NEAR(read_value(c, "z"), 0.3, 2e-3);
 
   // A tolerance: refused below 0, naming the field; else the path passes the points by
@@ -288,7 +292,7 @@ TEST(Trajectory, RecordedPathStaysWithinEachPairOfPoints) {
   EXPECT_NE(r.dump().find("overshoot_tolerance"), std::string::npos) << r.dump();
   EXPECT_EQ(state_of(c), "ON");
   ASSERT_TRUE(command(c, "Record", {{"on", true}, {"clear", true}}).value("ok", false));
-  const double tolerance_mm = 0.02;
+  const double tolerance_mm = 0.005;  // the C2 spline would pass a point by 0.0126 mm here
   r = command(c, "Trajectory", {{"points", points}, {"speed", 0.5}, {"overshoot_tolerance", tolerance_mm}});
   ASSERT_TRUE(r.value("ok", false)) << r.dump();
   EXPECT_EQ(wait_not_moving(c), "ON");
@@ -296,9 +300,12 @@ TEST(Trajectory, RecordedPathStaysWithinEachPairOfPoints) {
   EXPECT_GT(t.rows, 100);
   EXPECT_LE(t.set_mm, tolerance_mm + 1e-9);
   EXPECT_GT(t.set_mm, 0.5 * tolerance_mm);  // smoother: it uses what it was given
-  EXPECT_LE(t.estimate_mm, tolerance_mm + margin_mm);
-  std::printf("overshoot_tolerance %g mm: the set point at most %.3g mm beyond, the estimate %.3g mm\n", tolerance_mm,
-              t.set_mm, t.estimate_mm);
+  // The estimate lags some 12 um behind the set point here and carries up to 2.5 um of
+  // that past the set point's own excursion: 5 um over the tolerance.
+  EXPECT_LE(t.estimate_mm, tolerance_mm + 5e-3);
+  std::printf(
+      "overshoot_tolerance %g mm: the set point at most %.3g mm beyond, the estimate %.3g mm (tracking %.3g mm)\n",
+      tolerance_mm, t.set_mm, t.estimate_mm, t.tracking_mm);
 }
 
 TEST(Recorder, RecordsAndReturnsTheRowsAskedFor) {
