@@ -1016,11 +1016,12 @@ struct HexapodDevice::Impl {
     const char* usage =
         "Trajectory takes {\"points\": [{\"x\": 1, \"z\": 0.2}, ...], \"speed\": mm/s} or with \"times\": "
         "[s, ...] (one per point, from the start) instead of speed; axes a point leaves out keep the previous "
-        "point's value";
+        "point's value; optional \"overshoot_tolerance\": how far (mm, deg) an axis may pass beyond two "
+        "consecutive points between them, default 0";
     if (!arg.is_object() || !arg.contains("points") || !arg["points"].is_array() || arg["points"].empty())
       return Error{reason::kInvalidValue, std::string(usage) + ", got " + arg.dump()};
     for (const auto& [key, value] : arg.items()) {
-      if (key != "points" && key != "speed" && key != "times")
+      if (key != "points" && key != "speed" && key != "times" && key != "overshoot_tolerance")
         return Error{reason::kInvalidValue, "'" + key + "' is not a Trajectory field: " + usage};
     }
     constexpr std::size_t kMaxPoints = 1000;
@@ -1059,13 +1060,22 @@ struct HexapodDevice::Impl {
         timing.times_s.push_back(*n);
       }
     }
+    motion::TrajectoryShape shape;  // 0: shape-preserving, never past the points
+    if (arg.contains("overshoot_tolerance")) {
+      const auto v = finite_number(arg["overshoot_tolerance"]);
+      if (!v || !(*v >= 0))
+        return Error{reason::kInvalidValue, "overshoot_tolerance must be a number of 0 or more (mm, deg), got " +
+                                                arg["overshoot_tolerance"].dump()};
+      shape.overshoot_mm = from_protocol(0, *v);
+      shape.overshoot_rad = from_protocol(3, *v);
+    }
     const auto planner = [&](const Pose& from, const motion::PlanRequest& base)
         -> Result<std::shared_ptr<const motion::MovePlan>> {
       std::vector<Pose> path{from};
       path.insert(path.end(), points.begin(), points.end());
       motion::PlanRequest request = base;
       request.mode = motion::ExecutionMode::pvt;
-      motion::PlanResult planned = motion::plan_trajectory(config, path, timing, request);
+      motion::PlanResult planned = motion::plan_trajectory(config, path, timing, request, shape);
       if (!planned.ok()) return plan::refusal(planned.status, planned.reasons);
       return std::shared_ptr<const motion::MovePlan>(std::make_shared<motion::MovePlan>(std::move(planned.plan)));
     };
@@ -2084,7 +2094,9 @@ void HexapodDevice::declare_schema() {
         return Json{{"columns", Impl::recorder_columns()}, {"units", units}, {"rows", out_rows}, {"next", next}};
       });
   schema.add_command(
-      {.name = "Trajectory", .in_type = "{points: [{axis: value}, ...], speed: mm/s} or {points, times: [s, ...]}",
+      {.name = "Trajectory",
+       .in_type = "{points: [{axis: value}, ...], speed: mm/s} or {points, times: [s, ...]}; optional "
+                  "overshoot_tolerance: mm, deg",
        .out_type = "plan",
        .description = "one continuous motion through every point (no stop between), from rest to rest; the move "
                       "attribute's via_points say how close it passed each",
