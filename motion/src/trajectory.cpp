@@ -155,10 +155,8 @@ struct SplinePeak {
 };
 
 // The legs sampled densely along the spline (every knot among the samples), with the
-// largest speeds and accelerations; a sampled peak is refined by the parabola through
-// it and its neighbours on the same segment. The path's acceleration may jump at a
-// point (only its velocity is continuous there), so each segment is also sampled at
-// its end, with the acceleration it arrives with.
+// largest speeds and accelerations, segment by segment: the acceleration may jump at a
+// point, so each segment's end is taken with the acceleration it arrives with.
 struct SplineScan {
   std::vector<double> time;                  // s from the start
   std::vector<SplineLegs::Motion> legs;
@@ -232,25 +230,21 @@ SplineScan scan_spline(const PoseSpline& spline, const SplineLegs& legs) {
     translational[k] = s.velocity.head<3>().norm();
   }
   // Segment by segment, its samples and its end as it arrives there.
-  const auto keep = [](SplinePeak& best, const SplinePeak& peak) {
-    if (peak.value > best.value) best = peak;
-  };
   std::vector<double> t, f;
   for (int j = 0; j < segments; ++j) {
     const int begin = out.knot_sample[j], end = out.knot_sample[j + 1];  // end: the next knot's sample
     const SplineLegs::Motion arrival = j + 1 < segments ? legs.of(spline.at(out.time[end], j)) : out.legs[end];
     t.assign(out.time.begin() + begin, out.time.begin() + end + 1);
-    f.resize(t.size());
-    const auto peak_of = [&](const auto& value_at) {
+    f.assign(translational.begin() + begin, translational.begin() + end + 1);  // continuous at the knots
+    if (const SplinePeak p = refined_peak(f, t); p.value > out.translational_speed.value) out.translational_speed = p;
+    const auto keep_peak = [&](SplinePeak& best, const auto& value_at) {
       for (int k = begin; k < end; ++k) f[k - begin] = value_at(out.legs[k]);
       f.back() = value_at(arrival);
-      return refined_peak(f, t);
+      if (const SplinePeak p = refined_peak(f, t); p.value > best.value) best = p;
     };
-    f.assign(translational.begin() + begin, translational.begin() + end + 1);  // continuous at the knots
-    keep(out.translational_speed, refined_peak(f, t));
     for (int i = 0; i < kin::kLegs; ++i) {
-      keep(out.speed[i], peak_of([i](const SplineLegs::Motion& m) { return std::abs(m.velocity[i]); }));
-      keep(out.acceleration[i], peak_of([i](const SplineLegs::Motion& m) { return std::abs(m.acceleration[i]); }));
+      keep_peak(out.speed[i], [i](const SplineLegs::Motion& m) { return std::abs(m.velocity[i]); });
+      keep_peak(out.acceleration[i], [i](const SplineLegs::Motion& m) { return std::abs(m.acceleration[i]); });
     }
   }
   return out;
