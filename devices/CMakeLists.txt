@@ -23,7 +23,9 @@ add_library(hexapod_devices
   src/plan_sequencer.cpp
   src/galil_controller_port.cpp
   src/galil_trigger_program.cpp
-  src/sim_controller_port.cpp)
+  src/sim_controller_port.cpp
+  src/stored_positions.cpp
+  src/user_limits.cpp)
 target_include_directories(hexapod_devices PUBLIC include)
 target_link_libraries(hexapod_devices
   PUBLIC hexapod_device_model hexapod_config hexapod_motion hexapod_sim hexapod_protocol_galil nlohmann_json::nlohmann_json Threads::Threads

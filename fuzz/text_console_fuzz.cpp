@@ -39,6 +39,7 @@ const std::vector<hexapod::dev::CommandInfo>& device_commands() {
       {.name = "Stop", .stops = true, .verb = "stop"},
       {.name = "SetPivot", .arg = ArgType::Doubles, .arg_count = 3, .verb = "pivot"},
       {.name = "InjectFault", .arg = ArgType::Object, .verb = "inject"},
+      {.name = "SavePosition", .arg = ArgType::NameAndAxisValues, .verb = "save"},
   };
   return all;
 }

@@ -56,6 +56,7 @@ const char* to_string(ArgType type) {
     case ArgType::AxisValues: return "axis_values";
     case ArgType::Doubles: return "doubles";
     case ArgType::Object: return "object";
+    case ArgType::NameAndAxisValues: return "name_and_axis_values";
   }
   return "void";
 }
@@ -87,7 +88,7 @@ CommandInfo CommandInfo::from_json(const Json& j) {
   info.moves = j.value("moves", false);
   info.stops = j.value("stops", false);
   const std::string arg = j.value("arg", "void");
-  for (ArgType type : {ArgType::Void, ArgType::AxisValues, ArgType::Doubles, ArgType::Object})
+  for (ArgType type : {ArgType::Void, ArgType::AxisValues, ArgType::Doubles, ArgType::Object, ArgType::NameAndAxisValues})
     if (arg == to_string(type)) info.arg = type;
   info.arg_count = j.value("arg_count", 0);
   const std::string result = j.value("result", "text");

@@ -14,6 +14,8 @@
 #include "hexapod/devices/data_recorder.hpp"
 #include "hexapod/devices/device_schema.hpp"
 #include "hexapod/devices/move_supervisor.hpp"
+#include "hexapod/devices/stored_positions.hpp"
+#include "hexapod/devices/user_limits.hpp"
 #include "hexapod/kinematics/forward.hpp"
 #include "hexapod/kinematics/frames.hpp"
 #include "hexapod/kinematics/inverse.hpp"
@@ -113,34 +115,6 @@ Json frame_json(const Pose& frame) {
   return out;
 }
 
-// user_limits as written: {axis: [min, max]} (mm, deg), min < max, finite; {} for none.
-Status check_user_limits(const Json& value) {
-  if (!value.is_object())
-    return Error{reason::kInvalidValue, "user_limits is {axis: [min, max]} (mm, deg), e.g. {\"z\": [-1, 1]}, got " +
-                                            value.dump()};
-  for (const auto& [name, range] : value.items()) {
-    if (axis_index(name) < 0)
-      return Error{reason::kInvalidValue, "user_limits: '" + name + "' is not an axis (x, y, z, theta, phi, psi)"};
-    if (!range.is_array() || range.size() != 2 || !finite_number(range[0]) || !finite_number(range[1]))
-      return Error{reason::kInvalidValue, "user_limits: " + name + " takes [min, max], two finite numbers, got " +
-                                              range.dump()};
-    if (!(range[0].get<double>() < range[1].get<double>()))
-      return Error{reason::kInvalidValue, fmt::format("user_limits: {} min {} is not below max {}", name,
-                                                      range[0].get<double>(), range[1].get<double>())};
-  }
-  return ok_status();
-}
-
-// A stored position's name: what a person types after `goto`.
-Status check_position_name(const std::string& name) {
-  const bool fits = !name.empty() && name.size() <= 64 &&
-                    std::all_of(name.begin(), name.end(), [](unsigned char c) {
-                      return std::isalnum(c) != 0 || c == '_' || c == '-' || c == '.';
-                    });
-  if (fits) return ok_status();
-  return Error{reason::kInvalidValue, "a position's name is 1 to 64 letters, digits, '_', '-' or '.', got '" + name + "'"};
-}
-
 // A rotation centre in the platform frame: [x, y, z] mm, each finite and within 2000 mm.
 Result<kin::Vec3> pivot_from(const Json& value) {
   if (!value.is_array() || value.size() != 3)
@@ -194,7 +168,7 @@ struct HexapodDevice::Impl {
   EstimatorStats stats;
   Pose set_pose;        // about pivot(): the platform's place, not the axes (frames.hpp)
   kin::Frames frames;   // U in M, O in P: the axes are the pose of O in U
-  Json user_limits = Json::object();  // {axis: [min, max]} in the user frame (mm, deg)
+  UserLimits user_limits;             // {axis: [min, max]} in the user frame (mm, deg)
   Json positions = Json::object();    // name -> {pose, user_frame, object_frame, time}
   double speed = 0;         // mm/s, leg speed limit in force
   double acceleration = 0;  // mm/s^2
@@ -419,6 +393,14 @@ struct HexapodDevice::Impl {
       refused.desc = what + " refused: the present pose would be out of range in it: " + refused.desc;
       return refused;
     }
+    // The user limits are in the user frame: new frames move the axes against them.
+    if (place_known()) {
+      const auto beyond = user_limits.reasons(user_axes(set_there, next),
+                                              user_limits.excess(user_axes(set_pose, frames)), config.workspace);
+      if (!beyond.empty())
+        return Error{reason::kOutOfRange, what + " refused: the platform would be outside the user limits in it: " +
+                                              join_reasons(beyond) + ". Change user_limits first, or move"};
+    }
     const kin::Frames before = frames;
     const Pose estimate_there = kin::pose_about(kin::platform_in_machine(estimate.pose, pivot()), to);
     frames = next;
@@ -449,38 +431,31 @@ struct HexapodDevice::Impl {
 
   // The user limits the axes of `target` (about the pivot) break, each in words.
   std::vector<kin::Reason> user_limit_reasons(const Pose& target) const {
-    std::vector<kin::Reason> out;
-    const PoseVector axes = axes_of(target).vector();
-    for (const auto& [name, range] : user_limits.items()) {
-      const int a = axis_index(name);
-      const double v = to_protocol(a, axes[a]);
-      const double min = range[0].get<double>(), max = range[1].get<double>();
-      // A value typed equal to a limit may come back from the frames' conversion 1e-15 off.
-      const double slack = 1e-9 * (1 + std::abs(v));
-      if (v >= min - slack && v <= max + slack) continue;
-      const bool above = v > max;
-      const char* unit = kin::is_angular(a) ? "deg" : "mm";
-      kin::Reason r;
-      r.violation = kin::Violation::axis_range;
-      r.index = a;
-      r.value = v;
-      r.limit = above ? max : min;
-      r.unit = unit;
-      r.text = fmt::format("{} = {:.7g} {} is {} the user limit {:.7g} {} (user_limits; the machine's range is "
-                           "[{:.7g}, {:.7g}] {})",
-                           name, v, unit, above ? "above" : "below", above ? max : min, unit,
-                           to_protocol(a, config.workspace.axes[a].min), to_protocol(a, config.workspace.axes[a].max),
-                           unit);
-      out.push_back(std::move(r));
-    }
+    return user_limits.reasons(user_axes(target, frames), config.workspace);
+  }
+  // The same for a move from the set point: an axis the set point has outside its user
+  // limit (limits loaded at start-up, a platform homed there) may come closer, not go
+  // farther, so that the platform can always be brought back inside.
+  std::vector<kin::Reason> user_limit_reasons_from_set_point(const Pose& target) const {
+    return user_limits.reasons(user_axes(target, frames), user_limits.excess(user_axes(set_pose, frames)),
+                               config.workspace);
+  }
+  // A platform pose (about `in`'s pivot) as the axes in the frames `in` (mm, deg).
+  AxisValues user_axes(const Pose& about_pivot, const kin::Frames& in) const {
+    const PoseVector v = kin::axes_from_platform(in, about_pivot).vector();
+    AxisValues out{};
+    for (int a = 0; a < 6; ++a) out[a] = to_protocol(a, v[a]);
     return out;
   }
+  // Whether the platform's place is known: the user-limit checks of a frame or limit
+  // write judge it (a platform not homed is nowhere yet).
+  bool place_known() const { return set_pose_known && homed() && !readings_stale; }
 
-  // Whether the axes `axes` (user frame, internal units) can be reached: the user's
-  // limits and every machine check.
+  // Whether the axes `axes` (user frame, internal units) can be reached from the set
+  // point: the user's limits (as a move from it judges them) and every machine check.
   bool reachable_axes(const PoseVector& axes) const {
     const Pose platform = platform_of(Pose::from_vector(axes));
-    if (!user_limit_reasons(platform).empty()) return false;
+    if (!user_limit_reasons_from_set_point(platform).empty()) return false;
     return kin::check_pose(config.geometry, config.workspace, platform, pivot()).reachable;
   }
 
@@ -682,10 +657,30 @@ struct HexapodDevice::Impl {
     return refusal;
   }
 
+  // The supervisor's "moving to (pose) in T" names the platform about the pivot; a
+  // person reads the axes: the same sentence with the target in the user frame.
+  std::string in_user_frame(const std::string& description, const Pose& target) const {
+    const std::string lead = "moving to (";
+    const auto end = description.find(") in ");
+    if (description.rfind(lead, 0) != 0 || end == std::string::npos) return description;
+    const PoseVector v = axes_of(target).vector();
+    auto clean = [](double x, int decimals) { return std::abs(x) < 0.5 * std::pow(10.0, -decimals) ? 0.0 : x; };
+    return fmt::format("moving to ({:.4f}, {:.4f}, {:.4f} mm, {:.6f}, {:.6f}, {:.6f} deg){}", clean(v[0], 4),
+                       clean(v[1], 4), clean(v[2], 4), clean(kin::rad_to_deg(v[3]), 6),
+                       clean(kin::rad_to_deg(v[4]), 6), clean(kin::rad_to_deg(v[5]), 6), description.substr(end + 1));
+  }
+  // A platform pose (about the pivot) as T_MP, as machine_position reads it.
+  Json machine_pose_json(const Pose& about_pivot) const {
+    const PoseVector mp = kin::platform_in_machine(about_pivot, pivot()).to_pose().vector();
+    Json out = Json::array();
+    for (int a = 0; a < 6; ++a) out.push_back(reported(a, mp[a]));
+    return out;
+  }
+
   Result<Json> move_to(const Pose& target) {
     if (auto refusal = motion_refusal()) return *refusal;
     kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot());
-    for (auto& r : user_limit_reasons(target)) {
+    for (auto& r : user_limit_reasons_from_set_point(target)) {
       check.reasons.push_back(std::move(r));
       check.reachable = false;
     }
@@ -695,8 +690,12 @@ struct HexapodDevice::Impl {
     if (!started) return started.error();
     set_pose = target;
     set_pose_known = true;
-    set_state(DevState::MOVING, started.value().description);
+    const std::string description = in_user_frame(started.value().description, target);
+    set_state(DevState::MOVING, description);
     Json reply = started.value().to_json();
+    reply["message"] = description;
+    reply["target"] = reported_pose(target);
+    reply["machine_target"] = machine_pose_json(target);
     if (!below.empty()) {
       reply["warning"] = below;
       reply["message"] = reply["message"].get<std::string>() + "; warning: " + below;
@@ -709,7 +708,8 @@ struct HexapodDevice::Impl {
   // (the closed loop still brings the platform inside the static thresholds) but the
   // caller should know that the change itself cannot be seen. Empty when none.
   std::string below_resolution(const Pose& target) const {
-    const PoseVector change = target.vector() - set_pose.vector();
+    // In the user frame: the axes the user moved, not the platform's about the pivot.
+    const PoseVector change = axes_of(target).vector() - axes_of(set_pose).vector();
     std::string axes;
     for (int a = 0; a < 6; ++a) {
       const double c = std::abs(change[a]);
@@ -727,7 +727,7 @@ struct HexapodDevice::Impl {
     auto target = target_from(arg, set_pose, false);
     if (!target) return target.error();
     kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target.value(), pivot());
-    for (auto& r : user_limit_reasons(target.value())) {
+    for (auto& r : user_limit_reasons_from_set_point(target.value())) {
       check.reasons.push_back(std::move(r));
       check.reachable = false;
     }
@@ -1267,6 +1267,56 @@ struct HexapodDevice::Impl {
            : state == DevState::MOVING              ? Quality::CHANGING
                                                     : Quality::VALID;
   }
+  // An axis's quality: its machine bands (about the pivot, the platform's side), and
+  // ALARM outside the user limits (user frame) by more than the static threshold, as a
+  // pose at a limit ends anywhere within that threshold of it.
+  Quality axis_quality(int a) const {
+    if (!estimate_valid() || positions_unknown()) return Quality::INVALID;
+    if (state == DevState::MOVING) return Quality::CHANGING;
+    const auto b = bands(a);
+    const double internal = estimate.pose.vector()[a];
+    const double user_excess = std::abs(user_limits.excess(user_axes(estimate.pose, frames))[a]);
+    const double tolerance = to_protocol(a, supervisor.static_thresholds().pose[a]);
+    if (internal > b.max_alarm || internal < b.min_alarm || user_excess > tolerance) return Quality::ALARM;
+    if (internal > b.max_warning || internal < b.min_warning) return Quality::WARNING;
+    return Quality::VALID;
+  }
+  // `position`'s quality: the worst of its axes'.
+  Quality position_quality() const {
+    auto severity = [](Quality q) {
+      switch (q) {
+        case Quality::INVALID: return 4;
+        case Quality::ALARM: return 3;
+        case Quality::WARNING: return 2;
+        case Quality::CHANGING: return 1;
+        case Quality::VALID: return 0;
+      }
+      return 0;
+    };
+    Quality worst = Quality::VALID;
+    for (int a = 0; a < 6; ++a) {
+      const Quality q = axis_quality(a);
+      if (severity(q) > severity(worst)) worst = q;
+    }
+    return worst;
+  }
+  // Why the platform's place is not known well enough to answer Reach or store it as a
+  // position, in the words a move's refusal uses; nothing when it is. (A move in
+  // progress is no reason: its set point is its target.)
+  std::optional<Error> place_refusal() const {
+    if (state == DevState::FAULT)
+      return Error{reason::kNotAllowed, "device is in FAULT: " + status_text + ". Fix the cause, then send Init"};
+    if (state == DevState::INIT) return Error{reason::kNotAllowed, "device is initialising: wait until it is ON"};
+    if (!homed())
+      return Error{reason::kNotHomed, "the platform is not homed (leg positions unknown): send Home first"};
+    if (readings_stale || !estimate_valid())
+      return Error{reason::kNotAllowed, std::string("the pose estimate is INVALID (forward kinematics ") +
+                                            std::string(kin::to_string(estimate.status)) +
+                                            (readings_stale ? ", the controller cannot be read" : "") +
+                                            "): the platform's place is not known"};
+    if (!set_pose_known) return Error{reason::kNotAllowed, "no set point yet: wait for the first reading of the legs"};
+    return std::nullopt;
+  }
   Quality quality_of_legs() const {
     return positions_unknown() ? Quality::INVALID : state == DevState::MOVING ? Quality::CHANGING : Quality::VALID;
   }
@@ -1431,16 +1481,7 @@ void HexapodDevice::declare_schema() {
           const bool valid = d.estimate_valid();
           out.value = valid ? Json(d.reported(a, d.axes_of(d.estimate.pose).vector()[a])) : Json(nullptr);
           out.w_value = d.reported(a, d.axes_of(d.set_pose).vector()[a]);
-          const auto b = d.bands(a);
-          const double internal = d.estimate.pose.vector()[a];  // the machine's side: its bands
-          if (!valid || d.positions_unknown())
-            out.quality = Quality::INVALID;
-          else if (d.state == DevState::MOVING)
-            out.quality = Quality::CHANGING;
-          else if (internal > b.max_alarm || internal < b.min_alarm)
-            out.quality = Quality::ALARM;
-          else if (internal > b.max_warning || internal < b.min_warning)
-            out.quality = Quality::WARNING;
+          out.quality = d.axis_quality(a);
           return out;
         },
         [run, ok_if, a](const Json& value) {
@@ -1453,7 +1494,7 @@ void HexapodDevice::declare_schema() {
         AttributeReading out = d.reading();
         out.value = d.estimate_valid() ? d.reported_pose(d.estimate.pose) : Json(nullptr);
         out.w_value = d.reported_pose(d.set_pose);
-        out.quality = d.quality_of_estimate();
+        out.quality = d.position_quality();
         return out;
       },
       [run, ok_if](const Json& value) -> Status {
@@ -1535,25 +1576,37 @@ void HexapodDevice::declare_schema() {
                "(mm, deg); {} for none"),
           [&d] {
             AttributeReading out = d.reading();
-            out.value = d.user_limits;
-            out.w_value = d.user_limits;
+            out.value = d.user_limits.json();
+            out.w_value = d.user_limits.json();
             return out;
           },
           [&d](const Json& value) -> Status {
-            if (const Status good = check_user_limits(value); !good) return good;
+            auto limits = UserLimits::from_json(value);
+            if (!limits) return limits.error();
             std::lock_guard lock(d.mutex);
-            const Json before = d.user_limits;
-            d.user_limits = value;
+            // Refused when it leaves the platform outside them (farther than it was):
+            // every move of another axis would then be refused because of this one.
+            if (d.place_known()) {
+              const AxisValues here = d.user_axes(d.set_pose, d.frames);
+              const auto beyond = limits.value().reasons(here, d.user_limits.excess(here), d.config.workspace);
+              if (!beyond.empty())
+                return Error{reason::kOutOfRange, "user_limits refused: the platform is outside them: " +
+                                                      join_reasons(beyond) + ". Move inside first"};
+            }
+            const UserLimits before = d.user_limits;
+            d.user_limits = limits.value();
             if (const Status saved = d.persist(); !saved) {
               d.user_limits = before;
               return Error{saved.error().reason, "user_limits not changed: " + saved.error().desc};
             }
-            spdlog::info("{}: user_limits {} (were {})", d.options.name, value.dump(), before.dump());
+            spdlog::info("{}: user_limits {} (were {})", d.options.name, value.dump(), before.json().dump());
             return ok_status();
           })
       .persist("user_limits", [&d](const Json& saved) -> Status {
-        if (const Status good = check_user_limits(saved); !good) return good;
-        d.user_limits = saved;
+        // Taken even when the platform is outside them: moves may bring it back in.
+        auto limits = UserLimits::from_json(saved);
+        if (!limits) return limits.error();
+        d.user_limits = limits.value();
         return ok_status();
       });
   schema
@@ -1878,18 +1931,29 @@ void HexapodDevice::declare_schema() {
   // saved in: a position saved in other frames goes to the same place of the platform.
   schema.add_command(
       {.name = "SavePosition", .in_type = "name, or {name, pose: {axis: value}} (mm, deg)", .out_type = "string",
-       .description = "store a named position: the set point, or the pose given (user frame)", .moves = true,
-       .arg = ArgType::Object, .verb = "save"},
+       .description = "store a named position: the set point, or the pose given (user frame, the axes left out "
+                      "from the set point)",
+       .moves = true, .arg = ArgType::NameAndAxisValues, .verb = "save"},
       [&d](const Json& argument) -> Result<Json> {
-        const Json name_json = argument.is_object() ? argument.value("name", Json()) : argument;
-        if (!name_json.is_string())
-          return Error{reason::kInvalidValue, "SavePosition takes a name, or {\"name\": ..., \"pose\": {axis: value}}"};
-        const std::string name = name_json.get<std::string>();
-        if (const Status good = check_position_name(name); !good) return good.error();
+        auto request = save_position_request(argument);
+        if (!request) return request.error();
+        const std::string& name = request.value().name;
+        auto not_stored = [&name](const Error& why) {
+          return Error{why.reason, "position '" + name + "' not stored: " + why.desc};
+        };
+        // What is stored is a place of the platform: it must be known, and a pose of
+        // one's own must be one a move could go to from here.
+        if (auto refusal = d.place_refusal()) return not_stored(*refusal);
         Pose platform = d.set_pose;
-        if (argument.is_object() && argument.contains("pose")) {
-          auto given = d.target_from(argument["pose"], d.set_pose, false);
-          if (!given) return given.error();
+        if (!request.value().pose.is_null()) {
+          auto given = d.target_from(request.value().pose, d.set_pose, false);
+          if (!given) return not_stored(given.error());
+          kin::PoseCheck check = kin::check_pose(d.config.geometry, d.config.workspace, given.value(), d.pivot());
+          for (auto& r : d.user_limit_reasons_from_set_point(given.value())) {
+            check.reasons.push_back(std::move(r));
+            check.reachable = false;
+          }
+          if (!check.reachable) return not_stored(d.out_of_range(check));
           platform = given.value();
         }
         if (!d.positions.contains(name) && d.positions.size() >= 256)
@@ -1953,6 +2017,7 @@ void HexapodDevice::declare_schema() {
                       "reachable step along a direction",
        .arg = ArgType::Object, .result = ResultType::Object, .verb = "reach"},
       [&d](const Json& argument) -> Result<Json> {
+        if (auto refusal = d.place_refusal()) return *refusal;
         const PoseVector from = d.axes_of(d.set_pose).vector();
         if (!d.reachable_axes(from))
           return Error{reason::kNotAllowed, "the set point itself is out of range: nothing is reachable from it"};
@@ -2026,6 +2091,7 @@ void HexapodDevice::declare_schema() {
   schema.add_command(
       {.name = "Record", .in_type = "{on: bool, clear: bool}", .out_type = "recorder",
        .description = "start (on: true) or stop (on: false) recording every estimate; clear: true empties the ring",
+       .moves = true,  // it changes what the lock holder records: operator-only, held back by the lock
        .arg = ArgType::Object, .result = ResultType::Object, .verb = "record"},
       [&d](const Json& argument) -> Result<Json> {
         if (!argument.is_object() || argument.empty())

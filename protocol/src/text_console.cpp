@@ -134,6 +134,7 @@ std::string command_usage(const dev::CommandInfo& command) {
       return usage;
     }
     case dev::ArgType::Object: return command.verb + " NAME=VALUE... | JSON";
+    case dev::ArgType::NameAndAxisValues: return command.verb + " NAME [AXIS=VALUE...] | JSON";
   }
   return command.verb;
 }
@@ -144,6 +145,25 @@ dev::Result<Json> parse_free_argument(std::string_view rest, std::string_view us
   const bool pairs = rest.front() != '{' && rest.front() != '[' && rest.front() != '"' &&
                      std::all_of(tokens.begin(), tokens.end(), [](std::string_view t) { return t.find('=') != std::string_view::npos; });
   return pairs ? parse_pairs(tokens, usage) : parse_text_value(rest);
+}
+
+// "NAME [AXIS=VALUE...]" (or "name=NAME AXIS=VALUE...") into "NAME" or {name, pose: {axis:
+// value}}; JSON passes as it is. Every word is taken: none is dropped.
+dev::Result<Json> parse_name_and_axis_values(std::string_view rest, std::string_view usage) {
+  if (rest.empty()) return bad_request(fmt::format("usage: {}", usage));
+  if (rest.front() == '{' || rest.front() == '"') return parse_text_value(rest);
+  const auto tokens = words(rest);
+  const bool named_first = tokens.front().find('=') == std::string_view::npos;
+  auto pose = parse_pairs(std::vector<std::string_view>(tokens.begin() + (named_first ? 1 : 0), tokens.end()), usage);
+  if (!pose) return pose.error();
+  Json name = named_first ? Json(std::string(tokens.front())) : Json();
+  if (!named_first) {
+    if (pose.value().contains("name")) name = pose.value()["name"];
+    pose.value().erase("name");
+  }
+  if (!name.is_string()) return bad_request(fmt::format("the name comes first; usage: {}", usage));
+  if (pose.value().empty()) return name;
+  return Json{{"name", name}, {"pose", pose.value()}};
 }
 
 // A device command's verb and what follows it, decoded by what the command takes.
@@ -175,6 +195,12 @@ Decoded parse_command_verb(Decoded decoded, const dev::CommandInfo& command, std
     case dev::ArgType::Object: {
       if (rest.empty()) return decoded;
       auto arg = parse_free_argument(rest, command_usage(command));
+      if (!arg) return fail(std::move(decoded), arg.error());
+      request.arg = std::move(arg.value());
+      return decoded;
+    }
+    case dev::ArgType::NameAndAxisValues: {
+      auto arg = parse_name_and_axis_values(rest, command_usage(command));
       if (!arg) return fail(std::move(decoded), arg.error());
       request.arg = std::move(arg.value());
       return decoded;

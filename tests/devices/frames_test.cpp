@@ -3,6 +3,7 @@
 // T_MP = T_MU * T_UO * T_PO^-1 and its legs are the inverse kinematics of T_MP.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 
 #include "device_test_support.hpp"
@@ -206,6 +207,169 @@ TEST(MoveLegs, MovesTheLegsToTheirNewDeltasAndNoOtherLeg) {
   EXPECT_NE(refused.error().desc.find("leg 4"), std::string::npos) << refused.error().desc;
   EXPECT_EQ(sim.device->state(), DevState::ON);
   EXPECT_FALSE(sim.device->command("MoveLegs", Json{1, 2, 3}).ok());
+}
+
+// --- issue 24 ---------------------------------------------------------------------
+
+Quality quality(SimDevice& sim, const std::string& attr) { return sim.device->read(attr).value().quality; }
+
+// Item 14: a write of the limits, a frame or the pivot that would leave the platform
+// outside the user limits is refused naming the axis, its value and the limit.
+TEST(UserLimits, AWriteThatLeavesThePlatformOutsideThemIsRefusedNamingTheAxis) {
+  SimDevice sim(20.0);
+  run(sim, "MoveTo", Json{{"z", -0.0018}});
+  const Status limits = write(sim, "user_limits", Json{{"z", {-0.5, -0.2}}});
+  ASSERT_FALSE(limits.ok());
+  EXPECT_EQ(limits.error().reason, reason::kOutOfRange);
+  EXPECT_NE(limits.error().desc.find("user_limits refused: the platform is outside them: z = -0.0018 mm is above the "
+                                     "user limit -0.2 mm"),
+            std::string::npos)
+      << limits.error().desc;
+  EXPECT_EQ(sim.device->read("user_limits").value().value, Json::object());
+  ASSERT_TRUE(write(sim, "user_limits", Json{{"z", {-1.0, 1.0}}, {"y", {-0.05, 0.05}}}).ok());
+  // A user frame 5 mm up reads z = -5.0018 mm.
+  const Status frame = write(sim, "user_frame", six({0, 0, 5, 0, 0, 0}));
+  ASSERT_FALSE(frame.ok());
+  EXPECT_NE(frame.error().desc.find("user_frame refused: the platform would be outside the user limits in it: "
+                                    "z = -5.0018 mm is below the user limit -1 mm"),
+            std::string::npos)
+      << frame.error().desc;
+  EXPECT_EQ(numbers(sim.device->read("user_frame").value().value), (std::array<double, 6>{}));
+  // Tilted 1 deg about x, a pivot 100 mm up reads y 1.7 mm off.
+  run(sim, "MoveTo", Json{{"phi", 1.0}});
+  auto pivot = sim.device->command("SetPivot", Json{0, 0, 100});
+  ASSERT_FALSE(pivot.ok());
+  EXPECT_EQ(pivot.error().reason, reason::kOutOfRange);
+  EXPECT_NE(pivot.error().desc.find("the pivot refused: the platform would be outside the user limits in it: y = "),
+            std::string::npos)
+      << pivot.error().desc;
+  EXPECT_EQ(sim.device->read("pivot").value().value, (Json{0.0, 0.0, 0.0}));
+  // One that keeps it inside is taken.
+  EXPECT_TRUE(sim.device->command("SetPivot", Json{0, 0, 1}).ok());
+  EXPECT_EQ(sim.device->state(), DevState::ON);
+}
+
+// Item 14: limits loaded at start-up with the platform outside them: a move that brings
+// no axis farther outside runs, Reach says how far each axis can go, readings say ALARM.
+TEST(UserLimits, APlatformOutsideThemMayComeBackAndReachSaysHowFar) {
+  const std::string file = frames_file("outside");
+  {
+    SimDevice inside(20.0, true, {0, 0, -0.3, 0, 0, 0}, file);
+    ASSERT_TRUE(write(inside, "user_limits", Json{{"z", {-0.5, -0.2}}}).ok());
+    inside.device->shutdown();
+  }
+  SimDevice sim(20.0, true, {}, file);  // at home: z = 0 is 0.2 mm above its limit
+  ASSERT_EQ(sim.device->read("user_limits").value().value, (Json{{"z", {-0.5, -0.2}}}));
+  EXPECT_EQ(quality(sim, "z"), Quality::ALARM);
+  EXPECT_EQ(quality(sim, "position"), Quality::ALARM);  // the worst of its axes'
+  EXPECT_EQ(quality(sim, "x"), Quality::VALID);
+  auto reach = sim.device->command("Reach", nullptr);
+  ASSERT_TRUE(reach.ok()) << reach.error().desc;
+  EXPECT_LT(reach.value()["x"][0].get<double>(), -1.0) << reach.value().dump();
+  EXPECT_GT(reach.value()["x"][1].get<double>(), 1.0) << reach.value().dump();
+  // z only down, as far as its lower limit: up is farther out, below -0.5 mm outside on the other side.
+  EXPECT_NEAR(reach.value()["z"][0].get<double>(), -0.5, 1e-3) << reach.value().dump();
+  EXPECT_NEAR(reach.value()["z"][1].get<double>(), 0.0, 1e-3) << reach.value().dump();
+  // Another axis moves: z stays as far outside as it was.
+  run(sim, "MoveTo", Json{{"x", 0.1}});
+  auto farther = sim.device->command("MoveTo", Json{{"z", 0.05}});
+  ASSERT_FALSE(farther.ok());
+  EXPECT_EQ(farther.error().reason, reason::kOutOfRange);
+  EXPECT_NE(farther.error().desc.find("z = 0.05 mm is above the user limit -0.2 mm"), std::string::npos)
+      << farther.error().desc;
+  EXPECT_NE(farther.error().desc.find("may only come closer"), std::string::npos) << farther.error().desc;
+  EXPECT_FALSE(sim.device->command("CheckMove", Json{{"z", 0.05}}).value()["reachable"].get<bool>());
+  EXPECT_NE(sim.device->command("MoveTo", Json{{"z", -0.6}}).error().desc.find("outside them on the other side"),
+            std::string::npos);
+  run(sim, "MoveTo", Json{{"z", -0.1}});  // closer
+  EXPECT_FALSE(sim.device->command("MoveTo", Json{{"z", -0.05}}).ok());
+  // Inside, its readings are VALID, and it may not leave again.
+  run(sim, "MoveTo", Json{{"z", -0.3}});
+  EXPECT_EQ(quality(sim, "z"), Quality::VALID);
+  EXPECT_EQ(quality(sim, "position"), Quality::VALID);
+  EXPECT_FALSE(sim.device->command("MoveTo", Json{{"z", -0.1}}).ok());
+}
+
+// Item 15: SavePosition stores what was given, checked as a move's target, or nothing.
+TEST(Positions, SaveStoresWhatWasGivenOrRefusesNamingWhy) {
+  SimDevice sim(20.0);
+  ASSERT_TRUE(write(sim, "user_limits", Json{{"z", {-1.0, 1.0}}}).ok());
+  const std::vector<std::pair<Json, std::string>> refused = {
+      {Json{{"name", "q"}, {"pos", {{"z", 5}}}}, "'pos' is not a SavePosition field (name, pose)"},
+      {Json{{"name", "b"}, {"z", 0.5}}, "'z' is not a SavePosition field (name, pose)"},
+      {Json{{"pose", {{"z", 0.5}}}}, "SavePosition takes a name"},
+      {Json{{"name", "p"}, {"pose", {{"z", 500}}}}, "position 'p' not stored: z = 500 mm"},
+      {Json{{"name", "p"}, {"pose", {{"z", 2}}}}, "z = 2 mm is above the user limit 1 mm"},
+      {Json{{"name", "p"}, {"pose", {{"w", 2}}}}, "'w' is not an axis"},
+      {Json{{"name", "p"}, {"pose", 3}}, "pose is {axis: value} or 6 numbers"},
+  };
+  for (const auto& [argument, words] : refused) {
+    auto r = sim.device->command("SavePosition", argument);
+    ASSERT_FALSE(r.ok()) << argument.dump();
+    EXPECT_NE(r.error().desc.find(words), std::string::npos) << argument.dump() << ": " << r.error().desc;
+  }
+  EXPECT_EQ(sim.device->read("positions").value().value, Json::object());
+  ASSERT_TRUE(sim.device->command("SavePosition", Json{{"name", "b"}, {"pose", {{"x", -0.5}, {"z", 0.5}}}}).ok());
+  const Json b = sim.device->read("positions").value().value["b"]["pose"];
+  EXPECT_EQ(b[0].get<double>(), -0.5);
+  EXPECT_EQ(b[2].get<double>(), 0.5);
+}
+
+// Items 15 and 16: without a known place (not homed) nothing is stored and Reach
+// answers nothing, refused as a move is.
+TEST(Positions, NotHomedNothingIsStoredAndReachIsRefused) {
+  SimDevice sim(20.0, /*start_homed=*/false);
+  ASSERT_EQ(sim.device->state(), DevState::STANDBY);
+  auto save = sim.device->command("SavePosition", Json("a"));
+  ASSERT_FALSE(save.ok());
+  EXPECT_EQ(save.error().reason, reason::kNotHomed);
+  EXPECT_NE(save.error().desc.find("position 'a' not stored: the platform is not homed"), std::string::npos)
+      << save.error().desc;
+  auto reach = sim.device->command("Reach", nullptr);
+  ASSERT_FALSE(reach.ok());
+  EXPECT_EQ(reach.error().reason, reason::kNotHomed) << reach.error().desc;
+  EXPECT_EQ(reach.error().reason, sim.device->command("MoveTo", Json{{"z", 0.1}}).error().reason);
+  EXPECT_FALSE(sim.device->command("Reach", Json{{"direction", {0, 0, 1, 0, 0, 0}}}).ok());
+  EXPECT_EQ(sim.device->read("positions").value().value, Json::object());
+}
+
+// Item 17: in shifted and rotated frames a move's reply, the status and the resolution
+// warning speak of the axes the user moved, in the user frame; machine values are asked for.
+TEST(Frames, RepliesStatusAndWarningsSpeakInTheUserFrame) {
+  SimDevice sim(20.0);
+  ASSERT_TRUE(write(sim, "user_frame", six(kUser)).ok());
+  ASSERT_TRUE(write(sim, "object_frame", six(kObject)).ok());
+  std::array<double, 6> asked = numbers(sim.device->read("position").value().w_value);
+  asked[4] = 0.0;
+  auto r = sim.device->command("MoveTo", Json{{"phi", 0.0}});
+  ASSERT_TRUE(r.ok()) << r.error().desc;
+  const std::string message = r.value()["message"].get<std::string>();
+  std::array<double, 6> said{};
+  ASSERT_EQ(std::sscanf(message.c_str(), "moving to (%lf, %lf, %lf mm, %lf, %lf, %lf deg)", &said[0], &said[1],
+                        &said[2], &said[3], &said[4], &said[5]),
+            6)
+      << message;
+  const std::array<double, 6> target = numbers(r.value()["target"]);
+  for (int a = 0; a < 6; ++a) {
+    EXPECT_NEAR(said[a], asked[a], a < 3 ? 1e-4 : 1e-6) << kin::kAxisNames[a] << ": " << message;
+    EXPECT_NEAR(target[a], asked[a], a < 3 ? 1e-6 : 1e-6) << kin::kAxisNames[a];
+  }
+  const std::string status = sim.device->status();
+  if (sim.device->state() == DevState::MOVING) {
+    EXPECT_EQ(status, message);
+  }
+  EXPECT_EQ(sim.wait_idle(), DevState::ON);
+  const std::array<double, 6> machine = numbers(sim.device->read("machine_position").value().value);
+  const std::array<double, 6> machine_target = numbers(r.value()["machine_target"]);
+  for (int a = 0; a < 6; ++a) EXPECT_NEAR(machine[a], machine_target[a], a < 3 ? 2e-3 : 2e-4) << kin::kAxisNames[a];
+  // A change of phi below its resolution (0.5 urad) names phi, and no axis it did not move.
+  const double below = kin::rad_to_deg(0.15e-6);
+  auto small = sim.device->command("MoveRelative", Json{{"phi", below}});
+  ASSERT_TRUE(small.ok()) << small.error().desc;
+  EXPECT_EQ(small.value().value("warning", ""), "the change is below the axis resolution: phi 0.15 urad (resolution "
+                                                "0.5 urad)")
+      << small.value().dump();
+  EXPECT_EQ(sim.wait_idle(), DevState::ON);
 }
 
 }  // namespace

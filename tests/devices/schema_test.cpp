@@ -110,8 +110,9 @@ TEST(Schema, StopsAndMovesAreDeclaredForTheAccessRules) {
   SimDevice sim(20.0);
   for (const auto& info : sim.device->command_infos()) {
     const bool stops = info.name == "Stop" || info.name == "Abort";
-    const bool moves = info.name == "MoveTo" || info.name == "Home" || info.name == "Init";
-    const bool looks = info.name == "CheckMove" || info.name == "State";
+    // Record changes what the lock holder records (issue 24 item 18): held back by the lock.
+    const bool moves = info.name == "MoveTo" || info.name == "Home" || info.name == "Init" || info.name == "Record";
+    const bool looks = info.name == "CheckMove" || info.name == "State" || info.name == "RecordedData";
     EXPECT_TRUE(!stops || info.stops) << info.name;
     EXPECT_TRUE(!moves || info.moves) << info.name;
     EXPECT_TRUE(!looks || !info.moves) << info.name;

@@ -71,3 +71,12 @@ if(TARGET hexapodd AND TARGET hexapod-token)
     LABELS integration)
   add_dependencies(service_tests hexapodd hexapod-token)
 endif()
+
+# Issue 24 items 15, 17, 18: the console's save, replies in the user frame, the recorder and the lock.
+if(TARGET hexapodd)
+  hexapod_add_test(frames_positions_lock_tests
+    SOURCES frames_positions_lock_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(frames_positions_lock_tests hexapodd)
+endif()

@@ -32,6 +32,7 @@ const std::vector<dev::CommandInfo>& commands() {
       {.name = "Off", .description = "off", .verb = "off"},
       {.name = "SetPivot", .description = "pivot", .arg = ArgType::Doubles, .arg_count = 3, .verb = "pivot"},
       {.name = "InjectFault", .description = "fault", .arg = ArgType::Object, .verb = "inject"},
+      {.name = "SavePosition", .description = "store", .arg = ArgType::NameAndAxisValues, .verb = "save"},
       {.name = "AdoptPosition", .description = "no verb"},
   };
   return all;
@@ -400,6 +401,23 @@ TEST(TextParse, EachKindOfCommandArgument) {
   EXPECT_EQ(inject.arg, (Json{{"leg", 2}, {"fault", "stall"}}));
   EXPECT_EQ(parse_ok(R"(inject {"fault":"clear"})").arg, (Json{{"fault", "clear"}}));
   EXPECT_TRUE(parse_ok("inject").arg.is_null());
+}
+
+// Issue 24 item 15: what help shows is what is parsed, and every word typed is taken.
+TEST(TextParse, ANameAndAxisValuesTakeEveryWordTyped) {
+  EXPECT_THAT(text_help(commands()), HasSubstr("save NAME [AXIS=VALUE...] | JSON"));
+  const Request named = parse_ok("save in-beam");
+  EXPECT_EQ(named.name, "SavePosition");
+  EXPECT_EQ(named.arg, Json("in-beam"));
+  const Json with_pose = {{"name", "b"}, {"pose", {{"x", -0.5}, {"z", 2}}}};
+  EXPECT_EQ(parse_ok("save b x=-0.5 z=2").arg, with_pose);
+  EXPECT_EQ(parse_ok("save name=b x=-0.5 z=2").arg, with_pose);
+  EXPECT_EQ(parse_ok("save z=2 name=b").arg, (Json{{"name", "b"}, {"pose", {{"z", 2}}}}));
+  EXPECT_EQ(parse_ok(R"(save {"name":"q","pose":{"z":5}})").arg, (Json{{"name", "q"}, {"pose", {{"z", 5}}}}));
+  EXPECT_THAT(parse_error("save").desc, StartsWith("usage: save NAME [AXIS=VALUE...]"));
+  EXPECT_THAT(parse_error("save z=2").desc, StartsWith("the name comes first"));
+  EXPECT_THAT(parse_error("save b z=2 x").desc, HasSubstr("'x' is not NAME=VALUE"));
+  EXPECT_EQ(parse_error("save b z=nan").reason, dev::reason::kInvalidValue);
 }
 
 }  // namespace

@@ -535,7 +535,8 @@ class SchemaCommand : public Tango::Command {
         for (CORBA::ULong i = 0; i < values->length(); ++i) argument.push_back((*values)[i]);
         break;
       }
-      case dev::ArgType::Object: {
+      case dev::ArgType::Object:
+      case dev::ArgType::NameAndAxisValues: {
         // JSON text; empty is no argument, and text that is not JSON is a string ("p1" or p1).
         const char* text = nullptr;
         extract(in, text);
@@ -579,7 +580,8 @@ class SchemaCommand : public Tango::Command {
       case dev::ArgType::Void: return Tango::DEV_VOID;
       case dev::ArgType::AxisValues:
       case dev::ArgType::Doubles: return Tango::DEVVAR_DOUBLEARRAY;
-      case dev::ArgType::Object: return Tango::DEV_STRING;
+      case dev::ArgType::Object:
+      case dev::ArgType::NameAndAxisValues: return Tango::DEV_STRING;
     }
     return Tango::DEV_VOID;
   }
@@ -596,7 +598,7 @@ class SchemaCommand : public Tango::Command {
   }
   static std::string in_desc(const dev::CommandInfo& info) {
     if (info.arg == dev::ArgType::AxisValues) return "x, y, z (mm), theta, phi, psi (deg)";
-    if (info.arg == dev::ArgType::Object) return "JSON " + info.in_type + " (text that is not JSON: a string)";
+    if (info.arg == dev::ArgType::Object || info.arg == dev::ArgType::NameAndAxisValues) return "JSON " + info.in_type + " (text that is not JSON: a string)";
     return info.in_type;
   }
 

@@ -43,6 +43,9 @@ enum class ArgType {
   AxisValues,  // {axis: value} or double[6] (mm, deg)
   Doubles,     // double[arg_count]
   Object,      // a JSON object, described by in_type
+  // A name, and optionally axis values: "name" or {name, pose: {axis: value}} (mm, deg);
+  // the text console's `verb NAME [AXIS=VALUE...]`.
+  NameAndAxisValues,
 };
 const char* to_string(ArgType type);
 
