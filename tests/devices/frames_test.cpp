@@ -333,9 +333,9 @@ TEST(Positions, NotHomedNothingIsStoredAndReachIsRefused) {
   EXPECT_EQ(sim.device->read("positions").value().value, Json::object());
 }
 
-// Item 17: in shifted and rotated frames a move's reply, the status and the resolution
-// warning speak of the axes the user moved, in the user frame; machine values are asked for.
-TEST(Frames, RepliesStatusAndWarningsSpeakInTheUserFrame) {
+// Item 17: in shifted and rotated frames a move's reply and the status name the target
+// in the user frame; its machine values are there as machine_target.
+TEST(Frames, RepliesAndStatusSpeakInTheUserFrame) {
   SimDevice sim(20.0);
   ASSERT_TRUE(write(sim, "user_frame", six(kUser)).ok());
   ASSERT_TRUE(write(sim, "object_frame", six(kObject)).ok());
@@ -362,7 +362,14 @@ TEST(Frames, RepliesStatusAndWarningsSpeakInTheUserFrame) {
   const std::array<double, 6> machine = numbers(sim.device->read("machine_position").value().value);
   const std::array<double, 6> machine_target = numbers(r.value()["machine_target"]);
   for (int a = 0; a < 6; ++a) EXPECT_NEAR(machine[a], machine_target[a], a < 3 ? 2e-3 : 2e-4) << kin::kAxisNames[a];
-  // A change of phi below its resolution (0.5 urad) names phi, and no axis it did not move.
+}
+
+// Item 17: a change of phi below its resolution (0.5 urad) names phi, and no axis the
+// user did not move, in shifted and rotated frames.
+TEST(Frames, AResolutionWarningNamesOnlyTheAxesTheUserMoved) {
+  SimDevice sim(20.0);
+  ASSERT_TRUE(write(sim, "user_frame", six(kUser)).ok());
+  ASSERT_TRUE(write(sim, "object_frame", six(kObject)).ok());
   const double below = kin::rad_to_deg(0.15e-6);
   auto small = sim.device->command("MoveRelative", Json{{"phi", below}});
   ASSERT_TRUE(small.ok()) << small.error().desc;
