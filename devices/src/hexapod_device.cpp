@@ -437,9 +437,9 @@ struct HexapodDevice::Impl {
   // limit (limits loaded at start-up, a platform homed there) may come closer, not go
   // farther, so that the platform can always be brought back inside.
   std::vector<kin::Reason> user_limit_reasons_from_set_point(const Pose& target) const {
-    return user_limits.reasons(user_axes(target, frames), user_limits.excess(user_axes(set_pose, frames)),
-                               config.workspace);
+    return user_limits.reasons(user_axes(target, frames), set_point_excess(), config.workspace);
   }
+  AxisValues set_point_excess() const { return user_limits.excess(user_axes(set_pose, frames)); }
   // A platform pose (about `in`'s pivot) as the axes in the frames `in` (mm, deg).
   AxisValues user_axes(const Pose& about_pivot, const kin::Frames& in) const {
     const PoseVector v = kin::axes_from_platform(in, about_pivot).vector();
@@ -452,28 +452,32 @@ struct HexapodDevice::Impl {
   bool place_known() const { return set_pose_known && homed() && !readings_stale; }
 
   // Whether the axes `axes` (user frame, internal units) can be reached from the set
-  // point: the user's limits (as a move from it judges them) and every machine check.
-  bool reachable_axes(const PoseVector& axes) const {
+  // point: the user's limits as a move from it judges them (`allowed`: its
+  // set_point_excess(), once for the many calls of a Reach) and every machine check.
+  bool reachable_axes(const PoseVector& axes, const AxisValues& allowed) const {
+    AxisValues asked{};
+    for (int a = 0; a < 6; ++a) asked[a] = to_protocol(a, axes[a]);
+    if (!user_limits.reasons(asked, allowed, config.workspace).empty()) return false;
     const Pose platform = platform_of(Pose::from_vector(axes));
-    if (!user_limit_reasons_from_set_point(platform).empty()) return false;
     return kin::check_pose(config.geometry, config.workspace, platform, pivot()).reachable;
   }
 
   // The farthest t in [0, t_max] with `from + t * direction` reachable, from a
   // reachable `from`: doubling out, then halving the bracket to `resolution` of t.
-  double reach_along(const PoseVector& from, const PoseVector& direction, double t_max, double resolution) const {
+  double reach_along(const PoseVector& from, const PoseVector& direction, double t_max, double resolution,
+                     const AxisValues& allowed) const {
     double lo = 0, hi = t_max / 256;
-    while (hi < t_max && reachable_axes(from + hi * direction)) {
+    while (hi < t_max && reachable_axes(from + hi * direction, allowed)) {
       lo = hi;
       hi *= 2;
     }
     if (hi >= t_max) {
       hi = t_max;
-      if (reachable_axes(from + hi * direction)) return hi;
+      if (reachable_axes(from + hi * direction, allowed)) return hi;
     }
     while (hi - lo > resolution) {
       const double mid = 0.5 * (lo + hi);
-      (reachable_axes(from + mid * direction) ? lo : hi) = mid;
+      (reachable_axes(from + mid * direction, allowed) ? lo : hi) = mid;
     }
     return lo;
   }
@@ -483,15 +487,16 @@ struct HexapodDevice::Impl {
   Json reach_json() const {
     const PoseVector from = axes_of(set_pose).vector();
     Json out = Json::object();
-    if (!reachable_axes(from)) return out;
+    const AxisValues allowed = set_point_excess();
+    if (!reachable_axes(from, allowed)) return out;
     for (int a = 0; a < 6; ++a) {
       const auto& range = config.workspace.axes[a];
       const double span = 2 * (range.max - range.min) + 1e-3;
       PoseVector unit = PoseVector::Zero();
       unit[a] = 1;
       const double resolution = config.axes[a].resolution / 1e5;
-      const double up = reach_along(from, unit, span, resolution);
-      const double down = reach_along(from, -unit, span, resolution);
+      const double up = reach_along(from, unit, span, resolution, allowed);
+      const double down = reach_along(from, -unit, span, resolution, allowed);
       // On the readings' grid, each bound itself reachable: a bound that the halving left
       // a hair inside a grid point (a limit typed as a round number) is that point.
       const double per_unit = decimal_grid(to_protocol(a, config.axes[a].resolution / 10));
@@ -500,7 +505,7 @@ struct HexapodDevice::Impl {
         const double snapped = (upper ? std::floor(v + 1e-3) : std::ceil(v - 1e-3)) / per_unit + 0.0;
         PoseVector at = from;
         at[a] = from_protocol(a, snapped);
-        if (reachable_axes(at)) return snapped;
+        if (reachable_axes(at, allowed)) return snapped;
         return (upper ? std::floor(v) : std::ceil(v)) / per_unit + 0.0;
       };
       out[std::string(kin::kAxisNames[a])] = {on_grid_inside(from[a] - down, false), on_grid_inside(from[a] + up, true)};
@@ -644,7 +649,7 @@ struct HexapodDevice::Impl {
   // go from the set point (the other axes where they are).
   Error with_reach(Error refusal, const Pose& target) const {
     const PoseVector from = axes_of(set_pose).vector(), to = axes_of(target).vector();
-    if (!reachable_axes(from)) return refusal;
+    if (!reachable_axes(from, set_point_excess())) return refusal;
     const Json reach = reach_json();
     std::string hints;
     for (int a = 0; a < 6; ++a) {
@@ -2019,7 +2024,8 @@ void HexapodDevice::declare_schema() {
       [&d](const Json& argument) -> Result<Json> {
         if (auto refusal = d.place_refusal()) return *refusal;
         const PoseVector from = d.axes_of(d.set_pose).vector();
-        if (!d.reachable_axes(from))
+        const AxisValues allowed = d.set_point_excess();
+        if (!d.reachable_axes(from, allowed))
           return Error{reason::kNotAllowed, "the set point itself is out of range: nothing is reachable from it"};
         if (argument.is_null()) return d.reach_json();
         if (!argument.is_object() || !argument.contains("direction") || !argument["direction"].is_array() ||
@@ -2036,7 +2042,7 @@ void HexapodDevice::declare_schema() {
         double span = 0;
         for (int a = 0; a < 6; ++a) span += d.config.workspace.axes[a].max - d.config.workspace.axes[a].min;
         // t scales the direction as given; the resolution is a thousandth of the finest axis step.
-        const double step = d.reach_along(from, direction, 2 * span / norm + 1e-3, 1e-9 / norm);
+        const double step = d.reach_along(from, direction, 2 * span / norm + 1e-3, 1e-9 / norm, allowed);
         Json end = Json::object();
         const PoseVector to = from + step * direction;
         for (int a = 0; a < 6; ++a) end[std::string(kin::kAxisNames[a])] = to_protocol(a, to[a]);
