@@ -674,6 +674,15 @@ struct HexapodDevice::Impl {
                        clean(v[1], 4), clean(v[2], 4), clean(kin::rad_to_deg(v[3]), 6),
                        clean(kin::rad_to_deg(v[4]), 6), clean(kin::rad_to_deg(v[5]), 6), description.substr(end + 1));
   }
+  // The machine's axis ranges are on the platform's coordinates about the pivot: in
+  // frames other than a pivot's those are not the axes the user reads, so a refusal
+  // says whose values it names.
+  void say_whose_ranges(kin::PoseCheck& check) const {
+    if (frames == pivot_frames(pivot())) return;
+    for (auto& r : check.reasons)
+      if (r.violation == kin::Violation::axis_range)
+        r.text = "the platform in the machine frame (about the object frame's origin): " + r.text;
+  }
   // A platform pose (about the pivot) as T_MP, as machine_position reads it.
   Json machine_pose_json(const Pose& about_pivot) const {
     const PoseVector mp = kin::platform_in_machine(about_pivot, pivot()).to_pose().vector();
@@ -685,6 +694,7 @@ struct HexapodDevice::Impl {
   Result<Json> move_to(const Pose& target) {
     if (auto refusal = motion_refusal()) return *refusal;
     kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target, pivot());
+    say_whose_ranges(check);
     for (auto& r : user_limit_reasons_from_set_point(target)) {
       check.reasons.push_back(std::move(r));
       check.reachable = false;
@@ -732,6 +742,7 @@ struct HexapodDevice::Impl {
     auto target = target_from(arg, set_pose, false);
     if (!target) return target.error();
     kin::PoseCheck check = kin::check_pose(config.geometry, config.workspace, target.value(), pivot());
+    say_whose_ranges(check);
     for (auto& r : user_limit_reasons_from_set_point(target.value())) {
       check.reasons.push_back(std::move(r));
       check.reachable = false;
@@ -1954,6 +1965,7 @@ void HexapodDevice::declare_schema() {
           auto given = d.target_from(request.value().pose, d.set_pose, false);
           if (!given) return not_stored(given.error());
           kin::PoseCheck check = kin::check_pose(d.config.geometry, d.config.workspace, given.value(), d.pivot());
+          d.say_whose_ranges(check);
           for (auto& r : d.user_limit_reasons_from_set_point(given.value())) {
             check.reasons.push_back(std::move(r));
             check.reachable = false;

@@ -364,6 +364,25 @@ TEST(Frames, RepliesAndStatusSpeakInTheUserFrame) {
   for (int a = 0; a < 6; ++a) EXPECT_NEAR(machine[a], machine_target[a], a < 3 ? 2e-3 : 2e-4) << kin::kAxisNames[a];
 }
 
+// Item 17: in a rotated user frame a refusal by the machine's range says whose values it
+// names (the platform's in the machine frame), not as if they were the axes asked.
+TEST(Frames, ARefusalByTheMachinesRangeSaysItNamesThePlatformInTheMachineFrame) {
+  SimDevice sim(20.0);
+  ASSERT_TRUE(write(sim, "user_frame", six({0, 0, 0, 0, 0, 30})).ok());
+  auto refused = sim.device->command("MoveTo", Json{{"x", 9.0}});  // the platform's y = 4.5 mm, x = 7.8 mm: fine
+  ASSERT_TRUE(refused.ok()) << refused.error().desc;
+  ASSERT_EQ(sim.wait_idle(), DevState::ON);
+  refused = sim.device->command("MoveTo", Json{{"x", 12.0}});  // y = 6 mm, beyond the machine's 5 mm
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().desc.find("the platform in the machine frame (about the object frame's origin): y = 6"),
+            std::string::npos)
+      << refused.error().desc;
+  const Json check = sim.device->command("CheckMove", Json{{"x", 12.0}}).value();
+  EXPECT_NE(check["reasons"][0].get<std::string>().find("the platform in the machine frame"), std::string::npos)
+      << check.dump();
+  EXPECT_EQ(check["details"][0]["limit_kind"], "machine");
+}
+
 // Item 17: a change of phi below its resolution (0.5 urad) names phi, and no axis the
 // user did not move, in shifted and rotated frames.
 TEST(Frames, AResolutionWarningNamesOnlyTheAxesTheUserMoved) {
