@@ -6,6 +6,7 @@
 
 #include "hexapod/devices/plan_sequencer.hpp"
 #include "hexapod/protocol/galil_record.hpp"
+#include "hexapod/protocol/galil_reply.hpp"
 
 namespace hexapod::dev {
 
