@@ -178,8 +178,10 @@ DriveResult GalilDrive::ensure_connected() {
 }
 
 DriveResult GalilDrive::stop_leftover_motion() {
-  // A trigger program left running (its pulses belong to a plan no longer ours).
-  triggers_.reset();
+  // A trigger program left running (its pulses belong to a plan no longer ours): halted,
+  // its output low, the edges it fired kept for fired_triggers() (a fly scan whose link
+  // dropped reports them), then forgotten.
+  disarm_triggers(true);
   port_.set_pvt_start_commands("");
   if (auto s = send(fmt::format("HX{}", galil_trigger::kThread)); !s.ok()) return s;
   if (auto s = send("ST ABCDEFM"); !s.ok()) return s;
