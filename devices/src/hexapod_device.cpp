@@ -237,6 +237,9 @@ struct HexapodDevice::Impl {
   std::atomic<bool> running{false};
   std::mutex wake_mutex;
   std::condition_variable wake;
+  // Something moves: the worker reads at the supervision rate (watch_motion).
+  std::atomic<bool> supervising{false};
+  std::atomic<double> supervision_rate_hz{1000};  // Hz, the supervisor's, as of the last cycle
 
   std::mutex listener_mutex;
   std::function<void()> listener;
@@ -261,6 +264,7 @@ struct HexapodDevice::Impl {
   };
   std::optional<FlyRun> fly;
   Json fly_result = Json::object();  // the running or last scan: state, triggers, run-up
+  std::optional<FlyRun> lost_fly;    // failed on a lost link: its edges are read once the drive answers
 
   // --- helpers, called with `mutex` held -------------------------------------
 
@@ -268,6 +272,7 @@ struct HexapodDevice::Impl {
     if (s != state || text != status_text) spdlog::info("{}: {} - {}", options.name, to_string(s), text);
     state = s;
     status_text = std::move(text);
+    if (s == DevState::MOVING) watch_motion();  // supervised from the next supervision period on
   }
 
   bool homed() const { return drive->positions_known(); }
@@ -759,23 +764,58 @@ struct HexapodDevice::Impl {
 
   // --- the worker --------------------------------------------------------------
 
+  // Reads and supervises at the supervision rate while anything moves, whatever the
+  // estimate rate (a leg that stops following its motor is caught within a fraction of
+  // the dynamic threshold, not after a second of travel at 1 Hz), and at the estimate
+  // rate at rest; the recorder's rows and the update events follow the estimate rate.
   void run_worker() {
-    const auto period = std::chrono::duration_cast<Clock::duration>(
-        std::chrono::duration<double>(1.0 / std::max(1.0, options.estimate_rate_hz)));
-    auto next = Clock::now();
+    const auto period_of = [](double hz) {
+      return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / std::max(1.0, hz)));
+    };
+    const auto estimate_period = period_of(options.estimate_rate_hz);
+    auto next_estimate = Clock::now() + estimate_period;
+    auto last_cycle = Clock::now();
     while (running.load()) {
-      next += period;
       {
         std::unique_lock lock(wake_mutex);
-        wake.wait_until(lock, next, [&] { return !running.load(); });
+        for (;;) {
+          // A move begun meanwhile (set_state MOVING) wakes the worker: its next cycle is
+          // then one supervision period after the last.
+          const auto due = supervising.load() ? std::min(next_estimate, last_cycle + period_of(supervision_rate_hz))
+                                              : next_estimate;
+          if (!running.load() || Clock::now() >= due) break;
+          wake.wait_until(lock, due);
+        }
       }
       if (!running.load()) break;
-      if (Clock::now() > next + 10 * period) next = Clock::now();  // do not burst after a stall
-      cycle();
+      last_cycle = Clock::now();
+      const bool publish = last_cycle >= next_estimate;
+      if (publish) {
+        next_estimate += estimate_period;
+        if (last_cycle > next_estimate + 10 * estimate_period) next_estimate = last_cycle + estimate_period;  // do not burst after a stall
+      }
+      cycle(publish);
     }
   }
 
-  void cycle() {
+  // With `mutex` held: whether the worker must read at the supervision rate (a move, a
+  // Stop braking, a fly scan, a leg the drive reports moving); wakes it when it must.
+  void watch_motion() {
+    const bool moving = state == DevState::MOVING || supervisor.phase() != Phase::idle || fly.has_value() ||
+                        (have_estimate && estimate.legs.any_moving());
+    if (!moving) {
+      supervising.store(false);
+      return;
+    }
+    if (supervising.exchange(true)) return;
+    std::lock_guard lock(wake_mutex);
+    wake.notify_all();
+  }
+
+  // `publish`: an estimate period is due: the recorder's row and the update events (a
+  // cycle in between, at the supervision rate, supervises and records only a plan's end
+  // or a change of state).
+  void cycle(bool publish = true) {
     LegReadings readings;
     std::uint64_t epoch_at_read = 0;
     std::uint64_t recoveries_at_read = 0;
@@ -787,8 +827,13 @@ struct HexapodDevice::Impl {
     const DriveResult r = drive->read(readings);
     const double now = wall_now();
     std::uint64_t frames_at_solve = 0;
+    DevState state_before = DevState::UNKNOWN;
+    std::string status_before;
+    bool changed = false;
     {
       std::lock_guard lock(mutex);
+      state_before = state;
+      status_before = status_text;
       if (pending_pivot) {
         estimator.set_pivot(*pending_pivot);
         pending_pivot.reset();
@@ -803,6 +848,7 @@ struct HexapodDevice::Impl {
       readings_stale = !r.ok();
       if (!r.ok()) {
         if (state != DevState::FAULT && recoveries_at_read == recoveries) {
+          if (fly) fail_fly_on_lost_link(std::string(to_string(r.status)) + ": " + r.message);
           supervisor.abandon();
           raise_fault(std::string("drive: ") + to_string(r.status) + ": " + r.message +
                           ". The device recovers by itself once the controller answers again (or send Init)",
@@ -817,29 +863,38 @@ struct HexapodDevice::Impl {
         if (state == DevState::FAULT && !fault_needs_init && !first_fault.empty() && recoveries_at_read == recoveries)
           link_back();
         if (reconcile_pending) reconcile_set_point(*reconcile_pending);  // or again at the next one
+        if (lost_fly) amend_lost_fly();
         // The row first, with the plan the reading was taken under: the reading that shows
         // a plan's end (the step below ends its phase) is the last row of that plan, and a
         // fly scan's last trigger is interpolated between it and the one before.
-        record();
+        const std::optional<RecorderRow> row = row_now();
+        const Phase phase_before = supervisor.phase();
         if (epoch_at_read == command_epoch) apply(supervisor.step(estimate, state));
+        if (row && (publish || supervisor.phase() != phase_before)) recorder.add(*row);
         step_fly();
       }
+      changed = state != state_before || status_text != status_before;
+      supervision_rate_hz = supervisor.supervision_rate_hz();
+      watch_motion();
     }
     estimate_after_recovery.notify_all();
-    notify();
+    if (publish || changed) notify();
   }
 
   // --- the data recorder and fly scans (with `mutex` held) ----------------------
 
-  void record() {
-    if (!recording && !fly) return;
+  // The estimate's row for the recorder, when it records.
+  std::optional<RecorderRow> row_now() const {
+    if (!recording && !fly) return std::nullopt;
     const std::optional<double> t = supervisor.running_plan_time(estimate);
-    record_row(t ? *t : -1, supervisor.reference_pose(estimate));
+    return make_row(t ? *t : -1, supervisor.reference_pose(estimate));
   }
+
+  void record_row(double plan_time, const std::optional<Pose>& reference) { recorder.add(make_row(plan_time, reference)); }
 
   // The estimate as a row at `plan_time` (-1: no plan runs) of the running plan, whose
   // reference pose then is `reference` (none: the set pose).
-  void record_row(double plan_time, const std::optional<Pose>& reference) {
+  RecorderRow make_row(double plan_time, const std::optional<Pose>& reference) const {
     RecorderRow row;
     row.time = estimate.legs.time;
     row.plan_time = plan_time;
@@ -848,7 +903,7 @@ struct HexapodDevice::Impl {
     row.set_axes = axes_of(reference ? *reference : set_pose).vector();
     row.encoder = estimate.legs.encoder;
     row.leg_error = supervisor.leg_errors(estimate, set_pose, pivot());
-    recorder.add(row);
+    return row;
   }
 
   Json recorder_json() const {
@@ -970,16 +1025,99 @@ struct HexapodDevice::Impl {
   // interpolated from the recorder. The deviation is small and smooth where the pose is
   // not (the run-up and run-down accelerate): rows far apart on a loaded host still
   // place a trigger in them on the measured path.
-  void end_fly(const std::string& outcome, const std::string& why) {
+  // `known`: the edges known to have fired when the drive cannot be asked (a lost link).
+  void end_fly(const std::string& outcome, const std::string& why,
+               const std::optional<std::vector<double>>& known = std::nullopt) {
     FlyRun f = std::move(*fly);
     fly.reset();
     std::vector<double> edges;
-    const DriveResult got = f.stage == FlyRun::Stage::line ? drive->fired_triggers(edges) : drive_ok();
+    DriveResult got = drive_ok();
+    if (known) edges = *known;
+    else if (f.stage == FlyRun::Stage::line) got = drive->fired_triggers(edges);
+    std::size_t missing = 0;
+    Json rows = fly_rows(f, edges, missing);
+    const std::size_t planned = std::size_t(f.request.intervals) + 1;
+    std::string message =
+        outcome == "done"
+            ? fmt::format("fly scan done: {} of {} triggers, {}", edges.size(), planned, fly_axes_text(f.axes))
+            : fmt::format("fly scan {}: {} of {} triggers fired; {}", outcome, edges.size(), planned, why);
+    if (!got.ok()) message += "; the fired triggers could not be read: " + got.message;
+    if (missing > 0) message += fmt::format("; {} trigger poses are not in the recorder", missing);
     Json columns = Json::array({"time"});
     for (std::string_view a : kin::kAxisNames) columns.push_back(std::string(a));
+    fly_result["state"] = outcome;
+    fly_result["message"] = message;
+    fly_result["triggers_fired"] = edges.size();
+    fly_result["columns"] = columns;
+    fly_result["rows"] = rows;
+    fly_result["recorded"] = {{"from", std::isnan(f.line_started) ? Json(nullptr) : Json(f.line_started)},
+                              {"to", estimate.legs.time}};
+    spdlog::info("{}: {}", options.name, message);
+    if (outcome == "done") status_text = message;
+  }
+
+  // The link to the controller was lost while a fly scan ran (with `cause`): the scan
+  // fails now, so that no client waits for a link that may not come back, with the
+  // triggers the last reading shows fired (the drive fires them on its own clock at
+  // their plan times, and that reading's plan time had passed them). The controller
+  // may fire more until the link is back and the drive stops it: the edges it kept
+  // replace the known ones then (amend_lost_fly). Called before the supervisor forgets
+  // the line.
+  void fail_fly_on_lost_link(const std::string& cause) {
+    FlyRun& f = *fly;
+    if (f.stage != FlyRun::Stage::line) {
+      end_fly("failed", "the link to the controller was lost before the line began (" + cause + ")");
+      return;
+    }
+    const double reached = supervisor.running_plan_time(estimate).value_or(-1);
+    const std::vector<double> known(f.trigger_times.begin(),
+                                    std::upper_bound(f.trigger_times.begin(), f.trigger_times.end(), reached));
+    lost_fly = f;
+    end_fly("failed",
+            fmt::format("the link to the controller was lost during the line ({}). These {} are known to have fired: "
+                        "the last reading was at plan time {:.4f} s, past them (their times as planned); the "
+                        "controller may have fired more before the link came back and its motion was stopped, read "
+                        "from it then",
+                        cause, known.size(), reached),
+            known);
+  }
+
+  // The first reading after a fly scan's link was lost: the edges the controller fired
+  // (up to the stop that ended its motion) replace the ones known at the loss; a pose
+  // after the last reading before the loss is not known (null), the platform was not
+  // supervised then.
+  void amend_lost_fly() {
+    FlyRun f = std::move(*lost_fly);
+    lost_fly.reset();
+    std::vector<double> edges;
+    const DriveResult got = drive->fired_triggers(edges);
+    const std::size_t known = fly_result.value("triggers_fired", std::size_t(0));
+    std::string message = fly_result.value("message", std::string());
+    if (!got.ok()) {
+      message += "; after the link came back its edges could not be read: " + got.message;
+    } else if (edges.size() < known) {
+      message += fmt::format("; after the link came back the controller reported {} edges, fewer than the {} known: "
+                             "the known ones are kept", edges.size(), known);
+    } else {
+      std::size_t missing = 0;
+      fly_result["rows"] = fly_rows(f, edges, missing);
+      fly_result["triggers_fired"] = edges.size();
+      message = fmt::format("fly scan failed: {} of {} triggers fired, as the controller reported once the link was "
+                            "back ({} known before); the link to the controller was lost during the line{}",
+                            edges.size(), f.request.intervals + 1, known,
+                            missing > 0 ? fmt::format("; {} trigger poses are not known (fired after the last reading "
+                                                      "before the link was lost)", missing)
+                                        : std::string());
+    }
+    fly_result["message"] = message;
+    spdlog::warn("{}: {}", options.name, message);
+  }
+
+  // One row per edge (s of plan time): the time from the first trigger and the pose
+  // there, null where the recorder does not hold it (`missing` counts those).
+  Json fly_rows(const FlyRun& f, const std::vector<double>& edges, std::size_t& missing) const {
     Json rows = Json::array();
     const double first = f.trigger_times.empty() ? 0 : f.trigger_times.front();
-    std::size_t missing = 0;
     for (double edge : edges) {
       Json row = Json::array({std::round((edge - first) * 1e6) / 1e6});
       std::optional<PoseVector> axes;
@@ -991,22 +1129,7 @@ struct HexapodDevice::Impl {
       for (int a = 0; a < 6; ++a) row.push_back(axes ? Json(reported(a, (*axes)[a])) : Json(nullptr));
       rows.push_back(row);
     }
-    const std::size_t planned = std::size_t(f.request.intervals) + 1;
-    std::string message =
-        outcome == "done"
-            ? fmt::format("fly scan done: {} of {} triggers, {}", edges.size(), planned, fly_axes_text(f.axes))
-            : fmt::format("fly scan {}: {} of {} triggers fired; {}", outcome, edges.size(), planned, why);
-    if (!got.ok()) message += "; the fired triggers could not be read: " + got.message;
-    if (missing > 0) message += fmt::format("; {} trigger poses are not in the recorder", missing);
-    fly_result["state"] = outcome;
-    fly_result["message"] = message;
-    fly_result["triggers_fired"] = edges.size();
-    fly_result["columns"] = columns;
-    fly_result["rows"] = rows;
-    fly_result["recorded"] = {{"from", std::isnan(f.line_started) ? Json(nullptr) : Json(f.line_started)},
-                              {"to", estimate.legs.time}};
-    spdlog::info("{}: {}", options.name, message);
-    if (outcome == "done") status_text = message;
+    return rows;
   }
 
   // Trajectory: one continuous motion through every point (motion::plan_trajectory),

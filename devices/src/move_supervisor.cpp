@@ -822,9 +822,16 @@ void MoveSupervisor::note_plan(const motion::MovePlan& plan) {
 }
 
 LegVector MoveSupervisor::leg_errors(const Estimate& e, const kin::Pose& set_pose, const kin::Vec3& pivot) const {
-  if (active_ && active_->plan && phase_ == Phase::executing)
-    return e.legs.encoder - plan::reference_legs(*active_->plan, plan_clock(e));
+  // While a Stop brakes a plan the legs follow the plan's path down the braking: the
+  // set point (the abandoned move's target) is millimetres away from them.
+  if (const std::optional<double> t = running_plan_time(e))
+    return e.legs.encoder - plan::reference_legs(*active_->plan, *t);
   return e.legs.encoder - kin::leg_deltas(config_.geometry, set_pose, pivot);
+}
+
+double MoveSupervisor::supervision_rate_hz() const {
+  const double rate = config_.legs.max_speed / (kSupervisionStepOfThreshold * dynamic_.leg);
+  return std::clamp(rate, 1.0, kMaxSupervisionRateHz);
 }
 
 Json MoveSupervisor::move_json() const {
@@ -863,6 +870,7 @@ Json MoveSupervisor::diagnostics() const {
               {"limit_hits", counters_.limit_hits},
               {"faults", counters_.faults},
               {"homings", counters_.homings},
+              {"supervision_rate_hz", supervision_rate_hz()},
               {"thresholds", thresholds_json()}};
 }
 

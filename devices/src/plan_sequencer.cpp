@@ -56,7 +56,7 @@ void PlanSequencer::start_stage(Stage stage, double plan_time, double started) {
   stage_ = stage;
   // Where the controller does not say when the stage began: its clock right after the
   // start, one round trip late at most.
-  clock_ = PlanClock{started >= 0 ? started : port_.now(), plan_time};
+  clock_ = PlanClock{started >= 0 ? started : port_.now(), plan_time, std::nullopt};
 }
 
 DriveResult PlanSequencer::start_move_proper() {
@@ -99,6 +99,7 @@ DriveResult PlanSequencer::top_up_pvt() {
 }
 
 DriveResult PlanSequencer::step(double time, bool legs_moving) {
+  last_step_time_ = time;
   if (!running()) return drive_ok();
   if (clock_ && clock_->stage_started < 0) clock_->stage_started = time;
   DriveResult s = advance(legs_moving);
@@ -154,34 +155,87 @@ DriveResult PlanSequencer::advance(bool legs_moving) {
 DriveResult PlanSequencer::stop() {
   if (stage_ == Stage::cam) {
     // The legs follow the master down its deceleration: the platform stays on the line.
+    // Timed after the stop is sent, so that the stop waits for nothing.
     stage_ = Stage::stopping;
-    return port_.stop_master();
+    const DriveResult r = port_.stop_master();
+    if (r.ok()) start_braking(port_.now(), Stage::cam, {});
+    return r;
   }
   if (stage_ == Stage::pvt) {
     const double now = port_.now();
     const std::optional<double> t = now >= 0 ? plan_time(now) : std::nullopt;
     if (t) {
       stage_ = Stage::stopping;
-      return port_.stop_all_braking(braking_together(plan_, *t));
+      const motion::LegSteps decelerations = braking_together(plan_, *t);
+      const DriveResult r = port_.stop_all_braking(decelerations);
+      if (r.ok()) start_braking(now, Stage::pvt, decelerations);
+      return r;
     }
   }
+  const bool stopping_a_stage = running() && stage_ != Stage::stopping;
   if (running()) stage_ = Stage::stopping;
-  return port_.stop_all();
+  const DriveResult r = port_.stop_all();
+  // Each leg stops on its own (a take-up, a clock that could not be read): the plan's
+  // clock stops where the stop found it.
+  if (r.ok() && stopping_a_stage) start_braking(port_.now(), Stage::take_up, {});
+  return r;
+}
+
+namespace {
+// The motors' speeds (microsteps/s) at plan time `t` from the plan itself (the commands
+// the controller is running), so that no controller's velocity filter comes into it.
+std::array<double, 6> motor_speeds(const motion::MovePlan& plan, double t) {
+  constexpr double h = 1e-3;  // s
+  const motion::MoveSample before = motion::sample(plan, std::max(0.0, t - h)), after = motion::sample(plan, t + h);
+  std::array<double, 6> speed{};
+  for (int i = 0; i < 6; ++i) speed[i] = std::abs(after.motor_steps[i] - before.motor_steps[i]) / (2 * h);
+  return speed;
+}
+
+// The time (s) at which a profile that never goes back reaches `position`.
+double time_at_position(const motion::Profile& profile, double position) {
+  double lo = 0, hi = profile.duration();
+  if (position <= profile.position(lo)) return lo;
+  if (position >= profile.position(hi)) return hi;
+  for (int k = 0; k < 60 && hi - lo > 1e-9; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (profile.position(mid) < position ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+}  // namespace
+
+void PlanSequencer::start_braking(double now, Stage stopped, const motion::LegSteps& decelerations) {
+  if (!clock_ || clock_->braking) return;  // a second Stop does not move the first one's braking
+  const double started = now >= 0 ? now : last_step_time_;
+  if (started < 0) return;
+  const std::optional<double> t = running_plan_time(started);
+  if (!t) return;
+  Braking b;
+  b.started = started;
+  b.plan_time = *t;
+  if (stopped == Stage::cam && cam_index_ < plan_.cam_moves.size()) {
+    const motion::CamMove& cam = plan_.cam_moves[cam_index_];
+    const double u = *t - cam.start_time_s;
+    b.cam = static_cast<int>(cam_index_);
+    b.master_position = cam.master.profile.position(u);
+    b.master_speed = cam.master.profile.velocity(u);
+    b.master_deceleration = static_cast<double>(cam.master.deceleration);
+  } else if (stopped == Stage::pvt) {
+    // The last leg to stop ends the braking: its speed over its deceleration.
+    const std::array<double, 6> speed = motor_speeds(plan_, *t);
+    for (int i = 0; i < 6; ++i)
+      if (decelerations[i] > 0) b.duration = std::max(b.duration, speed[i] / double(decelerations[i]));
+  }
+  clock_->braking = b;
 }
 
 motion::LegSteps braking_together(const motion::MovePlan& plan, double t) {
-  // The motors' speeds from the plan itself (the commands the controller is running),
-  // so that no controller's velocity filter comes into it.
-  constexpr double h = 1e-3;  // s
-  const motion::MoveSample before = motion::sample(plan, std::max(0.0, t - h)), after = motion::sample(plan, t + h);
   const double maximum = plan.max_leg_acceleration * plan.steps_per_mm;
   const double resolution = double(motion::galil::kAccelerationResolution);
-  std::array<double, 6> speed{};
+  const std::array<double, 6> speed = motor_speeds(plan, t);
   double fastest = 0;
-  for (int i = 0; i < 6; ++i) {
-    speed[i] = std::abs(after.motor_steps[i] - before.motor_steps[i]) / (2 * h);
-    fastest = std::max(fastest, speed[i]);
-  }
+  for (int i = 0; i < 6; ++i) fastest = std::max(fastest, speed[i]);
   const double top = std::max(resolution, std::floor(maximum / resolution) * resolution);
   motion::LegSteps out{};
   for (int i = 0; i < 6; ++i) {
@@ -192,10 +246,27 @@ motion::LegSteps braking_together(const motion::MovePlan& plan, double t) {
   return out;
 }
 
-std::optional<double> PlanSequencer::plan_time(double time) const {
+std::optional<double> PlanSequencer::running_plan_time(double time) const {
   if (!clock_) return std::nullopt;
   if (clock_->stage_started < 0) return clock_->stage_plan_time;
   return clock_->stage_plan_time + (time - clock_->stage_started);
+}
+
+std::optional<double> PlanSequencer::plan_time(double time) const {
+  if (!clock_ || !clock_->braking || time <= clock_->braking->started) return running_plan_time(time);
+  const Braking& b = *clock_->braking;
+  const double since = time - b.started;
+  if (b.cam >= 0) {
+    if (!(b.master_speed > 0) || !(b.master_deceleration > 0)) return b.plan_time;
+    const double u = std::min(since, b.master_speed / b.master_deceleration);
+    const double master = b.master_position + b.master_speed * u - 0.5 * b.master_deceleration * u * u;
+    const motion::CamMove& cam = plan_.cam_moves[static_cast<std::size_t>(b.cam)];
+    return cam.start_time_s + time_at_position(cam.master.profile, master);
+  }
+  if (!(b.duration > 0)) return b.plan_time;
+  // Every leg at (1 - u / duration) of its speed: the plan's clock runs at that rate.
+  const double u = std::min(since, b.duration);
+  return b.plan_time + u - 0.5 * u * u / b.duration;
 }
 
 }  // namespace hexapod::dev

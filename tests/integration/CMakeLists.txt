@@ -71,3 +71,13 @@ if(TARGET hexapodd AND TARGET hexapod-token)
     LABELS integration)
   add_dependencies(service_tests hexapodd hexapod-token)
 endif()
+
+# Issue 24, items 6, 8 and 13 on galil-sim: supervision at 1 Hz, leg errors after a
+# Stop, a fly scan whose link drops (hexapod-scan writes the triggers fired).
+if(TARGET hexapodd AND TARGET galil-sim AND TARGET hexapod-scan)
+  hexapod_add_test(galil_supervision_tests
+    SOURCES galil_supervision_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(galil_supervision_tests hexapodd galil-sim hexapod-scan)
+endif()

@@ -135,9 +135,19 @@ class MoveSupervisor {
   SupervisorOutcome step(const Estimate& estimate, DevState state);
 
   Phase phase() const { return phase_; }
-  // Encoder minus reference per leg (mm): the plan's reference while moving, the
-  // inverse kinematics of the set point at rest.
+  // Encoder minus reference per leg (mm), against the reference the legs actually
+  // follow: the plan's while it runs and while a Stop brakes it (the drive's plan clock
+  // then follows the braking, PlanSequencer::plan_time), the inverse kinematics of the
+  // set point at rest (after a Stop: where the platform came to rest).
   LegVector leg_errors(const Estimate& estimate, const kin::Pose& set_pose, const kin::Vec3& pivot) const;
+  // The rate (Hz) at which the device reads the drive and supervises while anything
+  // moves, whatever its estimate rate: fast enough that a leg at its speed limit travels
+  // at most kSupervisionStepOfThreshold of the dynamic leg threshold between two checks,
+  // so that a leg that stops following its motor is caught just past the threshold
+  // (an estimate rate of 1 Hz let the platform tilt 10 times past it).
+  double supervision_rate_hz() const;
+  static constexpr double kSupervisionStepOfThreshold = 0.05;
+  static constexpr double kMaxSupervisionRateHz = 10000;  // the estimate rate's own ceiling
   // A fault cause that is still present (a broken switch wire), or nothing.
   std::optional<std::string> standing_fault(const Estimate& estimate) const;
 

@@ -65,14 +65,32 @@ class PlanSequencer {
   bool running() const { return stage_ != Stage::idle; }
   Stage stage() const { return stage_; }
   // Time into the plan (s) at controller time `time`; kept after the sequence ends,
-  // so that the plan is seen to finish when the legs do. Empty before any plan.
+  // so that the plan is seen to finish when the legs do. Empty before any plan. After
+  // a Stop it is the plan time of where the legs brake to on the plan's path: a cam's
+  // master decelerating at its DC from where it was, mapped back through its profile;
+  // a PVT move's legs braking in one common time, the plan's clock slowing evenly to a
+  // halt; so that the reference the legs follow down the braking is the plan there.
   std::optional<double> plan_time(double time) const;
 
  private:
+  // How the plan's clock runs down after a Stop.
+  struct Braking {
+    double started = 0;    // s, controller time of the stop
+    double plan_time = 0;  // s, the plan time then
+    int cam = -1;          // the cam move whose master brakes, -1: none
+    double master_position = 0, master_speed = 0, master_deceleration = 0;  // counts, counts/s, counts/s^2
+    double duration = 0;   // s, a PVT move's common braking time (0: the clock stops at once)
+  };
   struct PlanClock {
     double stage_started = -1;   // s, controller time; negative: the next step's time
     double stage_plan_time = 0;  // s, from the start of the plan
+    std::optional<Braking> braking;  // since a Stop
   };
+  // The braking clock from the stop at controller time `now` (negative: unknown, the
+  // last step's time stands in), for the stage that is stopping.
+  void start_braking(double now, Stage stopped, const motion::LegSteps& decelerations);
+  std::optional<double> running_plan_time(double time) const;  // the clock before any Stop
+  double last_step_time_ = -1;  // s, controller time of the last step
   DriveResult advance(bool legs_moving);
   DriveResult start_move_proper();  // the first cam, or the PVT segments
   DriveResult start_cam(const motion::CamMove& cam);
