@@ -252,6 +252,72 @@ TEST(PlanSequencer, StopDuringPvtBrakesEveryLegInTheSameTime) {
   }
 }
 
+// After a Stop the plan's clock follows the braking, so that the reference the legs
+// follow down it is the plan there (leg_errors, the recorder's set columns): a cam's
+// master decelerates at its DC from where it was; a PVT move's legs brake in one time.
+TEST(PlanSequencer, AfterAStopDuringACamThePlanClockFollowsTheMasterDownItsDeceleration) {
+  const config::HexapodConfig& config = hexapod::test::m3();
+  const motion::PlanResult planned =
+      motion::plan_move(config, kin::Pose{}, kin::pose_from_mm_deg({0, 0, 2.5, 0, 0, 0}), motion::PlanRequest{});
+  ASSERT_TRUE(planned.ok());
+  ASSERT_EQ(planned.plan.mode, motion::ExecutionMode::ecam);
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  port.time = 10;
+  ASSERT_TRUE(seq.begin(planned.plan).ok());
+  if (seq.stage() == PlanSequencer::Stage::take_up) {
+    port.time += planned.plan.take_up.duration_s;
+    ASSERT_TRUE(seq.step(port.time, false).ok());
+  }
+  ASSERT_EQ(seq.stage(), PlanSequencer::Stage::cam);
+  const motion::CamMove& cam = planned.plan.cam_moves.front();
+  const double cam_started = port.time;
+  port.time = cam_started + 0.5 * cam.duration_s;  // in the cruise
+  const double at_stop = *seq.plan_time(port.time);
+  ASSERT_TRUE(seq.stop().ok());
+  const double speed = cam.master.profile.velocity(0.5 * cam.duration_s);
+  const double deceleration = double(cam.master.deceleration);
+  ASSERT_GT(speed, 0);
+  ASSERT_GT(deceleration, 0);
+  EXPECT_NEAR(*seq.plan_time(port.time), at_stop, 1e-9);
+  // 10 ms into the braking: the master has slowed by DC x 10 ms.
+  const double u = 0.01;
+  EXPECT_NEAR(*seq.plan_time(port.time + u), at_stop + u - 0.5 * deceleration / speed * u * u, 1e-6);
+  // At rest the master went v^2 / 2 DC further: half the braking time at cruise speed.
+  const double braking = speed / deceleration;
+  EXPECT_NEAR(*seq.plan_time(port.time + braking + 5), at_stop + 0.5 * braking, 1e-6);
+  EXPECT_NEAR(*seq.plan_time(port.time + braking + 50), at_stop + 0.5 * braking, 1e-6) << "the clock stays";
+  // A second Stop does not restart the braking.
+  port.time += 0.1;
+  ASSERT_TRUE(seq.stop().ok());
+  EXPECT_NEAR(*seq.plan_time(port.time + braking + 5), at_stop + 0.5 * braking, 1e-6);
+}
+
+TEST(PlanSequencer, AfterAStopDuringPvtThePlanClockSlowsEvenlyToAHalt) {
+  const config::HexapodConfig& config = hexapod::test::m3();
+  motion::PlanRequest request;
+  request.mode = motion::ExecutionMode::pvt;
+  const motion::PlanResult planned =
+      motion::plan_move(config, kin::Pose{}, kin::pose_from_mm_deg({0.3, 0, 0.5, 0, 0, 0}), request);
+  ASSERT_TRUE(planned.ok());
+  FakeControllerPort port;
+  PlanSequencer seq(port);
+  ASSERT_TRUE(seq.begin(planned.plan).ok());
+  port.time = 0.5 * planned.plan.duration_s;
+  const double at_stop = *seq.plan_time(port.time);
+  ASSERT_TRUE(seq.stop().ok());
+  // Every leg brakes in the common time fastest speed / its deceleration: the legs and
+  // the clock at half of it past the stop at rest; evenly slower in between.
+  const double h = 1e-4;
+  const motion::MoveSample before = motion::sample(planned.plan, at_stop - h), after = motion::sample(planned.plan, at_stop + h);
+  double common = 0;
+  for (int i = 0; i < 6; ++i)
+    common = std::max(common, std::abs(after.motor_steps[i] - before.motor_steps[i]) / (2 * h) / double(port.braking[i]));
+  ASSERT_GT(common, 0.05);
+  EXPECT_NEAR(*seq.plan_time(port.time + common + 1), at_stop + 0.5 * common, 1e-3);
+  EXPECT_NEAR(*seq.plan_time(port.time + 0.5 * common), at_stop + 0.375 * common, 1e-3);
+}
+
 TEST(PlanSequencer, StopDuringTheTakeUpStopsEverything) {
   FakeControllerPort port;
   PlanSequencer seq(port);
