@@ -155,7 +155,8 @@ DriveResult PlanSequencer::advance(bool legs_moving) {
 DriveResult PlanSequencer::stop() {
   if (stage_ == Stage::cam) {
     // The legs follow the master down its deceleration: the platform stays on the line.
-    // Timed after the stop is sent, so that the stop waits for nothing.
+    // The braking is timed after the stop is sent (the stop waits for no clock reading):
+    // up to a record period late on a DMC, a few um of leg travel at full speed.
     stage_ = Stage::stopping;
     const DriveResult r = port_.stop_master();
     if (r.ok()) start_braking(port_.now(), Stage::cam, {});
