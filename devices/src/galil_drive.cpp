@@ -213,13 +213,11 @@ DriveResult GalilDrive::ensure_connected(bool urgent) {
 }
 
 DriveResult GalilDrive::stop_leftover_motion() {
-  // A trigger program left running first (its pulses belong to a plan no longer ours);
-  // the edges it fired before are kept for fired_triggers.
-  port_.set_pvt_start_commands("");
+  // A trigger program left running first (its pulses belong to a plan no longer ours):
+  // this daemon's halted, its output low, the edges it fired kept for fired_triggers()
+  // (a fly scan whose link dropped reports them); another daemon's halted.
+  disarm_triggers(true);
   if (auto s = send(fmt::format("HX{}", galil_trigger::kThread)); !s.ok()) return s;
-  if (triggers_ && triggers_->started)
-    if (auto s = upload_edges(fired_); !s.ok()) spdlog::warn("galil: reading the fired triggers: {}", s.message);
-  triggers_.reset();
   const bool ours = sequencer_.running();
   sequencer_.end();
   std::string text;
