@@ -88,6 +88,8 @@ if(TARGET hexapodd)
     LIBS hexapod_test_process nlohmann_json::nlohmann_json
     LABELS integration)
   add_dependencies(frames_positions_lock_tests hexapodd)
+endif()
+
 # Issue 24, items 6, 8 and 13 on galil-sim: supervision at 1 Hz, leg errors after a
 # Stop, a fly scan whose link drops (hexapod-scan writes the triggers fired).
 if(TARGET hexapodd AND TARGET galil-sim AND TARGET hexapod-scan)
