@@ -19,6 +19,7 @@ add_library(hexapod_devices
   src/galil_record_stream.cpp
   src/galil_drive.cpp
   src/hexapod_device.cpp
+  src/user_frame_ranges.cpp
   src/stop_code.cpp
   src/plan_sequencer.cpp
   src/galil_controller_port.cpp

@@ -21,6 +21,7 @@
 #include "hexapod/motion/fly_scan.hpp"
 #include "hexapod/motion/trajectory.hpp"
 #include "plan_adapter.hpp"
+#include "user_frame_ranges.hpp"
 
 namespace hexapod::dev {
 
@@ -2112,7 +2113,18 @@ void HexapodDevice::declare_schema() {
                                                 }});
 }
 
-std::vector<AttributeInfo> HexapodDevice::attribute_infos() const { return impl_->schema.attribute_infos(); }
+// The axes' ranges and bands are the user frame's (declared in the machine's): they
+// follow the frames (user_frame_ranges.hpp).
+std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
+  std::vector<AttributeInfo> infos = impl_->schema.attribute_infos();
+  kin::Frames frames;
+  {
+    std::lock_guard lock(impl_->mutex);
+    frames = impl_->frames;
+  }
+  ranges_in_user_frame(infos, frames);
+  return infos;
+}
 
 std::vector<CommandInfo> HexapodDevice::command_infos() const { return impl_->schema.command_infos(); }
 

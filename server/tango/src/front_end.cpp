@@ -212,6 +212,36 @@ bool fill(const Slot& slot, const Json& value, double& d, std::vector<double>& d
   return false;
 }
 
+// A Tango property read back (its getter throws when it is not set).
+template <class Att, class Getter>
+std::optional<double> get(Att& att, Getter getter) {
+  double v = 0;
+  (att.*getter)(v);
+  return v;
+}
+
+bool same(std::optional<double> a, std::optional<double> b) {
+  if (!a || !b) return !a && !b;
+  return std::abs(*a - *b) <= 1e-12 * (1 + std::abs(*b));
+}
+
+// A pair of Tango properties (min_value and max_value, say) set to [lo, hi]: only what
+// differs, in the order that keeps the low one below the high one at each step (Tango
+// refuses a low value at or above the present high one). nullopt unsets.
+template <class GetLo, class GetHi, class SetLo, class SetHi>
+void sync_pair(std::optional<double> lo, std::optional<double> hi, GetLo get_lo, GetHi get_hi, SetLo set_lo,
+               SetHi set_hi) {
+  const std::optional<double> have_lo = get_lo(), have_hi = get_hi();
+  const bool lo_due = !same(have_lo, lo), hi_due = !same(have_hi, hi);
+  if (!lo || !have_hi || *lo < *have_hi) {
+    if (lo_due) set_lo(lo);
+    if (hi_due) set_hi(hi);
+  } else {
+    if (hi_due) set_hi(hi);
+    if (lo_due) set_lo(lo);
+  }
+}
+
 // ---------------------------------------------------------------------------------------
 class HexapodTangoDevice : public TANGO_BASE_CLASS {
  public:
@@ -266,14 +296,104 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     }
     set_value(slot, att, slot.d, slot.dv, slot.b, slot.sp, t, quality);
     if (slot.info.writable && !reading.w_value.is_null()) {
-      if (auto* w = dynamic_cast<Tango::WAttribute*>(&att)) {
-        if (slot.type.kind == TypeMap::Double && slot.type.size == 0 && reading.w_value.is_number()) {
-          w->set_write_value(reading.w_value.get<double>());
-        } else if (slot.type.kind == TypeMap::Double && reading.w_value.is_array()) {
-          std::vector<double> wv;
-          for (const auto& v : reading.w_value) wv.push_back(v.is_number() ? v.get<double>() : std::nan(""));
-          w->set_write_value(wv, static_cast<long>(wv.size()));
+      if (auto* w = dynamic_cast<Tango::WAttribute*>(&att)) set_write_value(slot, *w, reading.w_value);
+    }
+  }
+
+  // The set point as Tango's write value. cppTango checks it against min_value and
+  // max_value (and refuses NaN) and would fail the whole read: a read never fails
+  // because of a write limit. Outside them the ranges are refreshed (the frames may just
+  // have changed) and, still outside (a client's own min_value, a set point outside
+  // the device's range), the write value is left as it was.
+  void set_write_value(const Slot& slot, Tango::WAttribute& w, const Json& w_value) {
+    if (slot.type.kind != TypeMap::Double) return;
+    std::vector<double> wv;
+    if (slot.type.size == 0 && w_value.is_number()) {
+      wv.push_back(w_value.get<double>());
+    } else if (slot.type.size > 0 && w_value.is_array()) {
+      for (const auto& v : w_value) {
+        if (!v.is_number()) return;
+        wv.push_back(v.get<double>());
+      }
+    } else {
+      return;
+    }
+    if (!within_write_range(w, wv)) refresh_ranges();
+    if (!within_write_range(w, wv)) {
+      spdlog::debug("{}: set point of {} outside Tango's min_value/max_value: not given as its write value",
+                    device_->name(), slot.info.name);
+      return;
+    }
+    try {
+      if (slot.type.size == 0) w.set_write_value(wv[0]);
+      else w.set_write_value(wv, static_cast<long>(wv.size()));
+    } catch (const Tango::DevFailed& e) {
+      spdlog::debug("{}: write value of {} not set: {}", device_->name(), slot.info.name,
+                    e.errors.length() ? e.errors[0].desc.in() : "");
+    }
+  }
+
+  static bool within_write_range(Tango::WAttribute& w, const std::vector<double>& values) {
+    double min = 0, max = 0;
+    const bool has_min = w.is_min_value(), has_max = w.is_max_value();
+    if (has_min) w.get_min_value(min);
+    if (has_max) w.get_max_value(max);
+    for (double v : values)
+      if (!std::isfinite(v) || (has_min && v < min) || (has_max && v > max)) return false;
+    return true;
+  }
+
+  // Once per read request, at rest (frames change only then): Tango's ranges and bands
+  // as the device has them now.
+  void read_attr_hardware(std::vector<long>&) override {
+    if (device_->state() != dev::DevState::MOVING) refresh_ranges();
+  }
+
+  // Tango's min_value/max_value, min_alarm/max_alarm and min_warning/max_warning of the
+  // scalar numbers as the device reports them now: the axes' follow the frames (the
+  // user frame's; none where an axis has no range of its own). Tango checks writes
+  // against the range and readings against the bands, so stale ones would refuse good
+  // writes and flag good readings. Under the device's monitor.
+  void refresh_ranges() {
+    std::vector<dev::AttributeInfo> infos;
+    try {
+      infos = device_->attribute_infos();
+    } catch (const std::exception& e) {
+      spdlog::warn("{}: attribute list failed: {}", device_->name(), e.what());
+      return;
+    }
+    Tango::MultiAttribute* attributes = get_device_attr();
+    for (Slot& slot : slots_) {
+      if (slot.type.kind != TypeMap::Double || slot.type.size != 0) continue;
+      const auto info = std::find_if(infos.begin(), infos.end(), [&](const auto& i) { return i.name == slot.info.name; });
+      if (info == infos.end()) continue;
+      try {
+        Tango::Attribute& att = attributes->get_attr_by_name(slot.info.name.c_str());
+        if (slot.info.writable) {
+          auto& w = attributes->get_w_attr_by_name(slot.info.name.c_str());
+          sync_pair(
+              info->min_value, info->max_value,
+              [&] { return w.is_min_value() ? get(w, &Tango::WAttribute::get_min_value<double>) : std::nullopt; },
+              [&] { return w.is_max_value() ? get(w, &Tango::WAttribute::get_max_value<double>) : std::nullopt; },
+              [&](std::optional<double> v) { v ? w.set_min_value(*v) : w.set_min_value(Tango::AlrmValueNotSpec); },
+              [&](std::optional<double> v) { v ? w.set_max_value(*v) : w.set_max_value(Tango::AlrmValueNotSpec); });
         }
+        const auto& conf = att.is_alarmed();
+        sync_pair(
+            info->min_alarm, info->max_alarm,
+            [&] { return conf.test(Tango::Attribute::min_level) ? get(att, &Tango::Attribute::get_min_alarm<double>) : std::nullopt; },
+            [&] { return conf.test(Tango::Attribute::max_level) ? get(att, &Tango::Attribute::get_max_alarm<double>) : std::nullopt; },
+            [&](std::optional<double> v) { v ? att.set_min_alarm(*v) : att.set_min_alarm(Tango::AlrmValueNotSpec); },
+            [&](std::optional<double> v) { v ? att.set_max_alarm(*v) : att.set_max_alarm(Tango::AlrmValueNotSpec); });
+        sync_pair(
+            info->min_warning, info->max_warning,
+            [&] { return conf.test(Tango::Attribute::min_warn) ? get(att, &Tango::Attribute::get_min_warning<double>) : std::nullopt; },
+            [&] { return conf.test(Tango::Attribute::max_warn) ? get(att, &Tango::Attribute::get_max_warning<double>) : std::nullopt; },
+            [&](std::optional<double> v) { v ? att.set_min_warning(*v) : att.set_min_warning(Tango::AlrmValueNotSpec); },
+            [&](std::optional<double> v) { v ? att.set_max_warning(*v) : att.set_max_warning(Tango::AlrmValueNotSpec); });
+      } catch (const Tango::DevFailed& e) {
+        spdlog::warn("{}: Tango range of {} not updated: {}", device_->name(), slot.info.name,
+                     e.errors.length() ? e.errors[0].desc.in() : "");
       }
     }
   }
@@ -347,6 +467,15 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     if (due.empty() && !state_due && !status_due) return;
 
     Tango::AutoTangoMonitor guard(this);
+    // At rest a number's change may be a change of frames: its bands first (Tango checks
+    // the pushed value against them), and every second whatever happens.
+    const bool number_due = std::any_of(due.begin(), due.end(), [&](const Due& item) {
+      return slots_[item.index].type.kind == TypeMap::Double && slots_[item.index].type.size == 0;
+    });
+    if ((number_due && state != dev::DevState::MOVING) || now - ranges_refreshed_ >= 1.0) {
+      refresh_ranges();
+      ranges_refreshed_ = now;
+    }
     for (Due& item : due) {
       Slot& slot = slots_[item.index];
       timeval t = to_timeval(item.reading.time);
@@ -433,6 +562,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   std::string push_status_text_;
   Tango::DevString push_status_ = nullptr;
   bool state_pushed_ = false;
+  double ranges_refreshed_ = 0;  // s since the epoch: the event thread's last refresh_ranges
   dev::DevState last_state_ = dev::DevState::UNKNOWN;
   std::string last_status_;
 };
@@ -675,6 +805,47 @@ class LockCommand : public Tango::Command {
   Shared& shared_;
 };
 
+// The admin device's ZmqEventSubscriptionChange, wrapped, for a server without a database.
+// A client (cppTango 9.3 and later, so PyTango and Taurus) subscribes to the server's
+// heartbeat under the channel name this command returns, fqdn prefix + admin device name
+// ("tango://host:port/dserver/hexapodd/nodb"), and takes the channel for dead when no
+// heartbeat comes for 10 s. cppTango 9.3.4 publishes the heartbeat of a database-less
+// server as ".../dserver/hexapodd/nodb#dbase=no.heartbeat" (ZmqEventSupplier) but returns
+// the channel name without "#dbase=no": the client's ZMQ filter never matches, and 12 s
+// after a subscription it reports API_EventTimeout and its events stop. The channel name
+// returned here is the one the heartbeat is published under.
+class EventSubscriptionCommand : public Tango::Command {
+ public:
+  explicit EventSubscriptionCommand(Tango::Command* original)
+      : Tango::Command(original->get_name().c_str(), original->get_in_type(), original->get_out_type(),
+                       original->get_in_type_desc().c_str(), original->get_out_type_desc().c_str(),
+                       original->get_disp_level()),
+        original_(original) {}
+  ~EventSubscriptionCommand() override { delete original_; }
+
+  bool is_allowed(Tango::DeviceImpl* d, const CORBA::Any& in) override { return original_->is_allowed(d, in); }
+
+  CORBA::Any* execute(Tango::DeviceImpl* d, const CORBA::Any& in) override {
+    CORBA::Any* out = original_->execute(d, in);
+    const Tango::DevVarStringArray* request = nullptr;
+    const Tango::DevVarLongStringArray* reply = nullptr;
+    // A subscription: {device, attribute, "subscribe", event, ...} -> {[lib version, ...],
+    // [endpoints ..., event topic, channel name]} (the last two since 9.3).
+    if (!(in >>= request) || request->length() < 4 || lower((*request)[2].in()) != "subscribe") return out;
+    if (!(*out >>= reply) || reply->lvalue.length() == 0 || reply->lvalue[0] < 930 || reply->svalue.length() < 2)
+      return out;
+    const std::string channel = reply->svalue[reply->svalue.length() - 1].in();
+    if (channel.find('#') != std::string::npos) return out;
+    auto* patched = new Tango::DevVarLongStringArray(*reply);
+    patched->svalue[patched->svalue.length() - 1] = Tango::string_dup((channel + MODIFIER_DBASE_NO).c_str());
+    delete out;
+    return insert(patched);
+  }
+
+ private:
+  Tango::Command* original_;
+};
+
 // ---------------------------------------------------------------------------------------
 class HexapodTangoClass : public Tango::DeviceClass {
  public:
@@ -850,13 +1021,15 @@ dev::Result<std::unique_ptr<FrontEnd>> FrontEnd::start(const Options& options, c
   }
   for (const auto& d : registry.devices()) d->add_update_observer([shared = &s.shared] { shared->notify(); });
 
-  // The admin device's lock commands share the JSON port's lock.
+  // The admin device's lock commands share the JSON port's lock; without a database its
+  // event subscriptions name the heartbeat channel as it is published.
   auto& admin_commands = Tango::DServerClass::instance()->get_command_list();
   for (auto& command : admin_commands) {
     const std::string name = command->get_lower_name();
     if (name == "lockdevice") command = new LockCommand(command, LockCommand::Kind::Lock, s.shared);
     else if (name == "unlockdevice") command = new LockCommand(command, LockCommand::Kind::Unlock, s.shared);
     else if (name == "relockdevices") command = new LockCommand(command, LockCommand::Kind::Relock, s.shared);
+    else if (name == "zmqeventsubscriptionchange" && options.nodb()) command = new EventSubscriptionCommand(command);
   }
   s.shared.stop_events = [&s] { s.stop_events(); };
   s.events = std::thread([&s] { s.event_loop(); });
