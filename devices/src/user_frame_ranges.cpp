@@ -18,7 +18,10 @@ struct Interval {
 Interval mapped(const AxisMap& m, std::optional<double> lo, std::optional<double> hi) {
   auto through = [&](std::optional<double> v) -> std::optional<double> {
     if (!v) return std::nullopt;
-    return m.scale * *v + m.offset + 0.0;  // + 0.0: no -0 in a reply
+    if (m.offset == 0) return m.scale * *v + 0.0;  // + 0.0: no -0 in a reply
+    // A frame typed in degrees comes back from radians 4e-15 off (29.999999999999996):
+    // on a 1e-9 grid (mm, deg), far below any resolution.
+    return std::round((m.scale * *v + m.offset) * 1e9) / 1e9 + 0.0;
   };
   if (m.scale > 0) return {through(lo), through(hi)};
   return {through(hi), through(lo)};

@@ -15,6 +15,7 @@
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <fmt/format.h>
 #include <map>
@@ -212,34 +213,18 @@ bool fill(const Slot& slot, const Json& value, double& d, std::vector<double>& d
   return false;
 }
 
-// A Tango property read back (its getter throws when it is not set).
-template <class Att, class Getter>
-std::optional<double> get(Att& att, Getter getter) {
-  double v = 0;
-  (att.*getter)(v);
+// A numeric Tango property as text ("Not specified" or anything not a number: none).
+std::optional<double> property_number(const char* text) {
+  if (!text) return std::nullopt;
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || !std::isfinite(v)) return std::nullopt;
   return v;
 }
 
 bool same(std::optional<double> a, std::optional<double> b) {
   if (!a || !b) return !a && !b;
   return std::abs(*a - *b) <= 1e-12 * (1 + std::abs(*b));
-}
-
-// A pair of Tango properties (min_value and max_value, say) set to [lo, hi]: only what
-// differs, in the order that keeps the low one below the high one at each step (Tango
-// refuses a low value at or above the present high one). nullopt unsets.
-template <class GetLo, class GetHi, class SetLo, class SetHi>
-void sync_pair(std::optional<double> lo, std::optional<double> hi, GetLo get_lo, GetHi get_hi, SetLo set_lo,
-               SetHi set_hi) {
-  const std::optional<double> have_lo = get_lo(), have_hi = get_hi();
-  const bool lo_due = !same(have_lo, lo), hi_due = !same(have_hi, hi);
-  if (!lo || !have_hi || *lo < *have_hi) {
-    if (lo_due) set_lo(lo);
-    if (hi_due) set_hi(hi);
-  } else {
-    if (hi_due) set_hi(hi);
-    if (lo_due) set_lo(lo);
-  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -353,7 +338,10 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   // scalar numbers as the device reports them now: the axes' follow the frames (the
   // user frame's; none where an axis has no range of its own). Tango checks writes
   // against the range and readings against the bands, so stale ones would refuse good
-  // writes and flag good readings. Under the device's monitor.
+  // writes and flag good readings. Set as a client's set_attribute_config does (the
+  // single-property setters of cppTango 9.3.4 leave an alarm unset in name only, still
+  // checked), with a configuration event; with a database they are stored as a client's are
+  // (so Jive shows them). Under the device's monitor.
   void refresh_ranges() {
     std::vector<dev::AttributeInfo> infos;
     try {
@@ -362,35 +350,36 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
       spdlog::warn("{}: attribute list failed: {}", device_->name(), e.what());
       return;
     }
-    Tango::MultiAttribute* attributes = get_device_attr();
-    for (Slot& slot : slots_) {
+    for (const Slot& slot : slots_) {
       if (slot.type.kind != TypeMap::Double || slot.type.size != 0) continue;
       const auto info = std::find_if(infos.begin(), infos.end(), [&](const auto& i) { return i.name == slot.info.name; });
       if (info == infos.end()) continue;
       try {
-        Tango::Attribute& att = attributes->get_attr_by_name(slot.info.name.c_str());
+        Tango::Attribute& att = get_device_attr()->get_attr_by_name(slot.info.name.c_str());
+        Tango::AttributeConfig_5 conf;
+        att.get_properties(conf);
+        bool due = false;
+        auto put = [&due](CORBA::String_member& field, std::optional<double> want) {
+          if (same(property_number(field.in()), want)) return;
+          field = CORBA::string_dup(want ? number_text(*want).c_str() : Tango::AlrmValueNotSpec);
+          due = true;
+        };
         if (slot.info.writable) {
-          auto& w = attributes->get_w_attr_by_name(slot.info.name.c_str());
-          sync_pair(
-              info->min_value, info->max_value,
-              [&] { return w.is_min_value() ? get(w, &Tango::WAttribute::get_min_value<double>) : std::nullopt; },
-              [&] { return w.is_max_value() ? get(w, &Tango::WAttribute::get_max_value<double>) : std::nullopt; },
-              [&](std::optional<double> v) { v ? w.set_min_value(*v) : w.set_min_value(Tango::AlrmValueNotSpec); },
-              [&](std::optional<double> v) { v ? w.set_max_value(*v) : w.set_max_value(Tango::AlrmValueNotSpec); });
+          put(conf.min_value, info->min_value);
+          put(conf.max_value, info->max_value);
         }
-        const auto& conf = att.is_alarmed();
-        sync_pair(
-            info->min_alarm, info->max_alarm,
-            [&] { return conf.test(Tango::Attribute::min_level) ? get(att, &Tango::Attribute::get_min_alarm<double>) : std::nullopt; },
-            [&] { return conf.test(Tango::Attribute::max_level) ? get(att, &Tango::Attribute::get_max_alarm<double>) : std::nullopt; },
-            [&](std::optional<double> v) { v ? att.set_min_alarm(*v) : att.set_min_alarm(Tango::AlrmValueNotSpec); },
-            [&](std::optional<double> v) { v ? att.set_max_alarm(*v) : att.set_max_alarm(Tango::AlrmValueNotSpec); });
-        sync_pair(
-            info->min_warning, info->max_warning,
-            [&] { return conf.test(Tango::Attribute::min_warn) ? get(att, &Tango::Attribute::get_min_warning<double>) : std::nullopt; },
-            [&] { return conf.test(Tango::Attribute::max_warn) ? get(att, &Tango::Attribute::get_max_warning<double>) : std::nullopt; },
-            [&](std::optional<double> v) { v ? att.set_min_warning(*v) : att.set_min_warning(Tango::AlrmValueNotSpec); },
-            [&](std::optional<double> v) { v ? att.set_max_warning(*v) : att.set_max_warning(Tango::AlrmValueNotSpec); });
+        put(conf.att_alarm.min_alarm, info->min_alarm);
+        put(conf.att_alarm.max_alarm, info->max_alarm);
+        put(conf.att_alarm.min_warning, info->min_warning);
+        put(conf.att_alarm.max_warning, info->max_warning);
+        if (!due) continue;
+        Tango::AutoTangoMonitor conf_guard(&get_att_conf_monitor());
+        // set_upd_properties would write to a database that -nodb does not have (a crash).
+        std::vector<Tango::Attribute::AttPropDb> to_store;
+        std::string name = get_name();
+        att.set_properties(conf, name, false, to_store);
+        if (Tango::Util::_UseDb) att.upd_database(to_store);
+        push_att_conf_event(&att);
       } catch (const Tango::DevFailed& e) {
         spdlog::warn("{}: Tango range of {} not updated: {}", device_->name(), slot.info.name,
                      e.errors.length() ? e.errors[0].desc.in() : "");
