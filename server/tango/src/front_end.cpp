@@ -15,7 +15,6 @@
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
-#include <cstdlib>
 #include <ctime>
 #include <fmt/format.h>
 #include <map>
@@ -158,7 +157,7 @@ Shared* g_shared = nullptr;  // DServer::class_factory has no argument: the one 
 
 // One attribute of one device: its info, read and push buffers, and what was last pushed.
 struct Slot {
-  dev::AttributeInfo info;
+  dev::AttributeInfo info;  // as declared; its ranges and bands as last given to Tango (refresh_ranges)
   TypeMap type;
   // read buffers (Tango reads them after read() returns, under the device's monitor)
   double d = 0;
@@ -213,15 +212,6 @@ bool fill(const Slot& slot, const Json& value, double& d, std::vector<double>& d
   return false;
 }
 
-// A numeric Tango property as text ("Not specified" or anything not a number: none).
-std::optional<double> property_number(const char* text) {
-  if (!text) return std::nullopt;
-  char* end = nullptr;
-  const double v = std::strtod(text, &end);
-  if (end == text || *end != '\0' || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
-
 bool same(std::optional<double> a, std::optional<double> b) {
   if (!a || !b) return !a && !b;
   return std::abs(*a - *b) <= 1e-12 * (1 + std::abs(*b));
@@ -251,6 +241,34 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     if (!Tango::Util::instance()->is_svr_shutting_down()) return;
     if (shared_.stop_events) shared_.stop_events();
     if (shared_.on_shutdown) std::call_once(shared_.shutdown_once, shared_.on_shutdown);
+  }
+
+  // A client's attribute configuration (set_attribute_config): cppTango 9.3.4 stores it
+  // in the database even under -nodb, where there is none, and the process dies of a
+  // segmentation fault (a PyTango script, a Taurus dialog could stop the daemon mid-move).
+  // Refused there, saying why; with a database as usual.
+  void set_attribute_config(const Tango::AttributeConfigList& c) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config(c);
+  }
+  void set_attribute_config_3(const Tango::AttributeConfigList_3& c) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_3(c);
+  }
+  void set_attribute_config_4(const Tango::AttributeConfigList_3& c, const Tango::ClntIdent& who) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_4(c, who);
+  }
+  void set_attribute_config_5(const Tango::AttributeConfigList_5& c, const Tango::ClntIdent& who) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_5(c, who);
+  }
+  static void refuse_configuration_without_database() {
+    if (!Tango::Util::_UseDb)
+      throw_error({dev::reason::kNotAllowed, "attribute configuration cannot be changed on a device server without "
+                                             "a Tango database (cppTango 9.3.4 would store it in the database it "
+                                             "does not have); ranges and bands are the device's"},
+                  "HexapodTangoDevice::set_attribute_config");
   }
 
   Tango::DevState dev_state() override {
@@ -335,13 +353,14 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   }
 
   // Tango's min_value/max_value, min_alarm/max_alarm and min_warning/max_warning of the
-  // scalar numbers as the device reports them now: the axes' follow the frames (the
-  // user frame's; none where an axis has no range of its own). Tango checks writes
-  // against the range and readings against the bands, so stale ones would refuse good
-  // writes and flag good readings. Set as a client's set_attribute_config does (the
-  // single-property setters of cppTango 9.3.4 leave an alarm unset in name only, still
-  // checked), with a configuration event; with a database they are stored as a client's are
-  // (so Jive shows them). Under the device's monitor.
+  // scalar numbers, when the device's change (the axes' follow the frames: the user
+  // frame's, none where an axis has no range of its own). Tango checks writes against
+  // the range and readings against the bands, so stale ones would refuse good writes
+  // and flag good readings. Set as a client's set_attribute_config sets them (cppTango
+  // 9.3.4's single-property setters leave an unset alarm still checked), in memory only:
+  // a database keeps what Jive stored (it applies at the next start, until the frames
+  // change), never a frame's ranges that a later start in other frames would load.
+  // Under the device's monitor.
   void refresh_ranges() {
     std::vector<dev::AttributeInfo> infos;
     try {
@@ -350,35 +369,36 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
       spdlog::warn("{}: attribute list failed: {}", device_->name(), e.what());
       return;
     }
-    for (const Slot& slot : slots_) {
+    for (Slot& slot : slots_) {
       if (slot.type.kind != TypeMap::Double || slot.type.size != 0) continue;
       const auto info = std::find_if(infos.begin(), infos.end(), [&](const auto& i) { return i.name == slot.info.name; });
       if (info == infos.end()) continue;
+      dev::AttributeInfo applied = slot.info;  // once Tango has it
+      Tango::AttributeConfig_5 conf;
+      bool due = false;
+      auto put = [&due](CORBA::String_member& field, std::optional<double>& was, std::optional<double> now) {
+        if (same(was, now)) return;
+        field = CORBA::string_dup(now ? number_text(*now).c_str() : Tango::AlrmValueNotSpec);
+        was = now;
+        due = true;
+      };
       try {
         Tango::Attribute& att = get_device_attr()->get_attr_by_name(slot.info.name.c_str());
-        Tango::AttributeConfig_5 conf;
         att.get_properties(conf);
-        bool due = false;
-        auto put = [&due](CORBA::String_member& field, std::optional<double> want) {
-          if (same(property_number(field.in()), want)) return;
-          field = CORBA::string_dup(want ? number_text(*want).c_str() : Tango::AlrmValueNotSpec);
-          due = true;
-        };
         if (slot.info.writable) {
-          put(conf.min_value, info->min_value);
-          put(conf.max_value, info->max_value);
+          put(conf.min_value, applied.min_value, info->min_value);
+          put(conf.max_value, applied.max_value, info->max_value);
         }
-        put(conf.att_alarm.min_alarm, info->min_alarm);
-        put(conf.att_alarm.max_alarm, info->max_alarm);
-        put(conf.att_alarm.min_warning, info->min_warning);
-        put(conf.att_alarm.max_warning, info->max_warning);
+        put(conf.att_alarm.min_alarm, applied.min_alarm, info->min_alarm);
+        put(conf.att_alarm.max_alarm, applied.max_alarm, info->max_alarm);
+        put(conf.att_alarm.min_warning, applied.min_warning, info->min_warning);
+        put(conf.att_alarm.max_warning, applied.max_warning, info->max_warning);
         if (!due) continue;
         Tango::AutoTangoMonitor conf_guard(&get_att_conf_monitor());
-        // set_upd_properties would write to a database that -nodb does not have (a crash).
-        std::vector<Tango::Attribute::AttPropDb> to_store;
+        std::vector<Tango::Attribute::AttPropDb> not_stored;  // what set_upd_properties would store
         std::string name = get_name();
-        att.set_properties(conf, name, false, to_store);
-        if (Tango::Util::_UseDb) att.upd_database(to_store);
+        att.set_properties(conf, name, false, not_stored);
+        slot.info = applied;
         push_att_conf_event(&att);
       } catch (const Tango::DevFailed& e) {
         spdlog::warn("{}: Tango range of {} not updated: {}", device_->name(), slot.info.name,

@@ -160,3 +160,30 @@ def test_a_tango_lock_is_the_json_ports_lock(daemons):
         assert client.request(op="unlock")["ok"]
     finally:
         client.close()
+
+
+def test_ranges_follow_the_frames_and_a_read_never_fails_on_a_write_limit(daemons):
+    """With a database: psi's range follows a yawed user frame without the frame's ranges
+    stored in the database, and a client's own min_value above the set point (stored,
+    as Jive would) leaves the read of z working (cppTango checks the write value)."""
+    m1 = tango.DeviceProxy("sim/hexapod/m1")
+    before = list(m1.read_attribute("user_frame").value)
+    z_config = m1.get_attribute_config("z")
+    try:
+        m1.write_attribute("user_frame", [0, 0, 0, 0, 0, 30])
+        psi = m1.read_attribute("psi")
+        assert psi.value == pytest.approx(-30, abs=1e-4) and psi.w_value == pytest.approx(-30, abs=1e-4)
+        c = m1.get_attribute_config("psi")
+        assert (float(c.min_value), float(c.max_value)) == (-32, -28)
+        stored = tango.Database().get_device_attribute_property("sim/hexapod/m1", ["psi"])["psi"]
+        assert "min_value" not in stored and "max_value" not in stored, stored
+        z_config.min_value = "1"
+        m1.set_attribute_config(z_config)
+        z = m1.read_attribute("z")
+        assert not z.has_failed and z.value == pytest.approx(0, abs=0.01)
+    finally:
+        z_config.min_value = "-40"
+        m1.set_attribute_config(z_config)
+        m1.write_attribute("user_frame", before)
+    c = m1.get_attribute_config("psi")
+    assert (float(c.min_value), float(c.max_value)) == (-2, 2)

@@ -146,6 +146,19 @@ def test_z_reads_in_a_shifted_object_frame(proxy, frames):
     assert events.errors == [] and len(events.values) >= 2
 
 
+def test_a_clients_attribute_configuration_is_refused_not_fatal(proxy):
+    """cppTango 9.3.4 stores a client's set_attribute_config in the database, which -nodb
+    has not: the daemon died of a segmentation fault (mid-move as well)."""
+    config = proxy.get_attribute_config("z")
+    config.min_value = "1"
+    with pytest.raises(tango.DevFailed) as e:
+        proxy.set_attribute_config(config)
+    assert reason_of(e) == "NOT_ALLOWED" and "without a Tango database" in e.value.args[0].desc
+    assert proxy.state() == ON
+    assert float(proxy.get_attribute_config("z").min_value) == -40
+    assert not proxy.read_attribute("z").has_failed
+
+
 def test_change_events_go_on_for_a_minute_without_a_database(proxy):
     """cppTango's client gives up a channel 10 s without a heartbeat (API_EventTimeout,
     12 s after the subscription here before the fix): a subscription kept 60 s across
