@@ -177,10 +177,11 @@ def test_ranges_follow_the_frames_and_a_read_never_fails_on_a_write_limit(daemon
         assert (float(c.min_value), float(c.max_value)) == (-32, -28)
         stored = tango.Database().get_device_attribute_property("sim/hexapod/m1", ["psi"])["psi"]
         assert "min_value" not in stored and "max_value" not in stored, stored
-        z_config.min_value = "1"
+        z_set = m1.read_attribute("z").w_value
+        z_config.min_value = str(round(z_set + 1, 3))
         m1.set_attribute_config(z_config)
         z = m1.read_attribute("z")
-        assert not z.has_failed and z.value == pytest.approx(0, abs=0.01)
+        assert not z.has_failed and z.value == pytest.approx(z_set, abs=0.01)
     finally:
         z_config.min_value = "-40"
         m1.set_attribute_config(z_config)
