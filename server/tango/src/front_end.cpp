@@ -157,7 +157,7 @@ Shared* g_shared = nullptr;  // DServer::class_factory has no argument: the one 
 
 // One attribute of one device: its info, read and push buffers, and what was last pushed.
 struct Slot {
-  dev::AttributeInfo info;
+  dev::AttributeInfo info;  // as declared; its ranges and bands as last given to Tango (refresh_ranges)
   TypeMap type;
   // read buffers (Tango reads them after read() returns, under the device's monitor)
   double d = 0;
@@ -212,6 +212,11 @@ bool fill(const Slot& slot, const Json& value, double& d, std::vector<double>& d
   return false;
 }
 
+bool same(std::optional<double> a, std::optional<double> b) {
+  if (!a || !b) return !a && !b;
+  return std::abs(*a - *b) <= 1e-12 * (1 + std::abs(*b));
+}
+
 // ---------------------------------------------------------------------------------------
 class HexapodTangoDevice : public TANGO_BASE_CLASS {
  public:
@@ -236,6 +241,34 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     if (!Tango::Util::instance()->is_svr_shutting_down()) return;
     if (shared_.stop_events) shared_.stop_events();
     if (shared_.on_shutdown) std::call_once(shared_.shutdown_once, shared_.on_shutdown);
+  }
+
+  // A client's attribute configuration (set_attribute_config): cppTango 9.3.4 stores it
+  // in the database even under -nodb, where there is none, and the process dies of a
+  // segmentation fault (a PyTango script, a Taurus dialog could stop the daemon mid-move).
+  // Refused there, saying why; with a database as usual.
+  void set_attribute_config(const Tango::AttributeConfigList& c) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config(c);
+  }
+  void set_attribute_config_3(const Tango::AttributeConfigList_3& c) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_3(c);
+  }
+  void set_attribute_config_4(const Tango::AttributeConfigList_3& c, const Tango::ClntIdent& who) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_4(c, who);
+  }
+  void set_attribute_config_5(const Tango::AttributeConfigList_5& c, const Tango::ClntIdent& who) override {
+    refuse_configuration_without_database();
+    TANGO_BASE_CLASS::set_attribute_config_5(c, who);
+  }
+  static void refuse_configuration_without_database() {
+    if (!Tango::Util::_UseDb)
+      throw_error({dev::reason::kNotAllowed, "attribute configuration cannot be changed on a device server without "
+                                             "a Tango database (cppTango 9.3.4 would store it in the database it "
+                                             "does not have); ranges and bands are the device's"},
+                  "HexapodTangoDevice::set_attribute_config");
   }
 
   Tango::DevState dev_state() override {
@@ -266,14 +299,110 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     }
     set_value(slot, att, slot.d, slot.dv, slot.b, slot.sp, t, quality);
     if (slot.info.writable && !reading.w_value.is_null()) {
-      if (auto* w = dynamic_cast<Tango::WAttribute*>(&att)) {
-        if (slot.type.kind == TypeMap::Double && slot.type.size == 0 && reading.w_value.is_number()) {
-          w->set_write_value(reading.w_value.get<double>());
-        } else if (slot.type.kind == TypeMap::Double && reading.w_value.is_array()) {
-          std::vector<double> wv;
-          for (const auto& v : reading.w_value) wv.push_back(v.is_number() ? v.get<double>() : std::nan(""));
-          w->set_write_value(wv, static_cast<long>(wv.size()));
+      if (auto* w = dynamic_cast<Tango::WAttribute*>(&att)) set_write_value(slot, *w, reading.w_value);
+    }
+  }
+
+  // The set point as Tango's write value. cppTango checks it against min_value and
+  // max_value (and refuses NaN) and would fail the whole read: a read never fails
+  // because of a write limit. Outside them the ranges are refreshed (the frames may just
+  // have changed) and, still outside (a client's own min_value, a set point outside
+  // the device's range), the write value is left as it was.
+  void set_write_value(const Slot& slot, Tango::WAttribute& w, const Json& w_value) {
+    if (slot.type.kind != TypeMap::Double) return;
+    std::vector<double> wv;
+    if (slot.type.size == 0 && w_value.is_number()) {
+      wv.push_back(w_value.get<double>());
+    } else if (slot.type.size > 0 && w_value.is_array()) {
+      for (const auto& v : w_value) {
+        if (!v.is_number()) return;
+        wv.push_back(v.get<double>());
+      }
+    } else {
+      return;
+    }
+    if (!within_write_range(w, wv)) refresh_ranges();
+    if (!within_write_range(w, wv)) {
+      spdlog::debug("{}: set point of {} outside Tango's min_value/max_value: not given as its write value",
+                    device_->name(), slot.info.name);
+      return;
+    }
+    try {
+      if (slot.type.size == 0) w.set_write_value(wv[0]);
+      else w.set_write_value(wv, static_cast<long>(wv.size()));
+    } catch (const Tango::DevFailed& e) {
+      spdlog::debug("{}: write value of {} not set: {}", device_->name(), slot.info.name,
+                    e.errors.length() ? e.errors[0].desc.in() : "");
+    }
+  }
+
+  static bool within_write_range(Tango::WAttribute& w, const std::vector<double>& values) {
+    double min = 0, max = 0;
+    const bool has_min = w.is_min_value(), has_max = w.is_max_value();
+    if (has_min) w.get_min_value(min);
+    if (has_max) w.get_max_value(max);
+    for (double v : values)
+      if (!std::isfinite(v) || (has_min && v < min) || (has_max && v > max)) return false;
+    return true;
+  }
+
+  // Once per read request, at rest (frames change only then): Tango's ranges and bands
+  // as the device has them now.
+  void read_attr_hardware(std::vector<long>&) override {
+    if (device_->state() != dev::DevState::MOVING) refresh_ranges();
+  }
+
+  // Tango's min_value/max_value, min_alarm/max_alarm and min_warning/max_warning of the
+  // scalar numbers, when the device's change (the axes' follow the frames: the user
+  // frame's, none where an axis has no range of its own). Tango checks writes against
+  // the range and readings against the bands, so stale ones would refuse good writes
+  // and flag good readings. Set as a client's set_attribute_config sets them (cppTango
+  // 9.3.4's single-property setters leave an unset alarm still checked), in memory only:
+  // a database keeps what Jive stored (it applies at the next start, until the frames
+  // change), never a frame's ranges that a later start in other frames would load.
+  // Under the device's monitor.
+  void refresh_ranges() {
+    std::vector<dev::AttributeInfo> infos;
+    try {
+      infos = device_->attribute_infos();
+    } catch (const std::exception& e) {
+      spdlog::warn("{}: attribute list failed: {}", device_->name(), e.what());
+      return;
+    }
+    for (Slot& slot : slots_) {
+      if (slot.type.kind != TypeMap::Double || slot.type.size != 0) continue;
+      const auto info = std::find_if(infos.begin(), infos.end(), [&](const auto& i) { return i.name == slot.info.name; });
+      if (info == infos.end()) continue;
+      dev::AttributeInfo applied = slot.info;  // once Tango has it
+      Tango::AttributeConfig_5 conf;
+      bool due = false;
+      auto put = [&due](CORBA::String_member& field, std::optional<double>& was, std::optional<double> now) {
+        if (same(was, now)) return;
+        field = CORBA::string_dup(now ? number_text(*now).c_str() : Tango::AlrmValueNotSpec);
+        was = now;
+        due = true;
+      };
+      try {
+        Tango::Attribute& att = get_device_attr()->get_attr_by_name(slot.info.name.c_str());
+        att.get_properties(conf);
+        if (slot.info.writable) {
+          put(conf.min_value, applied.min_value, info->min_value);
+          put(conf.max_value, applied.max_value, info->max_value);
         }
+        put(conf.att_alarm.min_alarm, applied.min_alarm, info->min_alarm);
+        put(conf.att_alarm.max_alarm, applied.max_alarm, info->max_alarm);
+        put(conf.att_alarm.min_warning, applied.min_warning, info->min_warning);
+        put(conf.att_alarm.max_warning, applied.max_warning, info->max_warning);
+        if (!due) continue;
+        Tango::AutoTangoMonitor conf_guard(&get_att_conf_monitor());
+        std::vector<Tango::Attribute::AttPropDb> not_stored;  // what set_upd_properties would store
+        std::string name = get_name();
+        att.set_properties(conf, name, false, not_stored);
+        slot.info = applied;
+        push_att_conf_event(&att);
+      } catch (const Tango::DevFailed& e) {
+        spdlog::warn("{}: Tango range of {} not updated: {}", device_->name(), slot.info.name,
+                     e.errors.length() ? e.errors[0].desc.in() : "");
       }
     }
   }
@@ -347,6 +476,15 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     if (due.empty() && !state_due && !status_due) return;
 
     Tango::AutoTangoMonitor guard(this);
+    // At rest a number's change may be a change of frames: its bands first (Tango checks
+    // the pushed value against them), and every second whatever happens.
+    const bool number_due = std::any_of(due.begin(), due.end(), [&](const Due& item) {
+      return slots_[item.index].type.kind == TypeMap::Double && slots_[item.index].type.size == 0;
+    });
+    if ((number_due && state != dev::DevState::MOVING) || now - ranges_refreshed_ >= 1.0) {
+      refresh_ranges();
+      ranges_refreshed_ = now;
+    }
     for (Due& item : due) {
       Slot& slot = slots_[item.index];
       timeval t = to_timeval(item.reading.time);
@@ -433,6 +571,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   std::string push_status_text_;
   Tango::DevString push_status_ = nullptr;
   bool state_pushed_ = false;
+  double ranges_refreshed_ = 0;  // s since the epoch: the event thread's last refresh_ranges
   dev::DevState last_state_ = dev::DevState::UNKNOWN;
   std::string last_status_;
 };
@@ -677,6 +816,47 @@ class LockCommand : public Tango::Command {
   Shared& shared_;
 };
 
+// The admin device's ZmqEventSubscriptionChange, wrapped, for a server without a database.
+// A client (cppTango 9.3 and later, so PyTango and Taurus) subscribes to the server's
+// heartbeat under the channel name this command returns, fqdn prefix + admin device name
+// ("tango://host:port/dserver/hexapodd/nodb"), and takes the channel for dead when no
+// heartbeat comes for 10 s. cppTango 9.3.4 publishes the heartbeat of a database-less
+// server as ".../dserver/hexapodd/nodb#dbase=no.heartbeat" (ZmqEventSupplier) but returns
+// the channel name without "#dbase=no": the client's ZMQ filter never matches, and 12 s
+// after a subscription it reports API_EventTimeout and its events stop. The channel name
+// returned here is the one the heartbeat is published under.
+class EventSubscriptionCommand : public Tango::Command {
+ public:
+  explicit EventSubscriptionCommand(Tango::Command* original)
+      : Tango::Command(original->get_name().c_str(), original->get_in_type(), original->get_out_type(),
+                       original->get_in_type_desc().c_str(), original->get_out_type_desc().c_str(),
+                       original->get_disp_level()),
+        original_(original) {}
+  ~EventSubscriptionCommand() override { delete original_; }
+
+  bool is_allowed(Tango::DeviceImpl* d, const CORBA::Any& in) override { return original_->is_allowed(d, in); }
+
+  CORBA::Any* execute(Tango::DeviceImpl* d, const CORBA::Any& in) override {
+    CORBA::Any* out = original_->execute(d, in);
+    const Tango::DevVarStringArray* request = nullptr;
+    const Tango::DevVarLongStringArray* reply = nullptr;
+    // A subscription: {device, attribute, "subscribe", event, ...} -> {[lib version, ...],
+    // [endpoints ..., event topic, channel name]} (the last two since 9.3).
+    if (!(in >>= request) || request->length() < 4 || lower((*request)[2].in()) != "subscribe") return out;
+    if (!(*out >>= reply) || reply->lvalue.length() == 0 || reply->lvalue[0] < 930 || reply->svalue.length() < 2)
+      return out;
+    const std::string channel = reply->svalue[reply->svalue.length() - 1].in();
+    if (channel.find('#') != std::string::npos) return out;
+    auto* patched = new Tango::DevVarLongStringArray(*reply);
+    patched->svalue[patched->svalue.length() - 1] = Tango::string_dup((channel + MODIFIER_DBASE_NO).c_str());
+    delete out;
+    return insert(patched);
+  }
+
+ private:
+  Tango::Command* original_;
+};
+
 // ---------------------------------------------------------------------------------------
 class HexapodTangoClass : public Tango::DeviceClass {
  public:
@@ -852,13 +1032,15 @@ dev::Result<std::unique_ptr<FrontEnd>> FrontEnd::start(const Options& options, c
   }
   for (const auto& d : registry.devices()) d->add_update_observer([shared = &s.shared] { shared->notify(); });
 
-  // The admin device's lock commands share the JSON port's lock.
+  // The admin device's lock commands share the JSON port's lock; without a database its
+  // event subscriptions name the heartbeat channel as it is published.
   auto& admin_commands = Tango::DServerClass::instance()->get_command_list();
   for (auto& command : admin_commands) {
     const std::string name = command->get_lower_name();
     if (name == "lockdevice") command = new LockCommand(command, LockCommand::Kind::Lock, s.shared);
     else if (name == "unlockdevice") command = new LockCommand(command, LockCommand::Kind::Unlock, s.shared);
     else if (name == "relockdevices") command = new LockCommand(command, LockCommand::Kind::Relock, s.shared);
+    else if (name == "zmqeventsubscriptionchange" && options.nodb()) command = new EventSubscriptionCommand(command);
   }
   s.shared.stop_events = [&s] { s.stop_events(); };
   s.events = std::thread([&s] { s.event_loop(); });
