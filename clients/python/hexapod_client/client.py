@@ -12,13 +12,14 @@ import contextlib
 import itertools
 import json
 import logging
+import math
 import os
 import queue
 import socket
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 __all__ = [
     "Client",
@@ -109,6 +110,38 @@ class Event:
             time=data.get("time"),
             error=error,
         )
+
+
+def _non_finite_path(value: Any, path: str = "") -> Optional[Tuple[str, float]]:
+    """Where the first NaN or infinity in a request's fields is: ("arg.z", nan)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return path, value
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, (list, tuple)) else ()
+    for key, item in items:
+        found = _non_finite_path(item, f"{path}[{key}]" if isinstance(key, int) else f"{path}.{key}" if path else str(key))
+        if found:
+            return found
+    return None
+
+
+def _not_finite(op: str, fields: Dict[str, Any]) -> str:
+    """The refusal of a request holding NaN or infinity, naming where: for MoveTo
+    {"z": nan}, "MoveTo: z = nan is not a finite number (nothing was sent)"."""
+    found = _non_finite_path(fields)
+    what = fields.get("name") or (f"write {fields['attr']}" if "attr" in fields else op)
+    if not found:
+        return f"{what}: values must be finite numbers (nothing was sent)"
+    path, value = found
+    if path in ("arg", "value"):
+        return f"{what}: {value} is not a finite number (nothing was sent)"
+    for prefix in ("arg.", "value.", "arg", "value"):  # a command's argument, a write's value: what is inside
+        if path.startswith(prefix):
+            path = path[len(prefix):]
+            break
+    whole = fields.get("arg", fields.get("value"))
+    if isinstance(whole, (list, tuple)) and len(whole) == 6 and path.startswith("[") and path.endswith("]"):
+        path = AXES[int(path[1:-1])]  # six numbers are a pose: x, y, z, theta, phi, psi
+    return f"{what}: {path} = {value} is not a finite number (nothing was sent)"
 
 
 def _text_refusal(reason: str) -> Optional[HexapodError]:
@@ -394,7 +427,7 @@ class Client:
             except (OSError, ValueError) as e:
                 self._pending.pop(request_id, None)
                 if isinstance(e, ValueError):
-                    raise HexapodError("INVALID_VALUE", f"{op}: values must be finite numbers ({e})") from None
+                    raise HexapodError("INVALID_VALUE", _not_finite(op, fields)) from None
                 raise HexapodConnectionError(f"cannot send to {self.host}:{self.port}: {e}") from None
         if not pending.done.wait(timeout):
             with self._lock:

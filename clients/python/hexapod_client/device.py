@@ -215,7 +215,8 @@ class Hexapod:
             (f"{self.name}_{axis}", {"value": readings[axis].value, "timestamp": readings[axis].time}) for axis in AXES)
 
     def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
-        return OrderedDict((f"{self.name}_{axis}", getattr(self, axis)._description()) for axis in AXES)
+        user_limits = self.user_limits
+        return OrderedDict((f"{self.name}_{axis}", getattr(self, axis)._description(user_limits)) for axis in AXES)
 
     def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
         readings = self.client.read("velocity", "acceleration", "pivot")
@@ -416,6 +417,17 @@ class Hexapod:
                 return entry
         return {}
 
+    def _limits(self, axis: str, user_limits: Optional[Mapping[str, Sequence[float]]] = None) -> tuple:
+        """(low, high) of an axis: the machine's range narrowed by the user limits, which
+        are read now (another client may change them); None where the device gives none."""
+        info = self._axis_info(axis)
+        low, high = info.get("min_value"), info.get("max_value")
+        user = (self.user_limits if user_limits is None else user_limits).get(axis)
+        if user:
+            low = user[0] if low is None else max(low, user[0])
+            high = user[1] if high is None else min(high, user[1])
+        return low, high
+
     def _move(self, target: Dict[str, float], timeout: Optional[float]) -> MoveStatus:
         return self._start(MoveStatus(target, timeout, self.settle_time), "MoveTo", target)
 
@@ -480,8 +492,9 @@ class HexapodAxis:
 
     @property
     def limits(self) -> tuple:
-        info = self.parent._axis_info(self.attr_name)
-        return (info.get("min_value", 0.0), info.get("max_value", 0.0))
+        """(low, high) in mm or deg: the machine's range narrowed by the user limits."""
+        low, high = self.parent._limits(self.attr_name)
+        return (0.0 if low is None else low, 0.0 if high is None else high)
 
     @property
     def hints(self) -> Dict[str, List[str]]:
@@ -508,7 +521,7 @@ class HexapodAxis:
         return OrderedDict([(self.name, {"value": r.value, "timestamp": r.time})])
 
     def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
-        return OrderedDict([(self.name, self._description())])
+        return OrderedDict([(self.name, self._description(self.parent.user_limits))])
 
     def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
         return OrderedDict()
@@ -519,8 +532,9 @@ class HexapodAxis:
     def trigger(self) -> MoveStatus:
         return self.parent.trigger()
 
-    def _description(self) -> Dict[str, Any]:
+    def _description(self, user_limits: Mapping[str, Sequence[float]]) -> Dict[str, Any]:
         info = self.parent._axis_info(self.attr_name)
+        low, high = self.parent._limits(self.attr_name, user_limits)
         return {
             "source": f"hexapodd://{self.parent.client.host}:{self.parent.client.port}/"
                       f"{self.parent._device_name()}/{self.attr_name}",
@@ -528,6 +542,6 @@ class HexapodAxis:
             "shape": [],
             "units": info.get("unit", self.egu),
             "precision": 7 if self.egu == "deg" else 6,
-            "lower_ctrl_limit": info.get("min_value"),
-            "upper_ctrl_limit": info.get("max_value"),
+            "lower_ctrl_limit": low,
+            "upper_ctrl_limit": high,
         }

@@ -379,6 +379,40 @@ class DeviceTest(unittest.TestCase):
         self.assertGreater(z, 0.05)
         self.assertLess(z, 3.0 - STATIC_LINEAR)
 
+    def test_limits_and_describe_count_the_user_limits(self):
+        self.addCleanup(lambda: setattr(self.hexapod, "user_limits", {}))
+        self.hexapod.user_limits = {}
+        self.assertEqual(self.hexapod.z.limits, (-40.0, 40.0))
+        # Narrower than the machine's range on one side, wider on the other: the tighter of each wins.
+        self.hexapod.user_limits = {"z": [-1, 2.5], "x": [-50, 3]}
+        self.assertEqual(self.hexapod.z.limits, (-1, 2.5))
+        self.assertEqual(self.hexapod.x.limits, (-10.0, 3))
+        self.assertEqual(self.hexapod.y.limits, (-5.0, 5.0))
+        description = self.hexapod.describe()
+        self.assertEqual((description["m3_z"]["lower_ctrl_limit"], description["m3_z"]["upper_ctrl_limit"]), (-1, 2.5))
+        self.assertEqual((description["m3_x"]["lower_ctrl_limit"], description["m3_x"]["upper_ctrl_limit"]), (-10.0, 3))
+        axis = self.hexapod.z.describe()["m3_z"]
+        self.assertEqual((axis["lower_ctrl_limit"], axis["upper_ctrl_limit"]), (-1, 2.5))
+        # Another client's change is seen at the next call.
+        self.client.write("user_limits", {})
+        self.assertEqual(self.hexapod.z.limits, (-40.0, 40.0))
+
+    def test_a_nan_move_names_the_axis_and_sends_nothing(self):
+        z = self.hexapod.z.position
+        for move in (lambda: self.client.move_to(z=float("nan")),
+                     lambda: self.hexapod.z.set(float("nan")),
+                     lambda: self.hexapod.set([0, 0, float("nan"), 0, 0, 0]),
+                     lambda: self.hexapod.set({"x": 0.1, "z": float("inf")})):
+            with self.assertRaises(HexapodError) as refused:
+                move()
+            self.assertEqual(refused.exception.reason, "INVALID_VALUE")
+            self.assertRegex(refused.exception.desc, r"^MoveTo: z = (nan|inf) is not a finite number")
+        with self.assertRaises(HexapodError) as refused:
+            self.client.write("position", [0, 0, 0, 0, float("nan"), 0])
+        self.assertIn("write position: phi = nan is not a finite number", refused.exception.desc)
+        self.assertEqual(self.client.state(), "ON")
+        self.assertEqual(self.hexapod.z.position, z)
+
     def test_a_refused_set_raises_at_once(self):
         with self.assertRaises(HexapodError) as refused:
             self.hexapod.x.set(50)
