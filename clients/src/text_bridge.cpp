@@ -127,7 +127,7 @@ std::string format_attribute_value(const Json& value, const std::string& attr, c
     for (const auto& item : value) out += (out.empty() ? "" : " ") + format_attribute_value(item, attr, displays);
     return out;
   }
-  return value.dump();
+  return protocol::text_json(value);
 }
 
 }  // namespace hexapod::clients

@@ -392,14 +392,57 @@ std::string format_number(double value, std::string_view printf_format) {
       if (ec != std::errc() || precision < 0 || precision > 17) return fmt::format("{}", value);
       spec.remove_prefix(static_cast<std::size_t>(end - spec.data()));
     }
-    if (spec == "f" || spec == "lf") return fmt::format("{:.{}f}", value, precision);
+    if (spec == "f" || spec == "lf") {
+      std::string text = fmt::format("{:.{}f}", value, precision);
+      // -0.0004 at 3 decimals is 0.000: a sign on zero digits is noise too.
+      if (text[0] == '-' && text.find_first_not_of("-0.") == std::string::npos) text.erase(0, 1);
+      return text;
+    }
     if (spec == "e") return fmt::format("{:.{}e}", value, precision);
     if (spec == "g") return fmt::format("{:.{}g}", value, precision);
   }
-  return fmt::format("{}", value);
+  return text_number(value);
+}
+
+std::string text_number(double value) {
+  if (!std::isfinite(value)) return format_number(value, "%f");
+  if (std::abs(value) >= 1e15) return fmt::format("{}", value);
+  std::string text = fmt::format("{:.7f}", value);
+  text.erase(text.find_last_not_of('0') + 1);
+  if (text.back() == '.') text.pop_back();
+  return text == "-0" ? "0" : text;
 }
 
 namespace {
+template <class J>
+std::string json_for_people(const J& value) {
+  if (value.is_number_float()) return text_number(value.template get<double>());
+  if (value.is_array()) {
+    std::string out = "[";
+    for (std::size_t i = 0; i < value.size(); ++i) out += (i ? "," : "") + json_for_people(value[i]);
+    return out + "]";
+  }
+  if (value.is_object()) {
+    std::string out = "{";
+    for (const auto& [key, item] : value.items())
+      out += (out.size() > 1 ? "," : "") + dump_json(Json(key)) + ":" + json_for_people(item);
+    return out + "}";
+  }
+  return dump_json(value);
+}
+}  // namespace
+
+std::string text_json(const Json& value) { return json_for_people(value); }
+std::string text_json(const OrderedJson& value) { return json_for_people(value); }
+
+namespace {
+
+// A reading's format, no finer than its unit is worth to a person: a leg error in um
+// (the encoders count 0.1 um) at 1 nm, not at the 1 pm of the device's default "%.6f".
+std::string format_for_unit(const std::string& printf_format, const std::string& unit) {
+  if (unit == "um" && printf_format == "%.6f") return "%.3f";
+  return printf_format;
+}
 
 std::string format_value(const Json& value, std::string_view printf_format) {
   if (value.is_number_float() || (value.is_number() && !printf_format.empty()))
@@ -411,7 +454,7 @@ std::string format_value(const Json& value, std::string_view printf_format) {
     for (std::size_t i = 0; i < value.size(); ++i) out += (i ? ", " : "") + format_value(value[i], printf_format);
     return out + "]";
   }
-  return dump_json(value);
+  return text_json(value);
 }
 
 std::string meta_string(const Json& meta, const std::string& attr, const char* key) {
@@ -441,7 +484,7 @@ std::string format_reading_line(const std::string& attr, const OrderedJson& read
                                 const std::string& printf_format) {
   const Json value = reading.contains("value") ? Json(reading["value"]) : Json();
   std::string quality = reading.contains("quality") && reading["quality"].is_string() ? reading["quality"].get<std::string>() : "";
-  return fmt::format("{} = {} {}", attr, with_unit(format_value(value, printf_format), unit), quality);
+  return fmt::format("{} = {} {}", attr, with_unit(format_value(value, format_for_unit(printf_format, unit)), unit), quality);
 }
 
 std::string optional_number(const OrderedJson& info, const char* key) {
@@ -520,15 +563,19 @@ std::string format_command_result(const Request& request, const OrderedJson& bod
     }
     std::string out = "unreachable";
     if (result.contains("reasons") && result["reasons"].is_array())
-      for (const auto& why : result["reasons"]) out += "\n  " + (why.is_string() ? why.get<std::string>() : dump_json(why));
+      for (const auto& why : result["reasons"]) out += "\n  " + (why.is_string() ? why.get<std::string>() : text_json(why));
     return out;
   }
   if (result.is_string()) return result.get<std::string>();
   // A result that carries a sentence for people (MoveTo's "moving to ... in 2.4 s")
   // shows that; programs read the rest of it through JSON.
-  if (result.is_object() && result.contains("message") && result["message"].is_string())
-    return "OK " + result["message"].get<std::string>();
-  return dump_json(result);
+  // GotoPosition's `converted` says that the position was saved in other frames.
+  if (result.is_object() && result.contains("message") && result["message"].is_string()) {
+    std::string out = "OK " + result["message"].get<std::string>();
+    if (result.contains("converted") && result["converted"].is_string()) out += "; " + result["converted"].get<std::string>();
+    return out;
+  }
+  return text_json(result);
 }
 
 }  // namespace
@@ -593,7 +640,7 @@ std::string format_text_event(const Event& event) {
     return fmt::format("ERROR {}: {}: {}", error.reason, event.attr, error.desc);
   }
   return fmt::format("{} {} = {} {}", clock_time(event.reading->time), event.attr,
-                     with_unit(format_value(event.reading->value, event.format), event.unit),
+                     with_unit(format_value(event.reading->value, format_for_unit(event.format, event.unit)), event.unit),
                      dev::to_string(event.reading->quality));
 }
 

@@ -336,6 +336,58 @@ TEST(TextFormat, Numbers) {
   EXPECT_EQ(format_number(std::numeric_limits<double>::quiet_NaN(), "%.3f"), "nan");
 }
 
+TEST(TextFormat, GotoPositionSaysWhenItWasConverted) {
+  const Request go = parse_ok("cmd GotoPosition in-beam");
+  Reply reply = ok_reply(go);
+  reply.body["result"] = OrderedJson{{"message", "moving to (0.0000, 0.0000, -27.0000 mm, 0, 0, 0 deg) in 1.2 s"},
+                                     {"duration_s", 1.2},
+                                     {"converted", "saved in other frames: the same place of the platform, now "
+                                                   "[0.0,0.0,-27.0,0.0,0.0,0.0] in the present frames"}};
+  EXPECT_EQ(format_text_reply(go, reply),
+            "OK moving to (0.0000, 0.0000, -27.0000 mm, 0, 0, 0 deg) in 1.2 s; saved in other frames: the same place "
+            "of the platform, now [0.0,0.0,-27.0,0.0,0.0,0.0] in the present frames");
+  reply.body["result"].erase("converted");  // saved in the present frames: nothing to say
+  EXPECT_EQ(format_text_reply(go, reply), "OK moving to (0.0000, 0.0000, -27.0000 mm, 0, 0, 0 deg) in 1.2 s");
+}
+
+// What a person reads has no binary noise: 30 deg through radians is 29.999999999999996,
+// a set point 0.2 mm below -1.6 is -1.8000000000000003 (JSON replies keep every digit).
+TEST(TextFormat, NumbersForPeopleCarryNoFloatNoise) {
+  EXPECT_EQ(text_number(29.999999999999996), "30");
+  EXPECT_EQ(text_number(-1.8000000000000003), "-1.8");
+  EXPECT_EQ(text_number(0.000649), "0.000649");
+  EXPECT_EQ(text_number(1797185209.8531234), "1797185209.8531234");
+  EXPECT_EQ(text_number(-1e-13), "0");
+  EXPECT_EQ(text_number(2e20), "2e+20");
+  EXPECT_EQ(format_number(29.999999999999996, ""), "30");
+  // A JSON attribute read at the console, and a command's object result (Reach).
+  const Request read = parse_ok("read positions");
+  Reply reply = ok_reply(read);
+  reply.body["values"]["positions"] =
+      OrderedJson{{"value", {{"b", {{"pose", {0.0, -1.8000000000000003, 0.0, 0.0, 0.0, 29.999999999999996}}}}}},
+                  {"w_value", nullptr}, {"quality", "VALID"}, {"time", 1.0}};
+  reply.text_meta = {{"positions", {{"unit", ""}, {"format", "%.6f"}}}};
+  EXPECT_EQ(format_text_reply(read, reply), "positions = {\"b\":{\"pose\":[0,-1.8,0,0,0,30]}} VALID");
+  const Request reach = parse_ok("cmd Reach");
+  Reply reached = ok_reply(reach);
+  reached.body["result"] = OrderedJson{{"z", {-1.8000000000000003, 40.0}}, {"psi", {-31.999999000000003, -28.0}}};
+  EXPECT_EQ(format_text_reply(reach, reached), "{\"z\":[-1.8,40],\"psi\":[-31.999999,-28]}");
+}
+
+TEST(TextFormat, LegErrorsInMicrometresAtOneNanometre) {
+  const Request read = parse_ok("read leg_errors");
+  Reply reply = ok_reply(read);
+  reply.body["values"]["leg_errors"] =
+      OrderedJson{{"value", {-0.003632743692105587, 0.0, 12.3456789, 0.0, 0.0, -0.0004}}, {"w_value", nullptr},
+                  {"quality", "VALID"}, {"time", 1.0}};
+  reply.text_meta = {{"leg_errors", {{"unit", "um"}, {"format", "%.6f"}}}};
+  EXPECT_EQ(format_text_reply(read, reply), "leg_errors = [-0.004, 0.000, 12.346, 0.000, 0.000, 0.000] um VALID");
+  Event event{.kind = EventKind::Change, .sub = 1, .device = "d/f/m", .attr = "leg_errors",
+              .reading = dev::AttributeReading{Json({0.0123456, 0, 0, 0, 0, 0}), Json(), dev::Quality::VALID, 1765000000.0},
+              .error = std::nullopt, .unit = "um", .format = "%.6f"};
+  EXPECT_EQ(format_text_event(event), "05:46:40.000 leg_errors = [0.012, 0.000, 0.000, 0.000, 0.000, 0.000] um VALID");
+}
+
 // The verbs each help line starts with ("  move AXIS=VALUE...   MoveTo: ...").
 std::vector<std::string> verbs_in_help(const std::string& help) {
   std::vector<std::string> verbs;

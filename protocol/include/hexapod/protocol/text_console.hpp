@@ -27,8 +27,16 @@ dev::Result<Json> parse_text_value(std::string_view text);
 std::string format_text_reply(const Request& request, const Reply& reply);
 // One line, without the final '\n': "[watch 3] z = 0.200000 mm VALID 1765000000.123".
 std::string format_text_event(const Event& event);
-// A number by a printf-style format of the subset %.Nf, %.Ne, %.Ng (others: shortest form).
+// A number by a printf-style format of the subset %.Nf, %.Ne, %.Ng (others: text_number).
 std::string format_number(double value, std::string_view printf_format);
+// A number for people when no format says how: at most 7 decimals, trailing zeros
+// dropped, so that 29.999999999999996 (30 deg through radians) reads 30 and
+// -1.8000000000000003 reads -1.8; 0.1 nm, 2 nrad and 0.1 us are below anything the
+// hexapod resolves. (JSON replies keep every digit: they are for programs.)
+std::string text_number(double value);
+// A JSON value as compact JSON text with each floating-point number as text_number.
+std::string text_json(const Json& value);
+std::string text_json(const OrderedJson& value);
 
 // Every verb a line may start with: the device commands' (in their order), then the
 // console's own. What completion offers and what `help` lists.
