@@ -774,6 +774,13 @@ hexapod::dev::Status Scanner::write_raw(int scan, int line, const Json& recorded
   if (!recorded.is_object() || !recorded.value("from", Json()).is_number() || !recorded.value("to", Json()).is_number())
     return hexapod::dev::ok_status();  // the line never began: nothing was recorded for it
   Json arg = {{"from", recorded["from"]}, {"to", recorded["to"]}};
+  // One row per drive time: the recorder keeps an estimate per estimator period, and
+  // estimates that read the same leg sample (a controller record period above the
+  // estimator's, a busy host) repeat that sample's row; the line's first row shares its
+  // time with the approach's last one. The last row of a time is the one kept: the
+  // newest estimate, and at the line's start the row of the line's own plan (time 0).
+  std::size_t time_column = 0;
+  Json pending;  // the last row read, written once a row of another time follows
   constexpr int kMostCalls = 1000;  // 20000 rows a call: 20 million rows, far beyond the recorder's ring
   for (int call = 0; call < kMostCalls; ++call) {
     auto data = c_.command("RecordedData", arg, options_.request_timeout_s);
@@ -781,10 +788,18 @@ hexapod::dev::Status Scanner::write_raw(int scan, int line, const Json& recorded
     if (call == 0) {
       std::vector<std::string> columns;
       for (const auto& c : data.value().value("columns", Json::array())) columns.push_back(c.is_string() ? c.get<std::string>() : c.dump());
+      time_column = static_cast<std::size_t>(std::find(columns.begin(), columns.end(), "time") - columns.begin());
       if (auto begun = raw_->begin(columns); !begun) return begun;
     }
-    if (auto written = raw_->rows(scan, line, data.value().value("rows", Json::array())); !written) return written;
+    auto time_of = [&](const Json& row) { return time_column < row.size() ? row[time_column] : Json(); };
+    Json distinct = Json::array();
+    for (const auto& row : data.value().value("rows", Json::array())) {
+      if (!pending.is_null() && !(time_of(pending).is_number() && time_of(pending) == time_of(row))) distinct.push_back(pending);
+      pending = row;
+    }
     const Json next = data.value().value("next", Json());
+    if (!next.is_number() && !pending.is_null()) distinct.push_back(pending);
+    if (auto written = raw_->rows(scan, line, distinct); !written) return written;
     if (!next.is_number()) return hexapod::dev::ok_status();
     arg["from"] = next;
   }

@@ -43,12 +43,16 @@ std::string join_numbers(const std::vector<double>& values, const std::vector<do
 }
 
 // One data line's numbers: the positions asked for, Time, Seconds, the measured means;
-// a fly scan's: time, the axes at the trigger.
+// a fly scan's: time, with `line` its line (fmesh flies several), the axes at the trigger.
 std::string point_numbers(const std::vector<double>& positions, const ScanPoint& p, const std::vector<double>& data_steps,
-                          const char* separator, bool flown) {
+                          const char* separator, bool flown, bool line = false) {
   if (flown) {
     std::vector<double> values = {p.time_s};
     std::vector<double> steps = {kTimeStep};
+    if (line) {
+      values.push_back(p.line);
+      steps.push_back(1);
+    }
     values.insert(values.end(), p.data.begin(), p.data.end());
     steps.insert(steps.end(), data_steps.begin(), data_steps.end());
     return join_numbers(values, steps, separator);
@@ -127,7 +131,7 @@ class SpecWriter final : public ScanWriter {
   }
 
   Status point(const ScanPoint& p) override {
-    return write_and_sync(point_numbers(p.requested, p, data_steps_, " ", flown_) + "\n");
+    return write_and_sync(point_numbers(p.requested, p, data_steps_, " ", flown_, /*line=*/true) + "\n");
   }
 
   Status comment(const std::string& text) override { return write_and_sync("#C " + text + "\n"); }
@@ -253,6 +257,7 @@ std::vector<std::string> spec_labels(const ScanHeader& header) {
   std::vector<std::string> labels;
   if (header.flown) {
     labels.push_back("time");
+    labels.push_back("line");  // as CSV's: which line of an fmesh (1 for fly and fly2)
     labels.insert(labels.end(), header.data_labels.begin(), header.data_labels.end());
     return labels;
   }

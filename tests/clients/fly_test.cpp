@@ -21,7 +21,7 @@ constexpr double kOnLine = 1e-3;        // mm: 1 um, the issue's bound of a trig
 constexpr double kTimeJitter = 1e-3;    // s: the bound of a trigger interval's error
 constexpr double kTimeScale = 10;       // the simulated plant runs this much faster than the wall clock
 const auto kLimit = std::chrono::milliseconds(60000);
-const std::vector<std::string> kSpecFlyLabels = {"time", "x", "y", "z", "theta", "phi", "psi"};
+const std::vector<std::string> kSpecFlyLabels = {"time", "line", "x", "y", "z", "theta", "phi", "psi"};
 
 class Fly : public ::testing::Test {
  protected:
@@ -106,11 +106,13 @@ TEST_F(Fly, FlyWritesOneRowPerTriggerOnTheLineAndTheRecorderRows) {
   EXPECT_EQ(rows.labels, raw_labels);
   // One row per estimate of the line (the estimator's rate on the wall clock): more than one per trigger.
   ASSERT_GT(rows.rows.size(), 41u);
+  // The line's own first row (plan time 0), not the approach's last one of the same time.
+  EXPECT_EQ(rows.column(0, "plan_time"), 0.0);
   for (std::size_t i = 0; i < rows.rows.size(); ++i) {
     EXPECT_GE(rows.column(i, "time"), from);
     EXPECT_LE(rows.column(i, "time"), to);
-    if (i > 0) {
-      ASSERT_GE(rows.column(i, "time"), rows.column(i - 1, "time")) << "row " << i;
+    if (i > 0) {  // one row per drive time: no row repeated
+      ASSERT_GT(rows.column(i, "time"), rows.column(i - 1, "time")) << "row " << i;
     }
   }
   // The recorder's z passes through the triggers' z (0.1 .. 0.6 mm).
@@ -155,7 +157,12 @@ TEST_F(Fly, FmeshFliesEveryRowAndSnakeReversesEveryOther) {
   const SpecFile file = read_spec(spec);
   ASSERT_EQ(file.scans.size(), 1u);
   EXPECT_EQ(file.scans[0].command, "fmesh  x 0 0.1 4  y 0 0.1 2  0.2 snake");
-  EXPECT_EQ(file.scans[0].rows.size(), 15u);
+  EXPECT_EQ(file.scans[0].labels, kSpecFlyLabels);
+  ASSERT_EQ(file.scans[0].rows.size(), 15u);
+  for (std::size_t row = 0; row < 15; ++row) {  // SPEC says which line each row is on, as CSV does
+    EXPECT_EQ(file.scans[0].column(row, "line"), static_cast<double>(row / 5 + 1)) << "row " << row + 1;
+    EXPECT_EQ(file.scans[0].column(row, "time"), table.column(row, "time")) << "row " << row + 1;
+  }
   // The recorder's rows of each of the three lines.
   const CsvFile rows = read_csv(raw);
   ASSERT_FALSE(rows.rows.empty());

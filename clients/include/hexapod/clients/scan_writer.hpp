@@ -50,8 +50,8 @@ struct ScanPoint {
 // The columns of each format. SPEC (#L): the scanned axes' requested positions
 // ("z_set"), "Time", "Seconds", the data. CSV: "scan", "point", the six set
 // positions ("x_set" ... "psi_set", the same for every scan so one file holds a
-// campaign), "Time", "Seconds", the data. Fly scans: SPEC "time", the data (the six
-// axes at each trigger); CSV "scan", "line", "point", "time", the data. Their time is
+// campaign), "Time", "Seconds", the data. Fly scans: SPEC "time", "line", the data (the
+// six axes at each trigger); CSV "scan", "line", "point", "time", the data. Their time is
 // s from the line's first trigger, on the device's clock.
 std::vector<std::string> spec_labels(const ScanHeader& header);
 std::vector<std::string> csv_labels(const ScanHeader& header);
