@@ -1758,6 +1758,8 @@ void HexapodDevice::declare_schema() {
       if (was_moving)
         d.set_state(DevState::MOVING,
                     abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
+      if (!was_moving)
+        return Json(abort ? "nothing to abort: the platform was at rest" : "nothing to stop: the platform was at rest");
       return Json(abort ? "aborted" : "stopping");
     };
   };

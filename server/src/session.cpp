@@ -209,7 +209,8 @@ void Session::handle_line(Line line) {
                                                                     context_.options.max_line_length)}));
     return;
   }
-  if (!watches_.empty()) {
+  const bool ends_watch = !watches_.empty();
+  if (ends_watch) {
     // Any line ends the console's watches, the way a key press ends `watch` in a shell.
     for (const std::uint64_t sub : watches_) {
       context_.hub.unsubscribe(id_, sub);
@@ -222,6 +223,21 @@ void Session::handle_line(Line line) {
     }
   }
   protocol::Decoded decoded = protocol::decode_line(line.text, selected_commands());
+  if (ends_watch && !line.json) {
+    // The line that ends a watch was typed to end it, not as a command: it is not run,
+    // unless it stops motion (a Stop typed while watching a move must stop it) or is
+    // `unwatch` (which finds the watch ended already).
+    Request resolved = decoded.request;
+    if (resolved.device.empty()) resolved.device = selected_device_;
+    const bool unwatch = resolved.op == Op::Unsubscribe && resolved.watch;
+    if (!decoded.ok() || !(unwatch || stops_motion(resolved, context_.registry))) {
+      std::string typed = line.text;
+      typed.erase(typed.find_last_not_of(" \t\r") + 1);
+      enqueue_reply(fmt::format("watch stopped; '{}' was not run: a line typed during a watch only ends it (stop and "
+                                "abort are run); type it again\n", typed));
+      return;
+    }
+  }
   if (!decoded.ok()) {
     if (decoded.error->reason.empty()) return;  // a blank line: nothing to answer
     send_reply(decoded.request, protocol::error_reply(decoded.request, *decoded.error));

@@ -71,3 +71,13 @@ if(TARGET hexapodd AND TARGET hexapod-token)
     LABELS integration)
   add_dependencies(service_tests hexapodd hexapod-token)
 endif()
+
+# What the text console answers a person (issue 24): Stop and Abort at rest, the line
+# that ends a watch, a stored position in other frames, numbers without float noise.
+if(TARGET hexapodd)
+  hexapod_add_test(console_replies_tests
+    SOURCES console_replies_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(console_replies_tests hexapodd)
+endif()

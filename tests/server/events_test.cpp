@@ -218,16 +218,18 @@ TEST(TextWatch, PrintsUntilTheNextLine) {
   EXPECT_EQ(c.text("ping"), "pong");
 }
 
-TEST(TextWatch, AnyRequestEndsItAndIsAnswered) {
+TEST(TextWatch, AnyLineEndsItAndIsNotRunUnlessItStops) {
   ServerFixture f;
   LineClient c(f.port());
   EXPECT_THAT(c.text("watch x y 0.05"), StartsWith("watching x y every 0.05 s"));
   EXPECT_THAT(c.read_line().value_or(""), HasSubstr(" x = "));
-  c.send_line("read z");
+  c.send_line("read z");  // typed to end the watch: not a request
   std::string line;
-  for (int i = 0; i < 100 && line.rfind("z = ", 0) != 0; ++i) line = c.read_line().value_or("<timeout>");
-  EXPECT_EQ(line, "z = 0.000000 mm VALID");
+  for (int i = 0; i < 100 && line.rfind("watch stopped", 0) != 0; ++i) line = c.read_line().value_or("<timeout>");
+  EXPECT_EQ(line, "watch stopped; 'read z' was not run: a line typed during a watch only ends it (stop and abort are "
+                  "run); type it again");
   EXPECT_TRUE(eventually([&] { return f.server->stats().subscriptions == 0; }));
+  EXPECT_EQ(c.text("read z"), "z = 0.000000 mm VALID");  // typed again, it is
 }
 
 TEST(TextWatch, OnChangeAndUnwatch) {

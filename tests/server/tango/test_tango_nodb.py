@@ -190,7 +190,7 @@ def test_a_json_clients_lock_holds_tango_back(daemon, proxy):
         with pytest.raises(tango.DevFailed) as e:  # cppTango's client locks through the database only
             proxy.lock()
         assert reason_of(e) == "API_NonDatabaseDevice"
-        assert proxy.Stop() == "stopping"  # Stop passes any lock
+        assert proxy.Stop() == "nothing to stop: the platform was at rest"  # Stop passes any lock
         assert list(proxy.CheckMove([0, 0, 1, 0, 0, 0]) or []) == []  # questions too
         assert proxy.state() == ON
         assert client.request(op="unlock")["ok"]
