@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
   if (daemon.server.http.enabled) {
     const std::string panel = fmt::format("http://{}:{}/", daemon.server.http.bind_address, server.http_port());
     std::printf("hexapodd panel %s\n", panel.c_str());
-    spdlog::info("web panel on {} (WebSocket {}ws)", panel, panel);
+    spdlog::info("web panel on {} (WebSocket ws://{}:{}/ws)", panel, daemon.server.http.bind_address, server.http_port());
   }
   std::printf("hexapodd listening on %s:%u\n", daemon.server.bind_address.c_str(), server.port());
   std::fflush(stdout);

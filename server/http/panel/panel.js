@@ -10,6 +10,8 @@
   const LINEAR_STEPS = [[0.001, "1 µm"], [0.01, "10 µm"], [0.1, "100 µm"], [1, "1 mm"]];
   const RAD = 180 / Math.PI;
   const ANGULAR_STEPS = [[1e-6 * RAD, "1 µrad"], [1e-5 * RAD, "10 µrad"], [1e-4 * RAD, "100 µrad"], [1e-3 * RAD, "1 mrad"]];
+  const OPEN_LIMIT = 1e6;  // mm or deg: a side of a user limit left open (writeLimits)
+  const isOpenLimit = (v) => typeof v === "number" && Math.abs(v) >= OPEN_LIMIT;
 
   const $ = (id) => document.getElementById(id);
   const el = (tag, cls, text) => {
@@ -179,6 +181,7 @@
   }
 
   function apply(name, r, initial) {
+    const previous = S.values[name];
     S.values[name] = r;
     tick(r.time);
     const t = typeof r.time === "number" ? r.time : now();
@@ -221,13 +224,36 @@
         break;
       case "limit_switches": showLegs(); break;
       case "machine_position": if (Array.isArray(r.value)) view.setPose(r.value.map((v) => v || 0)); break;
-      case "user_frame": case "object_frame": showFrame(name); break;
+      case "user_frame": case "object_frame":
+        showFrame(name);
+        if (!initial && previous && JSON.stringify(previous.value) !== JSON.stringify(r.value)) breakAxisHistory(t);
+        break;
       case "user_limits": showLimits(); showAxisBars(); if (!initial) refreshReach(); break;
       case "positions": showPositions(); break;
       case "move": showMove(); break;
       case "faults": showFaults(initial); break;
       default: break;
     }
+  }
+
+  // A frame change moves nothing but the axes' numbers: the history's curves break there
+  // instead of drawing the change as motion. The axes' events and the frame's come on
+  // separate subscriptions (the frame's at most every 0.25 s), so the first readings in
+  // the new frame may be in already: the break goes before the largest step of each
+  // axis in the last 0.6 s (frames are written at rest, where the axes step only by
+  // noise), or at the end when none is larger than a few resolutions.
+  function breakAxisHistory(t) {
+    AXES.forEach((a, i) => {
+      const series = (i < 3 ? plots.lin : plots.ang).series[i % 3];
+      const noise = 5 * ((S.info[a] && S.info[a].abs_change) || 1e-6);
+      let at = series.t.length, largest = noise;
+      for (let k = series.t.length - 1; k >= 1 && series.t[k] >= t - 0.6; k--) {
+        const step = Math.abs(series.v[k] - series.v[k - 1]);
+        if (step > largest) { largest = step; at = k; }
+      }
+      series.breakAt(at);
+    });
+    plots.lin.dirty = plots.ang.dirty = true;
   }
 
   function setState(state, status) {
@@ -324,7 +350,8 @@
     if (Array.isArray(limits)) {
       p.user.style.left = pos(limits[0]);
       p.user.style.width = `calc(${pos(limits[1])} - ${pos(limits[0])})`;
-      title += ` · user limits ${limits[0]} … ${limits[1]}`;
+      const side = (v) => (isOpenLimit(v) ? "open" : String(v));
+      title += ` · user limits ${side(limits[0])} … ${side(limits[1])}`;
     }
     const reach = S.reach && S.reach[a];
     p.reach.hidden = !Array.isArray(reach);
@@ -505,7 +532,10 @@
   // from start_mm to end_mm in duration_s, at most max_speed_mm_s.
   function showMove() {
     const m = S.values.move && S.values.move.value;
-    if (!m || !m.plan || !m.plan.legs || S.moveStart === null) return;
+    if (!m || !m.plan || !m.plan.legs) return;
+    // A page opened after the move shows its plan and outcome; the measured curves come
+    // from the events of a move the page sees.
+    const before = S.moveStart === null;
     const plan = m.plan, T = plan.duration_s;
     if (S.movePlan !== plan.duration_s) {
       S.movePlan = plan.duration_s;
@@ -532,6 +562,7 @@
     if (m.result) parts.push(m.result);
     if (m.max_leg_error_um !== undefined) parts.push(`max leg error ${m.max_leg_error_um.toFixed(2)} µm`);
     if (plan.limiting_leg !== undefined) parts.push(`limited by leg ${plan.limiting_leg} (${plan.limiting_quantity})`);
+    if (before) parts.push("before this page opened: plan only");
     $("move-summary").textContent = parts.join(" · ");
   }
 
@@ -564,7 +595,7 @@
         applyButton.addEventListener("click", () => writeFrame(frame));
       } else {
         AXES.forEach((a, i) => { limitInputs[bound][a] = inputs[i]; });
-        if (bound === "min") { applyButton.title = "write user_limits (an axis with both bounds empty has none)"; applyButton.addEventListener("click", writeLimits); }
+        if (bound === "min") { applyButton.title = "write user_limits (an empty box is no limit on that side; an axis with both empty has none)"; applyButton.addEventListener("click", writeLimits); }
         else { applyButton.textContent = "Clear"; applyButton.title = "no user limits"; applyButton.addEventListener("click", () => act("clear user limits", "write", { attr: "user_limits", value: {} })); }
       }
       tr.appendChild(actions);
@@ -594,8 +625,8 @@
     const limits = (S.values.user_limits && S.values.user_limits.value) || {};
     AXES.forEach((a, i) => {
       const l = limits[a];
-      setCell(limitInputs.min[a], Array.isArray(l) ? l[0] : null, i < 3 ? 4 : 6);
-      setCell(limitInputs.max[a], Array.isArray(l) ? l[1] : null, i < 3 ? 4 : 6);
+      setCell(limitInputs.min[a], Array.isArray(l) && !isOpenLimit(l[0]) ? l[0] : null, i < 3 ? 4 : 6);
+      setCell(limitInputs.max[a], Array.isArray(l) && !isOpenLimit(l[1]) ? l[1] : null, i < 3 ? 4 : 6);
     });
   }
   function writeFrame(frame) {
@@ -603,14 +634,28 @@
     if (values.some((v) => !isFinite(v))) { log("refused", `${frame}: six numbers are needed`); return; }
     act(`write ${frame}`, "write", { attr: frame, value: values }).then((r) => { if (r.ok) { log("info", `${frame} written`); refreshReach(); } });
   }
+  // user_limits holds two finite numbers per axis (docs/frames.md): the device has no
+  // one-sided limit. A box left empty is no limit on that side, so it is sent as
+  // OPEN_LIMIT (mm or deg), beyond any pose in any frame, and shown empty again. (The
+  // axis' machine range would not do: it is the machine frame's, and in a shifted or
+  // rotated user frame it would cut the axis where the user asked for nothing.)
   function writeLimits() {
-    const value = {};
+    const value = {}, open = [];
     for (const a of AXES) {
       const lo = limitInputs.min[a].input.value.trim(), hi = limitInputs.max[a].input.value.trim();
       if (!lo && !hi) continue;
-      value[a] = [Number(lo.replace(",", ".")), Number(hi.replace(",", "."))];
+      const bound = (text, side) => {
+        if (!text) { open.push(`${a} ${side}`); return side === "min" ? -OPEN_LIMIT : OPEN_LIMIT; }
+        return Number(text.replace(",", "."));
+      };
+      const range = [bound(lo, "min"), bound(hi, "max")];
+      const bad = [lo, hi].find((text, k) => text && !isFinite(range[k]));
+      if (bad !== undefined) { log("refused", `user limits not written: ${a}: '${bad}' is not a number`); return; }
+      value[a] = range;
     }
-    act("write user_limits", "write", { attr: "user_limits", value }).then((r) => { if (r.ok) log("info", "user limits written"); });
+    act("write user_limits", "write", { attr: "user_limits", value }).then((r) => {
+      if (r.ok) log("info", "user limits written" + (open.length ? ` (no limit on ${open.join(", ")}: sent as ±${OPEN_LIMIT})` : ""));
+    });
   }
   function showPositions() {
     const list = $("positions");

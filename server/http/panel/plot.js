@@ -19,6 +19,13 @@
       }
     }
     clear() { this.t = []; this.v = []; }
+    // A break in the line before point `index` (a NaN value: the curve stops there and
+    // starts again after it), e.g. where the axes' frame changed.
+    breakAt(index) {
+      if (index <= 0 || index > this.t.length || Number.isNaN(this.v[index - 1])) return;
+      const t = index < this.t.length ? this.t[index] : this.t[index - 1];
+      this.t.splice(index, 0, t); this.v.splice(index, 0, NaN);
+    }
   }
 
   class Plot {
@@ -67,7 +74,7 @@
       }
       let lo = Infinity, hi = -Infinity;
       for (const s of this.series)
-        for (let i = 0; i < s.t.length; i++) if (s.t[i] >= t0) { lo = Math.min(lo, s.v[i]); hi = Math.max(hi, s.v[i]); }
+        for (let i = 0; i < s.t.length; i++) if (s.t[i] >= t0 && !Number.isNaN(s.v[i])) { lo = Math.min(lo, s.v[i]); hi = Math.max(hi, s.v[i]); }
       if (!isFinite(lo)) { lo = -1; hi = 1; }
       if (hi - lo < 1e-9) { const m = Math.max(Math.abs(hi) * 1e-3, 1e-6); lo -= m; hi += m; }
       const pad = (hi - lo) * 0.08; lo -= pad; hi += pad;
@@ -115,13 +122,14 @@
         let started = false, lastX = -1;
         for (let i = 0; i < s.t.length; i++) {
           if (s.t[i] < t0 - 1) continue;
+          if (Number.isNaN(s.v[i])) { started = false; continue; }  // a break (Series.breakAt)
           const x = X(s.t[i]);
           if (started && x - lastX < 0.5 && i < s.t.length - 1) continue;
           const y = Y(s.v[i]);
           if (!started) { g.moveTo(x, y); started = true; } else g.lineTo(x, y);
           lastX = x;
         }
-        if (this.xMode === "time" && started) g.lineTo(X(now), Y(s.v[s.v.length - 1]));
+        if (this.xMode === "time" && started && !Number.isNaN(s.v[s.v.length - 1])) g.lineTo(X(now), Y(s.v[s.v.length - 1]));
         g.stroke();
       }
       g.restore();

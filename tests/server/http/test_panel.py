@@ -184,6 +184,82 @@ def test_stop_and_the_commands_are_always_there_for_an_operator(page):
     page.execute_script("window.scrollTo(0, 0)")
 
 
+def limit_box(driver, bound, axis):
+    return driver.find_element(By.CSS_SELECTOR, "input[aria-label='user %s %s']" % (bound, axis))
+
+
+def test_an_empty_user_limit_box_is_no_limit(page, client):
+    before = client.read("user_limits")
+    try:
+        page.execute_script("window.scrollTo(0, document.body.scrollHeight)")
+        for axis in ("x", "y", "z", "theta", "phi", "psi"):  # only z's min typed: every other box empty
+            for bound in ("min", "max"):
+                limit_box(page, bound, axis).clear()
+        limit_box(page, "min", "z").send_keys("-1")
+        apply = page.find_element(By.CSS_SELECTOR, "tr[data-limits=min] button")
+        apply.click()
+        wait_for(lambda: "user limits written" in text(page, "log"), timeout=5)
+        limits = client.read("user_limits")
+        # min -1 alone: z below -1 is refused, above it nothing is (not "max 0": the box was empty).
+        assert set(limits) == {"z"}, limits
+        assert limits["z"][0] == -1 and limits["z"][1] >= 1e6, limits
+        assert client.command("CheckMove", {"z": 2})["result"]["reachable"]
+        assert not client.command("CheckMove", {"z": -2})["result"]["reachable"]
+        # The open side reads back empty, and the log says what was sent.
+        wait_for(lambda: limit_box(page, "min", "z").get_attribute("value") == "-1.0000", timeout=5)
+        assert limit_box(page, "max", "z").get_attribute("value") == ""
+        assert "no limit on z max" in text(page, "log")
+    finally:
+        assert client.ask("write", attr="user_limits", value=before)["ok"]
+        page.execute_script("window.scrollTo(0, 0)")
+
+
+def plotted(page, plot, series):
+    """A series as the page holds it, a break (NaN) as None."""
+    return page.execute_script(
+        "return window.hexapodPanel.plots[arguments[0]].series[arguments[1]].v.map(v => Number.isNaN(v) ? null : v)",
+        plot, series)
+
+
+def test_a_frame_change_breaks_the_history_line_instead_of_drawing_a_jump(page, client):
+    assert client.state() == "ON"
+    z0 = client.read("z")
+    try:
+        assert client.ask("write", attr="user_frame", value=[0, 0, 27, 0, 0, 0])["ok"]  # the platform stays put
+        wait_for(lambda: abs((axis_value(page, "z") or 0) - (z0 - 27)) < 1e-3, timeout=10)
+        time.sleep(0.5)  # the frame's own event (at most every 0.25 s)
+        z = plotted(page, "lin", 2)
+        gaps = [k for k, v in enumerate(z) if v is None]
+        assert gaps, z[-20:]
+        k = gaps[-1]
+        # The break sits between the last reading in the old frame and the first in the new.
+        assert abs(z[k - 1] - z0) < 1e-3 and abs(z[k + 1] - (z0 - 27)) < 1e-3, z[max(0, k - 5):k + 5]
+        assert all(abs(v - (z0 - 27)) < 1e-3 for v in z[k + 1:]), z[k:]
+    finally:
+        assert client.ask("write", attr="user_frame", value=[0, 0, 0, 0, 0, 0])["ok"]
+        wait_for(lambda: abs((axis_value(page, "z") or 0) - z0) < 1e-3, timeout=10)
+
+
+def test_a_fresh_page_shows_the_last_move(daemon, client):
+    z0 = client.read("z")
+    assert client.command("MoveTo", {"z": z0 + 0.5})["ok"]
+    assert client.ask("wait", timeout=30)["state"] == "ON"
+    driver = browser()
+    try:
+        driver.get(daemon.url)
+        wait_for(lambda: "planned" in text(driver, "move-summary"), timeout=15)
+        summary = text(driver, "move-summary")
+        assert "move complete" in summary and "before this page opened" in summary, summary
+        # The plan's six legs (the dashed series 7 to 12) are drawn.
+        for leg in range(6):
+            assert len(plotted(driver, "move", 6 + leg)) > 10, leg
+        assert severe_console_entries(driver) == []
+    finally:
+        driver.quit()
+        assert client.command("MoveTo", {"z": z0})["ok"]
+        assert client.ask("wait", timeout=30)["state"] == "ON"
+
+
 def test_an_observers_page_has_no_move_controls(tmp_path):
     tokens = tokens_file(str(tmp_path / "tokens"), [("alice", "operator", OPERATOR_TOKEN)])
     config = config_with_access(tmp_path, [{"network": "127.0.0.0/8", "role": "observer"}], tokens)

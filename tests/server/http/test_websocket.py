@@ -86,3 +86,10 @@ def test_another_sites_page_may_not_open_it(daemon):
         websocket.create_connection("ws://127.0.0.1:%d/ws" % daemon.http_port, timeout=10,
                                     origin="http://attacker.example")
     assert refused.value.status_code == 403
+
+
+def test_the_log_names_the_websockets_own_url(daemon):
+    # The log's line says where a WebSocket client connects: ws://, not the page's http://.
+    log = daemon.stderr_text()
+    assert "(WebSocket ws://127.0.0.1:%d/ws)" % daemon.http_port in log, log
+    assert "WebSocket http://" not in log
