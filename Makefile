@@ -3,7 +3,10 @@
 BUILD_DIR ?= build
 ASAN_DIR ?= build-asan
 JOBS ?= $(shell nproc)
-CONFIG ?= config/m3.json
+# The daemon's configuration (README, "The two commands"): one device sim/hexapod/m3 on
+# the built-in simulator, started homed; the hexapod file it names is config/m3.json.
+CONFIG ?= config/hexapodd.json
+HEXAPOD_FILE ?= config/m3.json
 ARGS ?=
 
 # bash for pipefail: a build seen through a filter still fails when the build fails.
@@ -67,7 +70,7 @@ run: build
 	    -e 's|^hexapodd panel (.*)$$|&\nopen the panel in a browser: \1|' \
 	    -e 's|^hexapodd listening on (.*):([0-9]+)$$|&\ntalk to it: telnet \1 \2, or $(BUILD_DIR)/clients/hexapod-console --host \1 --port \2|'); \
 	else \
-	  $(BUILD_DIR)/tools/hexapod-kin --config $(CONFIG) ik 0 0 4 0 0 0; \
+	  $(BUILD_DIR)/tools/hexapod-kin --config $(HEXAPOD_FILE) ik 0 0 4 0 0 0; \
 	fi
 
 # Benchmarks are not part of run/test: they are configured in when asked for.
