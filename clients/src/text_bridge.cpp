@@ -118,7 +118,8 @@ std::string format_console_event(const Json& event, const AttributeDisplays& dis
 
 std::string format_attribute_value(const Json& value, const std::string& attr, const AttributeDisplays& displays) {
   const auto* display = display_of(displays, attr);
-  const std::string format = display && !display->format.empty() ? display->format : "%.6f";
+  const std::string format =
+      protocol::format_for_unit(display && !display->format.empty() ? display->format : "%.6f", display ? display->unit : "");
   if (value.is_number()) return protocol::format_number(value.get<double>(), format);
   if (value.is_string()) return value.get<std::string>();
   if (value.is_null()) return "-";

@@ -435,14 +435,12 @@ std::string json_for_people(const J& value) {
 std::string text_json(const Json& value) { return json_for_people(value); }
 std::string text_json(const OrderedJson& value) { return json_for_people(value); }
 
-namespace {
-
-// A reading's format, no finer than its unit is worth to a person: a leg error in um
-// (the encoders count 0.1 um) at 1 nm, not at the 1 pm of the device's default "%.6f".
 std::string format_for_unit(const std::string& printf_format, const std::string& unit) {
   if (unit == "um" && printf_format == "%.6f") return "%.3f";
   return printf_format;
 }
+
+namespace {
 
 std::string format_value(const Json& value, std::string_view printf_format) {
   if (value.is_number_float() || (value.is_number() && !printf_format.empty()))

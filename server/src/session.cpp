@@ -233,6 +233,7 @@ void Session::handle_line(Line line) {
     if (!decoded.ok() || !(unwatch || stops_motion(resolved, context_.registry))) {
       std::string typed = line.text;
       typed.erase(typed.find_last_not_of(" \t\r") + 1);
+      if (decoded.ok() && resolved.op == Op::Login) typed = "login ...";  // a token is never echoed
       enqueue_reply(fmt::format("watch stopped; '{}' was not run: a line typed during a watch only ends it (stop and "
                                 "abort are run); type it again\n", typed));
       return;

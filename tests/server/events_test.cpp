@@ -230,6 +230,12 @@ TEST(TextWatch, AnyLineEndsItAndIsNotRunUnlessItStops) {
                   "run); type it again");
   EXPECT_TRUE(eventually([&] { return f.server->stats().subscriptions == 0; }));
   EXPECT_EQ(c.text("read z"), "z = 0.000000 mm VALID");  // typed again, it is
+  // A token typed then is not echoed back.
+  EXPECT_THAT(c.text("watch x 0.05"), StartsWith("watching x every 0.05 s"));
+  c.send_line("login 0123456789abcdef0123456789abcdef");
+  line.clear();
+  for (int i = 0; i < 100 && line.rfind("watch stopped", 0) != 0; ++i) line = c.read_line().value_or("<timeout>");
+  EXPECT_THAT(line, StartsWith("watch stopped; 'login ...' was not run"));
 }
 
 TEST(TextWatch, OnChangeAndUnwatch) {

@@ -34,6 +34,9 @@ std::string format_number(double value, std::string_view printf_format);
 // -1.8000000000000003 reads -1.8; 0.1 nm, 2 nrad and 0.1 us are below anything the
 // hexapod resolves. (JSON replies keep every digit: they are for programs.)
 std::string text_number(double value);
+// A reading's format, no finer than its unit is worth to a person: a leg error in um
+// (the encoders count 0.1 um) at 1 nm, not at the 1 pm of the device's default "%.6f".
+std::string format_for_unit(const std::string& printf_format, const std::string& unit);
 // A JSON value as compact JSON text with each floating-point number as text_number.
 std::string text_json(const Json& value);
 std::string text_json(const OrderedJson& value);
