@@ -1965,6 +1965,8 @@ void HexapodDevice::declare_schema() {
                     abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
       // A drive that could not send it yet says so (a controller that does not answer).
       if (!r.message.empty()) return Json(r.message);
+      if (!was_moving)
+        return Json(abort ? "nothing to abort: the platform was at rest" : "nothing to stop: the platform was at rest");
       return Json(abort ? "aborted" : "stopping");
     };
   };
