@@ -335,7 +335,10 @@
     const row = rows[a], info = S.info[a];
     if (!row || !info) return;
     const lo = info.min_value, hi = info.max_value;
-    if (lo === null || hi === null) return;
+    // An axis with no range in the user frame (a rotated frame mixes machine axes) has no bar.
+    const ranged = lo !== null && lo !== undefined && hi !== null && hi !== undefined;
+    row.bar.style.visibility = ranged ? "" : "hidden";
+    if (!ranged) return;
     const pos = (v) => `${Math.max(0, Math.min(100, (v - lo) / (hi - lo) * 100))}%`;
     const bar = row.bar;
     if (!row.parts) {  // made once, then only moved: this runs at every event of the axis
