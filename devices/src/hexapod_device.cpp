@@ -109,10 +109,12 @@ Result<Pose> frame_from(const std::string& name, const Json& value) {
   return Pose::from_vector(v);
 }
 
+// A frame as the user gives it: degrees back from radians on a 1e-9 grid, so that 30
+// reads 30, not 29.999999999999996.
 Json frame_json(const Pose& frame) {
   const PoseVector v = frame.vector();
   Json out = Json::array();
-  for (int a = 0; a < 6; ++a) out.push_back(to_protocol(a, v[a]));
+  for (int a = 0; a < 6; ++a) out.push_back(on_grid(to_protocol(a, v[a]), 1e9));
   return out;
 }
 
@@ -1130,11 +1132,13 @@ struct HexapodDevice::Impl {
     spdlog::warn("{}: {}", options.name, message);
   }
 
-  // One row per edge (s of plan time): the time from the first trigger and the pose
-  // there, null where the recorder does not hold it (`missing` counts those).
+  // One row per edge (s of plan time): the time from the first trigger fired (as the
+  // drive timed it: the first row reads 0, not the first pulse's lateness against its
+  // planned time) and the pose there, null where the recorder does not hold it
+  // (`missing` counts those).
   Json fly_rows(const FlyRun& f, const std::vector<double>& edges, std::size_t& missing) const {
     Json rows = Json::array();
-    const double first = f.trigger_times.empty() ? 0 : f.trigger_times.front();
+    const double first = !edges.empty() ? edges.front() : f.trigger_times.empty() ? 0 : f.trigger_times.front();
     for (double edge : edges) {
       Json row = Json::array({std::round((edge - first) * 1e6) / 1e6});
       std::optional<PoseVector> axes;
@@ -1661,7 +1665,10 @@ void HexapodDevice::declare_schema() {
   schema.add_attribute(info("leg_deltas", "double[6]", "mm", "leg length minus the length at zero, from the encoders"),
                        [&d] { return d.legs_reading(d.reported_legs(d.estimate.legs.encoder)); });
   schema.add_attribute(info("leg_errors", "double[6]", "um", "encoder minus reference leg position"), [&d] {
-    return d.legs_reading(legs_json(d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot()), 1e3));
+    // In um on a 1 nm grid: far below an encoder count (50 nm), no float noise.
+    LegVector errors = d.supervisor.leg_errors(d.estimate, d.set_pose, d.pivot()) * 1e3;
+    for (int i = 0; i < 6; ++i) errors[i] = on_grid(errors[i], 1e3);
+    return d.legs_reading(legs_json(errors));
   });
   schema.add_attribute(
       info("pivot", "double[3]", "mm",

@@ -71,6 +71,20 @@ TEST(Frames, AMoveInAUserFrameLandsWhereTMPSays) {
   for (int a = 0; a < 6; ++a) EXPECT_NEAR(position[a], axes[a], a < 3 ? 2e-3 : 2e-4) << kin::kAxisNames[a];
 }
 
+TEST(Frames, AFrameAndTheLegErrorsReadWithoutFloatNoise) {
+  // 30 deg round-trips through radians as 29.999999999999996, and -1.8 mm of a leg error
+  // as -1.8000000000000003: a person reads the numbers typed, a leg error on a 1 nm grid.
+  SimDevice sim(20.0);
+  const std::array<double, 6> typed = {0.1, -1.8, 0, 0, 0, 30};
+  ASSERT_TRUE(write(sim, "user_frame", six(typed)).ok());
+  EXPECT_EQ(numbers(sim.device->read("user_frame").value().value), typed);
+  run(sim, "MoveTo", six({0.2, 0.1, 0.3, 0.01, 0.02, 30.05}));
+  for (const auto& e : sim.device->read("leg_errors").value().value) {
+    const double um = e.get<double>();
+    EXPECT_EQ(um, std::round(um * 1000) / 1000 + 0.0) << "a leg error of " << um << " um off the 1 nm grid";
+  }
+}
+
 TEST(Frames, ChangingAFrameMovesNothingAndTheAxesFollow) {
   SimDevice sim(20.0);
   run(sim, "MoveTo", Json{{"z", 1.0}});

@@ -44,6 +44,9 @@ TEST(FlyScan, FortyIntervalsOfZOnTheLineAtConstantSpeed) {
   const auto& columns = scan["columns"];
   ASSERT_EQ(columns[0], "time");
   ASSERT_EQ(columns[3], "z");
+  // Seconds from the first trigger (docs/fly-scans.md): the first row reads 0, not the
+  // first pulse's lateness against its planned time (it read 0.000649).
+  EXPECT_EQ(rows[0][0].get<double>(), 0.0);
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const double nominal = 0.1 + 0.5 * double(k) / 40;
     EXPECT_NEAR(rows[k][3].get<double>(), nominal, 1e-3) << "trigger " << k;  // 1 um
