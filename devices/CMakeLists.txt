@@ -16,6 +16,7 @@ add_library(hexapod_devices
   src/sim_drive.cpp
   src/drive_spec.cpp
   src/galil_connection.cpp
+  src/galil_claim.cpp
   src/galil_record_stream.cpp
   src/galil_drive.cpp
   src/hexapod_device.cpp

@@ -44,9 +44,17 @@ GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec)
       spec_(std::move(spec)),
       port_(sender(), [this] { return stamp(); },
             [this](double controller_time) { return time_of_sample(controller_time); }),
-      sequencer_(port_) {}
+      sequencer_(port_),
+      claim_(
+          [this](const std::string& line, bool expect_refusal) {
+            auto r = link_.command(line, command_timeout(), 0, expect_refusal);
+            if (!r.ok() && !link_.connected()) lost_ = true;
+            return r;
+          },
+          this_process_owner(), spec_.claim_stale_s) {}
 
 GalilDrive::~GalilDrive() {
+  if (link_.connected()) claim_.release();
   // The controller keeps a UDP handle until told: give it back.
   if (link_.connected() && stream_.is_open())
     (void)link_.command(fmt::format("DR 0;IH{}=>-1", stream_.handle()), command_timeout());
@@ -149,6 +157,7 @@ DriveResult GalilDrive::ensure_connected() {
     return retry_later({DriveStatus::not_connected, error});
   const bool was_lost = lost_;
   if (auto s = identify(); !s.ok()) return retry_later(s);
+  if (auto s = claim_controller(); !s.ok()) return retry_later(s);  // before anything that moves or takes a stream
   if (auto s = start_record_stream(); !s.ok()) return retry_later(s);
   // Whatever runs on the controller (a cam left by a daemon that was killed, a move
   // from before the link dropped) is not ours to continue: stop it and end the cam.
@@ -175,6 +184,28 @@ DriveResult GalilDrive::ensure_connected() {
     spdlog::warn("galil: link re-established; motion stopped, setup sent again and state re-read (homed: {})",
                  positions_known_);
   return drive_ok();
+}
+
+DriveResult GalilDrive::claim_controller() {
+  const ClaimResult r = claim_.acquire();
+  if (r.ok()) return drive_ok();
+  const std::string where = fmt::format("Galil controller {}:{}", spec_.host, spec_.port);
+  if (r.status == ClaimResult::Status::held_by_other) {
+    spdlog::error("galil: {}: {}", where, r.message);
+    return {DriveStatus::rejected, where + ": " + r.message};
+  }
+  return {link_.connected() ? DriveStatus::rejected : DriveStatus::not_connected, "reading the claim on the " + where + ": " + r.message};
+}
+
+DriveResult GalilDrive::refresh_claim() {
+  const ClaimResult r = claim_.heartbeat(Clock::now());
+  if (r.ok()) return drive_ok();
+  // Not ours any more (or gone): nothing more is sent on this link; the reconnection
+  // reads the claim again before anything else.
+  if (r.status == ClaimResult::Status::held_by_other) spdlog::error("galil: {}", r.message);
+  link_.close();
+  lost_ = true;
+  return {r.status == ClaimResult::Status::held_by_other ? DriveStatus::rejected : DriveStatus::not_connected, r.message};
 }
 
 DriveResult GalilDrive::stop_leftover_motion() {
@@ -434,6 +465,7 @@ DriveResult GalilDrive::read(LegReadings& out) {
   std::lock_guard lock(mutex_);
   if (auto s = ensure_connected(); !s.ok()) return s;
   if (lost_) return {DriveStatus::not_connected, "re-synchronising with the controller"};
+  if (auto s = refresh_claim(); !s.ok()) return s;
   if (auto s = read_record(out, deadline); !s.ok()) return s;
   if (sequencer_.running()) {
     out.plan_time = sequencer_.plan_time(out.time);

@@ -1,5 +1,6 @@
 #include "daemon_config.hpp"
 
+#include <fmt/format.h>
 #include <arpa/inet.h>
 
 #include <fstream>
@@ -123,7 +124,7 @@ void parse_http(const Fields& f, server::HttpOptions& h) {
 
 void parse_drive(const Fields& f, dev::DriveSpec& d) {
   f.only({"type", "time_scale", "start_homed", "seed", "start_pose_mm_deg", "host", "port", "command_timeout_s",
-          "record_period_s", "udp_port"});
+          "record_period_s", "udp_port", "claim_stale_s"});
   d.type = f.string_or("type", d.type);
   if (d.type != "sim" && d.type != "galil") f.fail("type", "must be \"sim\" or \"galil\", got \"" + d.type + "\"");
   d.sim.time_scale = f.number_or("time_scale", d.sim.time_scale);
@@ -138,6 +139,11 @@ void parse_drive(const Fields& f, dev::DriveSpec& d) {
   d.galil.record_period_s = f.number_or("record_period_s", d.galil.record_period_s);
   if (!(d.galil.record_period_s >= 0.002)) f.fail("record_period_s", "must be >= 0.002 (the DR minimum)");
   d.galil.udp_port = static_cast<std::uint16_t>(f.integer_or("udp_port", d.galil.udp_port, 0, 65535));
+  // At least twice the slowest heartbeat (one per read(), 1 s at the lowest estimate rate).
+  d.galil.claim_stale_s = f.number_or("claim_stale_s", d.galil.claim_stale_s);
+  if (!(d.galil.claim_stale_s >= 2 && d.galil.claim_stale_s <= 3600))
+    f.fail("claim_stale_s", fmt::format("must be in [2, 3600] s (a claim's heartbeat comes at least every second), got {}",
+                                        d.galil.claim_stale_s));
 }
 
 // "soleil/m3/hexapod" -> "soleil_m3_hexapod": the device's name for its state files.

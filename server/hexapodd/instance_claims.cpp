@@ -1,9 +1,12 @@
 #include "instance_claims.hpp"
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include <map>
 #include <system_error>
+
+#include "hexapod/devices/galil_claim.hpp"
 
 namespace hexapod::daemon {
 
@@ -58,6 +61,22 @@ dev::Result<std::vector<server::InstanceLock>> claim_instance(const DaemonConfig
     locks.push_back(std::move(lock.value()));
   }
   return locks;
+}
+
+dev::Status check_controller_claims(const DaemonConfig& config) {
+  for (const auto& device : config.devices) {
+    if (device.drive.type != "galil") continue;
+    const auto& galil = device.drive.galil;
+    const auto r = dev::check_controller_claim(galil.host, galil.port, galil.command_timeout_s, galil.claim_stale_s);
+    if (r.status == dev::ClaimResult::Status::held_by_other)
+      return dev::Error{reason::kNotAllowed, fmt::format("the Galil controller {}:{} (of {}) is {}: refusing to start; "
+                                                         "nothing was sent that moves",
+                                                         galil.host, galil.port, device.options.name, r.message)};
+    if (r.status == dev::ClaimResult::Status::failed)
+      spdlog::warn("{}: the claim on the Galil controller {}:{} could not be read ({}); the drive reads it again "
+                   "when it connects", device.options.name, galil.host, galil.port, r.message);
+  }
+  return dev::ok_status();
 }
 
 }  // namespace hexapod::daemon

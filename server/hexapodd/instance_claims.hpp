@@ -16,4 +16,11 @@ namespace hexapod::daemon {
 dev::Result<std::vector<server::InstanceLock>> claim_instance(const DaemonConfig& config,
                                                               const std::filesystem::path& state_dir);
 
+// The claim each Galil controller holds itself (galil_claim.hpp), read before any drive is
+// made: an error naming the owner when another daemon's claim on one is live (a lock
+// file cannot see a daemon on another host, or one that reaches the controller by
+// another address). Sends ^R^V and the claim's read only; a controller that does not
+// answer is left to its drive (the device starts in FAULT and reconnects).
+dev::Status check_controller_claims(const DaemonConfig& config);
+
 }  // namespace hexapod::daemon

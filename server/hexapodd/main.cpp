@@ -125,6 +125,17 @@ int main(int argc, char** argv) {
   if (auto bound = server.bind(); !bound) return fail(bound.error().desc);
   auto claims = hexapod::daemon::claim_instance(daemon, state_dir);
   if (!claims) return fail(claims.error().desc);
+  // Then Tango's start-up, which exits the process itself when the instance runs already
+  // and fails when the database does not answer, and the claims the controllers hold
+  // (galil_claim.hpp: another host's daemon, or one reaching a controller by another
+  // address): every check that can end the process runs before any drive is opened.
+  if (daemon.tango.enabled()) {
+    std::vector<std::string> names;
+    for (const auto& d : daemon.devices) names.push_back(d.options.name);
+    if (auto initialised = hexapod::tango::FrontEnd::init(daemon.tango, names); !initialised)
+      return fail(initialised.error().desc);
+  }
+  if (auto unclaimed = hexapod::daemon::check_controller_claims(daemon); !unclaimed) return fail(unclaimed.error().desc);
 
   std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;
   for (auto& d : daemon.devices) {

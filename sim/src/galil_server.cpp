@@ -31,10 +31,12 @@ constexpr int kPortAttempts = 16;                  // port 0: tries to find a nu
 
 struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
   struct Session : std::enable_shared_from_this<Session> {
-    Session(tcp::socket s, int h, std::weak_ptr<Impl> o) : socket(std::move(s)), handle(h), owner(std::move(o)) {}
+    Session(tcp::socket s, int h, std::weak_ptr<Impl> o, std::string r)
+        : socket(std::move(s)), handle(h), owner(std::move(o)), reached(std::move(r)) {}
     tcp::socket socket;
     int handle;
     std::weak_ptr<Impl> owner;
+    std::string reached;  // the local address the client connected to
     std::array<char, 1024> buffer{};
     std::deque<std::string> queue;
     std::size_t queued = 0;
@@ -51,6 +53,7 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
           return;
         }
         owner->catch_up();
+        owner->report_commands(self->reached, self->handle, std::string_view(self->buffer.data(), n));
         self->send(owner->emulator.receive(self->handle, std::string_view(self->buffer.data(), n)));
         self->send(owner->emulator.take_output(self->handle));
         if (!self->closed) self->read();
@@ -82,52 +85,92 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
     }
   };
 
+  // One address served: TCP and UDP on the port number.
+  struct Listener {
+    explicit Listener(asio::io_context& io, std::string a) : address(std::move(a)), acceptor(io), datagrams(io) {}
+    std::string address;
+    tcp::acceptor acceptor;
+    udp::socket datagrams;                 // the UDP socket on the TCP port's number
+    std::array<char, 65536> datagram_in{};  // the datagram being received
+    udp::endpoint datagram_sender;          // ... and its sender
+  };
+  struct UdpSender {
+    udp::endpoint endpoint;
+    Listener* listener = nullptr;  // whose socket it sent to (and the replies leave from)
+    bool operator==(const UdpSender&) const = default;
+  };
+
   Impl(asio::io_context& io_context, GalilEmulator& e, GalilServerOptions o)
       : io(io_context),
         emulator(e),
         options(std::move(o)),
-        acceptor(io_context),
-        datagrams(io_context),
         timer(io_context),
         pacer(options.time_scale, e.controller().time()) {
+    listeners.push_back(std::make_unique<Listener>(io_context, options.bind_address));
+    for (const std::string& a : options.also_bind) listeners.push_back(std::make_unique<Listener>(io_context, a));
     bind();
   }
 
   asio::io_context& io;
   GalilEmulator& emulator;
   GalilServerOptions options;
-  tcp::acceptor acceptor;
-  udp::socket datagrams;  // the UDP socket on the TCP port's number
+  std::vector<std::unique_ptr<Listener>> listeners;  // the first: bind_address, then also_bind
   asio::steady_timer timer;
   WallClockPacer pacer;
   std::uint16_t bound_port = 0;
   std::set<std::shared_ptr<Session>> sessions;
   std::uint64_t accepted = 0;
-  std::array<std::optional<udp::endpoint>, assumed::kHandles> udp_senders;  // each handle's UDP sender, if any
-  std::array<char, 65536> datagram_in{};                                    // the datagram being received
-  udp::endpoint datagram_sender;                                            // ... and its sender
+  std::array<std::optional<UdpSender>, assumed::kHandles> udp_senders;  // each handle's UDP sender, if any
+  std::array<std::string, assumed::kHandles> partial_lines;             // each handle's command line so far (on_command)
   bool stopped = false;
 
-  // TCP and UDP on the same address and port number; with port 0, a number free for both.
+  // TCP and UDP on the same address and port number; with port 0, a number free for both
+  // on every address.
   void bind() {
-    const auto address = asio::ip::make_address(options.bind_address);
     for (int attempt = 1;; ++attempt) {
-      acceptor.open(address.is_v6() ? tcp::v6() : tcp::v4());
-      acceptor.set_option(tcp::acceptor::reuse_address(true));
-      acceptor.bind(tcp::endpoint(address, options.port));
-      acceptor.listen();
-      bound_port = acceptor.local_endpoint().port();
       boost::system::error_code ec;
-      datagrams.open(address.is_v6() ? udp::v6() : udp::v4());
-      datagrams.bind(udp::endpoint(address, bound_port), ec);
+      std::uint16_t port = options.port;
+      for (auto& l : listeners) {
+        if (!open_listener(*l, port, ec)) break;
+        port = bound_port = l->acceptor.local_endpoint().port();
+      }
       if (!ec) break;
-      datagrams.close();
-      acceptor.close();
-      // A fixed port taken for UDP is an error, as a taken TCP port is; a picked one is picked again.
-      if (options.port != 0 || attempt == kPortAttempts) throw boost::system::system_error(ec, "UDP bind");
+      for (auto& l : listeners) {
+        boost::system::error_code ignored;
+        l->datagrams.close(ignored);
+        l->acceptor.close(ignored);
+      }
+      // A fixed port taken is an error; a picked one is picked again.
+      if (options.port != 0 || attempt == kPortAttempts) throw boost::system::system_error(ec, "bind");
     }
     // A datagram the socket cannot take at once is dropped, as a network drops it.
-    datagrams.non_blocking(true);
+    for (auto& l : listeners) l->datagrams.non_blocking(true);
+  }
+
+  bool open_listener(Listener& l, std::uint16_t port, boost::system::error_code& ec) {
+    const auto address = asio::ip::make_address(l.address);
+    l.acceptor.open(address.is_v6() ? tcp::v6() : tcp::v4());
+    l.acceptor.set_option(tcp::acceptor::reuse_address(true));
+    l.acceptor.bind(tcp::endpoint(address, port), ec);
+    if (!ec) l.acceptor.listen(asio::socket_base::max_listen_connections, ec);
+    if (ec) return false;
+    l.datagrams.open(address.is_v6() ? udp::v6() : udp::v4());
+    l.datagrams.bind(udp::endpoint(address, l.acceptor.local_endpoint().port()), ec);
+    return !ec;
+  }
+
+  // The complete lines of `bytes` (CR or LF ends one) to options.on_command.
+  void report_commands(const std::string& reached, int handle, std::string_view bytes) {
+    if (!options.on_command || handle < 0 || handle >= static_cast<int>(partial_lines.size())) return;
+    std::string& line = partial_lines[static_cast<std::size_t>(handle)];
+    for (char c : bytes) {
+      if (c != '\r' && c != '\n') {
+        if (line.size() < 4096) line += c;
+        continue;
+      }
+      if (!line.empty()) options.on_command(reached, handle, line);
+      line.clear();
+    }
   }
 
   void start() {
@@ -136,39 +179,42 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
     emulator.on_handle_closed([weak](int handle) {
       if (auto self = weak.lock()) self->forget_handle(handle);
     });
-    accept();
-    receive_datagram();
+    for (auto& l : listeners) {
+      accept(*l);
+      receive_datagram(*l);
+    }
     tick();
   }
 
-  void accept() {
+  void accept(Listener& l) {
     auto self = shared_from_this();
-    acceptor.async_accept([self](boost::system::error_code ec, tcp::socket socket) {
+    l.acceptor.async_accept([self, &l](boost::system::error_code ec, tcp::socket socket) {
       if (ec || self->stopped) return;
       socket.set_option(tcp::no_delay(true));
       if (const auto handle = self->emulator.open_handle()) {
-        auto session = std::make_shared<Session>(std::move(socket), *handle, self);
+        self->partial_lines[static_cast<std::size_t>(*handle)].clear();
+        auto session = std::make_shared<Session>(std::move(socket), *handle, self, l.address);
         self->sessions.insert(session);
         ++self->accepted;
         session->start();
       }  // else: all eight handles busy; the socket closes as it goes out of scope
-      self->accept();
+      self->accept(l);
     });
   }
 
-  void receive_datagram() {
+  void receive_datagram(Listener& l) {
     auto self = shared_from_this();
-    datagrams.async_receive_from(asio::buffer(datagram_in), datagram_sender,
-                                 [self](boost::system::error_code ec, std::size_t n) {
-                                   if (self->stopped || ec == asio::error::operation_aborted) return;
-                                   // Other errors (an ICMP "port unreachable" for an earlier send) concern
-                                   // one sender, not the socket: keep serving.
-                                   if (!ec) self->serve_datagram(std::string_view(self->datagram_in.data(), n));
-                                   self->receive_datagram();
-                                 });
+    l.datagrams.async_receive_from(asio::buffer(l.datagram_in), l.datagram_sender,
+                                   [self, &l](boost::system::error_code ec, std::size_t n) {
+                                     if (self->stopped || ec == asio::error::operation_aborted) return;
+                                     // Other errors (an ICMP "port unreachable" for an earlier send) concern
+                                     // one sender, not the socket: keep serving.
+                                     if (!ec) self->serve_datagram(l, std::string_view(l.datagram_in.data(), n));
+                                     self->receive_datagram(l);
+                                   });
   }
 
-  std::optional<int> udp_handle_of(const udp::endpoint& sender) const {
+  std::optional<int> udp_handle_of(const UdpSender& sender) const {
     for (std::size_t h = 0; h < udp_senders.size(); ++h) {
       if (udp_senders[h] == sender) return static_cast<int>(h);
     }
@@ -177,24 +223,26 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
 
   // The first datagram from a sender takes a handle; its bytes are fed to it as TCP
   // bytes are, and the replies go back in one datagram.
-  void serve_datagram(std::string_view bytes) {
-    const udp::endpoint sender = datagram_sender;
+  void serve_datagram(Listener& l, std::string_view bytes) {
+    const UdpSender sender{l.datagram_sender, &l};
     catch_up();
     std::optional<int> handle = udp_handle_of(sender);
     if (!handle) {
       handle = emulator.open_handle(HandleKind::udp);
       if (!handle) return;  // all eight handles in use: the datagram is dropped
       udp_senders[static_cast<std::size_t>(*handle)] = sender;
+      partial_lines[static_cast<std::size_t>(*handle)].clear();
     }
+    report_commands(l.address, *handle, bytes);
     send_datagram(sender, emulator.receive(*handle, bytes));
     flush_udp(*handle);
   }
 
-  void send_datagram(const udp::endpoint& to, std::string_view bytes) {
+  void send_datagram(const UdpSender& to, std::string_view bytes) {
     // Longer than one datagram (an LS listing): in several, in order.
     for (std::size_t at = 0; at < bytes.size(); at += kMaxDatagramBytes) {
       boost::system::error_code ignored;  // would block, unreachable: lost, as UDP loses it
-      datagrams.send_to(asio::buffer(bytes.substr(at, kMaxDatagramBytes)), to, 0, ignored);
+      to.listener->datagrams.send_to(asio::buffer(bytes.substr(at, kMaxDatagramBytes)), to.endpoint, 0, ignored);
     }
   }
 
@@ -275,8 +323,10 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
     stopped = true;
     emulator.on_handle_closed(nullptr);
     boost::system::error_code ignored;
-    acceptor.close(ignored);
-    datagrams.close(ignored);
+    for (auto& l : listeners) {
+      l->acceptor.close(ignored);
+      l->datagrams.close(ignored);
+    }
     timer.cancel();
     for (const auto& session : std::vector<std::shared_ptr<Session>>(sessions.begin(), sessions.end())) close(session);
     (void)free_udp_handles();

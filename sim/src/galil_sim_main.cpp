@@ -58,6 +58,17 @@ bool parse_leg_value(const std::string& text, int& leg, T& value) {
   }
 }
 
+// A command line as text: control characters as ^X (^R^V), bytes above 126 as \xNN.
+std::string printable_line(std::string_view line) {
+  std::string out;
+  for (unsigned char c : line) {
+    if (c < 32) out += fmt::format("^{}", static_cast<char>(c + 64));
+    else if (c > 126) out += fmt::format("\\x{:02x}", c);
+    else out += static_cast<char>(c);
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -83,6 +94,12 @@ int main(int argc, char** argv) {
 
   app.add_option("--config", config_path, "hexapod configuration (JSON)")->capture_default_str();
   app.add_option("--bind", bind, "address to listen on")->capture_default_str();
+  std::vector<std::string> also_bind;
+  app.add_option("--also-bind", also_bind,
+                 "also listen on this address, on the same port (one controller reached by two addresses; repeatable)");
+  bool log_commands = false;
+  app.add_flag("--log-commands", log_commands,
+               "write every command line a client sends to stderr: `galil-sim: command ADDRESS handle H: LINE`");
   app.add_option("--port", port, "TCP and UDP port (23 as on the real controller; 0 picks one free for both)")
       ->check(CLI::Range(0, 65535))
       ->capture_default_str();
@@ -190,6 +207,12 @@ int main(int argc, char** argv) {
   boost::asio::io_context io;
   sim::GalilServerOptions server_options;
   server_options.bind_address = bind;
+  server_options.also_bind = also_bind;
+  if (log_commands)
+    server_options.on_command = [](const std::string& reached, int handle, std::string_view line) {
+      std::cerr << "galil-sim: command " << reached << " handle " << static_cast<char>('A' + handle) << ": "
+                << printable_line(line) << std::endl;
+    };
   server_options.port = static_cast<std::uint16_t>(port);
   server_options.time_scale = time_scale;
   std::optional<sim::GalilServer> server;

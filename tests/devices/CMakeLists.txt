@@ -3,3 +3,8 @@ hexapod_add_test(devices_tests
     plan_sequencer_test.cpp sim_drive_sequence_test.cpp frames_test.cpp galil_port_cam_test.cpp
     galil_record_stream_test.cpp data_recorder_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion)
+
+# The claim on a Galil controller kept in the controller (issue 24, items 1 and 9), over the emulator in process.
+hexapod_add_test(galil_claim_tests
+  SOURCES galil_claim_test.cpp
+  LIBS hexapod_devices hexapod_config hexapod_sim fmt::fmt)

@@ -749,8 +749,6 @@ void block_signals() {
 
 struct FrontEnd::Impl {
   Shared shared;
-  std::vector<std::string> args;
-  std::vector<char*> argv;
   std::thread events;
   std::mutex join_mutex;
   int port = 0;
@@ -805,14 +803,64 @@ struct FrontEnd::Impl {
   }
 };
 
-dev::Result<std::unique_ptr<FrontEnd>> FrontEnd::start(const Options& options, const dev::Registry& registry,
-                                                       server::DeviceLocks& locks, std::function<void()> on_shutdown) {
-  if (g_shared) return dev::Error{dev::reason::kNotAllowed, "one Tango front end per process"};
+namespace {
+
+// Tango::Util::init's arguments: Tango keeps argv, so they live as long as the process.
+struct UtilArguments {
+  std::vector<std::string> args;
+  std::vector<char*> argv;
+  bool initialised = false;
+};
+UtilArguments& util_arguments() {
+  static UtilArguments a;
+  return a;
+}
+
+dev::Error tango_refused(const std::string& desc) { return dev::Error{dev::reason::kInternal, "Tango refused to start: " + desc}; }
+
+}  // namespace
+
+dev::Status FrontEnd::init(const Options& options, const std::vector<std::string>& device_names) {
+  UtilArguments& a = util_arguments();
+  if (a.initialised) return dev::ok_status();
   in_addr probe{};
   if (inet_pton(AF_INET, options.address.c_str(), &probe) != 1)
     return dev::Error{dev::reason::kInvalidValue,
                       "tango address '" + options.address +
                           "' must be an IPv4 literal (a host name can hang omniORB's start; ZMQ binds to it)"};
+  std::string names;
+  for (const auto& d : device_names) names += (names.empty() ? "" : ",") + d;
+  a.args = {"hexapodd", options.nodb() ? "nodb" : options.instance};
+  if (options.nodb()) {
+    a.args.insert(a.args.end(), {"-nodb", "-dlist", names});
+  }
+  a.args.insert(a.args.end(), {"-ORBendPoint", fmt::format("giop:tcp:{}:{}", options.address,
+                                                           options.nodb() ? std::to_string(options.port) : "")});
+  for (auto& arg : a.args) a.argv.push_back(arg.data());
+  a.argv.push_back(nullptr);
+  try {
+    int argc = static_cast<int>(a.args.size());
+    (void)Tango::Util::init(argc, a.argv.data());
+  } catch (const Tango::DevFailed& e) {
+    std::string desc;
+    for (CORBA::ULong i = 0; i < e.errors.length(); ++i)
+      desc += (desc.empty() ? "" : "; ") + std::string(e.errors[i].desc.in());
+    return tango_refused(desc);
+  } catch (const CORBA::Exception& e) {
+    return tango_refused(std::string("CORBA ") + e._name());
+  }
+  a.initialised = true;
+  return dev::ok_status();
+}
+
+dev::Result<std::unique_ptr<FrontEnd>> FrontEnd::start(const Options& options, const dev::Registry& registry,
+                                                       server::DeviceLocks& locks, std::function<void()> on_shutdown) {
+  if (g_shared) return dev::Error{dev::reason::kNotAllowed, "one Tango front end per process"};
+  if (!util_arguments().initialised) {
+    std::vector<std::string> names;
+    for (const auto& d : registry.devices()) names.push_back(d->name());
+    if (auto initialised = init(options, names); !initialised) return initialised.error();
+  }
   std::unique_ptr<FrontEnd> front(new FrontEnd());
   front->impl_ = std::make_unique<Impl>();
   Impl& s = *front->impl_;
@@ -822,31 +870,18 @@ dev::Result<std::unique_ptr<FrontEnd>> FrontEnd::start(const Options& options, c
   s.shared.on_shutdown = std::move(on_shutdown);
   s.port = options.nodb() ? options.port : 0;
 
-  std::string names;
-  for (const auto& d : registry.devices()) names += (names.empty() ? "" : ",") + d->name();
-  s.args = {"hexapodd", options.nodb() ? "nodb" : options.instance};
-  if (options.nodb()) {
-    s.args.insert(s.args.end(), {"-nodb", "-dlist", names});
-  }
-  s.args.insert(s.args.end(), {"-ORBendPoint", fmt::format("giop:tcp:{}:{}", options.address,
-                                                           options.nodb() ? std::to_string(options.port) : "")});
-  for (auto& a : s.args) s.argv.push_back(a.data());
-  s.argv.push_back(nullptr);
-
   g_shared = &s.shared;
   try {
-    int argc = static_cast<int>(s.args.size());
-    Tango::Util* tg = Tango::Util::init(argc, s.argv.data());
-    tg->server_init(false);
+    Tango::Util::instance()->server_init(false);
   } catch (const Tango::DevFailed& e) {
     std::string desc;
     for (CORBA::ULong i = 0; i < e.errors.length(); ++i)
       desc += (desc.empty() ? "" : "; ") + std::string(e.errors[i].desc.in());
     g_shared = nullptr;
-    return dev::Error{dev::reason::kInternal, "Tango refused to start: " + desc};
+    return tango_refused(desc);
   } catch (const CORBA::Exception& e) {
     g_shared = nullptr;
-    return dev::Error{dev::reason::kInternal, std::string("Tango refused to start: CORBA ") + e._name()};
+    return tango_refused(std::string("CORBA ") + e._name());
   }
   for (const auto& d : registry.devices()) d->add_update_observer([shared = &s.shared] { shared->notify(); });
 

@@ -32,6 +32,9 @@ struct GalilDriveSpec {
   // With udp_port 0: where the port last used is kept (empty: nowhere), so that a
   // daemon restarted after a kill binds it again and is the same sender.
   std::string udp_port_file;
+  // s: a claim on the controller (docs/galil.md, "The claim") whose heartbeat is older
+  // than this on the controller's clock is stale and may be taken by another daemon.
+  double claim_stale_s = 5.0;
 };
 
 struct DriveSpec {

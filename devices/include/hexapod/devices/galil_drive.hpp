@@ -20,6 +20,7 @@
 
 #include "hexapod/devices/drive.hpp"
 #include "hexapod/devices/drive_spec.hpp"
+#include "hexapod/devices/galil_claim.hpp"
 #include "hexapod/devices/galil_connection.hpp"
 #include "hexapod/devices/galil_controller_port.hpp"
 #include "hexapod/devices/galil_record_stream.hpp"
@@ -84,6 +85,10 @@ class GalilDrive final : public Drive {
   // refusal means "not homed since power-up", not a fault.
   DriveResult read_homed_flag();
   DriveResult send_setup();  // the axis setup of configure() (MT, CN, SP, AC, ...)
+  // The claim in the controller (galil_claim.hpp): taken on each connection right after
+  // identify(), refreshed from read(); a lost or foreign claim closes the link.
+  DriveResult claim_controller();
+  DriveResult refresh_claim();
   DriveResult from(const GalilCommandResult& r, const std::string& what) const;
   // Triggers (lock held): start the armed program for `plan`; read the rising edges
   // fired so far; halt the program, the output low, the edges kept for fired_triggers.
@@ -121,6 +126,7 @@ class GalilDrive final : public Drive {
   std::vector<double> fired_;  // the edges of the last armed plan, once disarmed
   GalilControllerPort port_;       // the DMC commands of a planned move, through send(), stamp() and time_of_sample()
   PlanSequencer sequencer_;        // the planned move in progress, over port_
+  GalilClaim claim_;               // hxown/hxbeat on the controller, over link_
 };
 
 // Units of the thesis' controller setup in one place (docs/galil.md):

@@ -6,8 +6,11 @@
 // replies; to a UDP handle it and the data records go as datagrams, one record each.
 #include <boost/asio/io_context.hpp>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "hexapod/sim/galil_emulator.hpp"
 
@@ -15,6 +18,13 @@ namespace hexapod::sim {
 
 struct GalilServerOptions {
   std::string bind_address = "127.0.0.1";
+  // More addresses served on the same port number, TCP and UDP: one controller reached
+  // by several addresses (a test of two daemons that a lock file keyed by address
+  // cannot see: docs/galil.md).
+  std::vector<std::string> also_bind;
+  // Called with each command line a client sends (TCP or UDP), the address it reached
+  // and its handle (0 = A), before the line runs: galil-sim's --log-commands.
+  std::function<void(const std::string& reached, int handle, std::string_view line)> on_command;
   std::uint16_t port = 23;    // TCP and UDP; 0 picks one free for both
   double time_scale = 1.0;    // simulated seconds per wall-clock second
   int pace_period_ms = 1;     // how often the clock catches up and output is flushed

@@ -5,6 +5,7 @@
 // translates; the devices decide. The lock is the JSON port's (server::DeviceLocks).
 //
 //   hexapod::tango::block_signals();      // in main(), before any thread starts
+//   hexapod::tango::FrontEnd::init(options, names);  // before any drive is opened
 //   ... make the devices, the registry, the server ...
 //   auto front = hexapod::tango::FrontEnd::start(options, registry, server.locks(), on_shutdown);
 //   front.value()->run();                 // until SIGINT/SIGTERM/SIGQUIT (Tango's signal thread)
@@ -13,6 +14,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/server/device_locks.hpp"
@@ -30,6 +32,12 @@ inline constexpr std::uint64_t kTangoSession = ~std::uint64_t{0};
 
 class FrontEnd {
  public:
+  // Tango::Util::init alone, early in main(), before any drive is opened: it connects to
+  // the database and exits the process when the instance runs already (cppTango's "This
+  // server is already running, exiting!"), and a database that does not answer is an
+  // error here (INTERNAL), not after the controllers were touched. start() calls it when
+  // main() did not. `device_names`: the devices served without a database (-dlist).
+  static dev::Status init(const Options& options, const std::vector<std::string>& device_names);
   // Tango::Util::init and server_init: the devices are exported and served (by omniORB's
   // threads) when this returns. `on_shutdown` runs once, from Tango's shutdown path
   // (a signal, the admin device's Kill), before the ORB stops: stop motion there.
