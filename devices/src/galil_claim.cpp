@@ -168,7 +168,8 @@ ClaimResult GalilClaim::take(const ClaimState& found) {
     return {ClaimResult::Status::ok, "", found.owner};
   }
   if (found.kind == ClaimState::Kind::ours) spdlog::info("galil: the controller's claim is this daemon's already ({})", describe_owner(self_));
-  else spdlog::info("galil: claimed the controller as {} on host {}; it was {}", describe_owner(self_), host_name(), kind_name(found.kind));
+  else spdlog::info("galil: claimed the controller as hexapodd pid {} on host {} (hxown {}, host tag {}); it was {}",
+                    self_ & kPidMask, host_name(), self_, self_ >> galil_claim::kPidBits, kind_name(found.kind));
   return {};
 }
 

@@ -2,14 +2,22 @@
 // Galil controller exits 2 naming what is held, and disturbs nothing: the first
 // one's move completes, its properties file is untouched, and the controller sees
 // no new connection (a drive's first connection stops leftover motion).
+// The controller keeps its own claim (hxown/hxbeat, galil_claim.hpp): a daemon that
+// reaches it by another address (which the local lock file cannot see, nor a second
+// host), or after the lock file was unlinked, reads the claim and exits 2 naming the
+// owner, having sent nothing that moves (galil-sim's --log-commands says what it sent);
+// a stale claim (its owner killed) is taken, logged; an owner whose claim was taken
+// while it was frozen goes to FAULT naming the new owner and sends nothing that moves.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <fmt/format.h>
 
+#include <csignal>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include "daemon_fixture.hpp"
@@ -19,24 +27,27 @@ namespace {
 
 using ::testing::HasSubstr;
 
-std::string read_file(const std::string& path) {
+std::string read_file(const std::string& path) {  // "" when missing
   std::ifstream in(path);
   std::stringstream text;
   text << in.rdbuf();
   return text.str();
 }
 
-// galil-sim, homed, in real time (a move lasts seconds), with its control port.
+// galil-sim, homed, in real time (a move lasts seconds), with its control port; also on
+// 127.0.0.2 (one controller by two addresses), every command line logged with the
+// address it came to.
 struct HomedGalilSim {
   std::unique_ptr<ChildProcess> process;
+  std::string log;
   int port = 0;
   int control_port = 0;
-  explicit HomedGalilSim(const std::string& dir) {
+  explicit HomedGalilSim(const std::string& dir) : log(dir + "/galil-sim.log") {
     process = std::make_unique<ChildProcess>(
         std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
         std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
-                                 "--start-homed", "--time-scale", "1"},
-        dir + "/galil-sim.log");
+                                 "--start-homed", "--time-scale", "1", "--also-bind", "127.0.0.2", "--log-commands"},
+        log);
     port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
     const auto control = process->wait_for("control ", std::chrono::milliseconds(5000));
     if (control) control_port = std::stoi(control->substr(control->rfind(':') + 1));
@@ -50,7 +61,51 @@ struct HomedGalilSim {
     const auto at = line->find(" accepted ");
     return at == std::string::npos ? -1 : std::stoi(line->substr(at + 10));
   }
+  struct Command {
+    std::string address;
+    char handle = '?';
+    std::string line;
+  };
+  // Every command line so far, in order ("galil-sim: command ADDRESS handle H: LINE").
+  std::vector<Command> commands() const {
+    std::vector<Command> out;
+    std::istringstream in(read_file(log));
+    const std::string prefix = "galil-sim: command ";
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind(prefix, 0) != 0) continue;
+      std::istringstream fields(line.substr(prefix.size()));
+      Command c;
+      std::string word;
+      fields >> c.address >> word >> c.handle;
+      const auto colon = line.find(": ", prefix.size());
+      if (colon == std::string::npos) continue;
+      c.line = line.substr(colon + 2);
+      out.push_back(c);
+    }
+    return out;
+  }
+  // The lines that came to `address`, from the `from`-th command on.
+  std::vector<std::string> commands_to(const std::string& address, std::size_t from = 0) const {
+    std::vector<std::string> lines;
+    const auto all = commands();
+    for (std::size_t i = from; i < all.size(); ++i)
+      if (all[i].address == address) lines.push_back(all[i].line);
+    return lines;
+  }
 };
+
+// What a daemon that does not own the controller may send: identification and reads of
+// the homed flag and the claim (and, once it owned it, the heartbeat that finds it lost).
+bool sends_nothing_that_moves(const std::vector<std::string>& lines, std::string& first_other) {
+  static const std::vector<std::string> allowed = {"^R^V", "QZ", "WH", "MG hxhomed", "MG hxown,hxbeat,TIME",
+                                                   "MG hxown", "TC1", "hxbeat=TIME;MG hxown"};
+  for (const std::string& line : lines) {
+    if (std::find(allowed.begin(), allowed.end(), line) != allowed.end()) continue;
+    first_other = line;
+    return false;
+  }
+  return true;
+}
 
 struct SecondRun {
   std::optional<int> exit_status;
@@ -125,5 +180,168 @@ TEST(SecondInstance, ExitsTwoNamingWhatIsHeldAndDisturbsNothing) {
   EXPECT_NEAR(read_value(c, "z"), 2.0, 0.01);
 }
 
+// --- the claim in the controller (issue 24, items 1 and 9) ---------------------------
+
+const std::string kConfig = source_path("config/hexapodd.json");
+
+void wait_for_state(LineClient& c, const std::string& wanted, std::chrono::milliseconds limit) {
+  const auto until = std::chrono::steady_clock::now() + limit;
+  while (state_of(c) != wanted && std::chrono::steady_clock::now() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+}
+
+// hexapodd.json's device on galil-sim at 127.0.0.1:PORT, claims stale after `stale_s`.
+std::string galil_config(const std::string& dir, int port, double stale_s) {
+  json config = json::parse(read_file(kConfig));
+  json& device = config["devices"][0];
+  device["hexapod"] = source_path("config/m3.json");
+  device["drive"] = {{"type", "galil"}, {"host", "127.0.0.1"}, {"port", port}, {"claim_stale_s", stale_s}};
+  const std::string path = dir + "/galil.json";
+  std::ofstream(path) << config.dump(2);
+  return path;
+}
+
+void expect_move_completed_without_replan(LineClient& c, const std::string& log) {
+  EXPECT_EQ(state_of(c), "MOVING");
+  EXPECT_EQ(wait_not_moving(c, std::chrono::milliseconds(30000)), "ON");
+  const json status = ask(c, {{"id", 2}, {"op", "status"}});
+  EXPECT_THAT(status.value("status", ""), HasSubstr("move complete")) << status.dump();
+  EXPECT_NEAR(read_value(c, "z"), 2.0, 0.01);
+  const std::string text = read_file(log);
+  EXPECT_EQ(text.find("re-plan"), std::string::npos) << "the first move was disturbed: " << log;
+  EXPECT_EQ(text.find("link re-established"), std::string::npos) << log;
+}
+
+TEST(ControllerClaim, ADaemonReachingTheControllerByAnotherAddressExitsTwoNamingTheOwner) {
+  const std::string dir = scratch_dir("claim_two_addresses");
+  HomedGalilSim sim(dir);
+  ASSERT_GT(sim.port, 0);
+  Daemon first("claim_two_addresses_first", {"--drive", "galil:127.0.0.1:" + std::to_string(sim.port)}, 1.0);
+  LineClient c = first.client();
+  wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+  ASSERT_EQ(state_of(c), "ON");
+  ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 2}}}}).value("ok", false));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // well into the move
+
+  // Another address of the same controller: another lock file; the controller's claim holds.
+  const SecondRun second = run_second(dir + "/second.log", {"--config", kConfig, "--port", "0", "--state-dir",
+                                                            dir + "/second_state", "--drive",
+                                                            "galil:127.0.0.2:" + std::to_string(sim.port)});
+  EXPECT_EQ(second.exit_status, 2) << second.stderr_text;
+  EXPECT_THAT(second.stderr_text,
+              HasSubstr(fmt::format("hexapodd: the Galil controller 127.0.0.2:{} (of sim/hexapod/m3) is claimed by "
+                                    "hexapodd pid {} on this host",
+                                    sim.port, first.process->pid())));
+  EXPECT_THAT(second.stderr_text, HasSubstr("nothing was sent that moves"));
+  const auto sent = sim.commands_to("127.0.0.2");
+  EXPECT_FALSE(sent.empty()) << "the second daemon read the claim on the controller";
+  std::string other;
+  EXPECT_TRUE(sends_nothing_that_moves(sent, other)) << "the second daemon sent '" << other << "'";
+  expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
+  EXPECT_THAT(read_file(first.dir + "/hexapodd.log"),
+              HasSubstr(fmt::format("galil: claimed the controller as hexapodd pid {} on host ", first.process->pid())));
+}
+
+TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
+  const std::string dir = scratch_dir("claim_lock_unlinked");
+  HomedGalilSim sim(dir);
+  ASSERT_GT(sim.port, 0);
+  const std::string drive = "galil:127.0.0.1:" + std::to_string(sim.port);
+  Daemon first("claim_lock_unlinked_first", {"--drive", drive}, 1.0);
+  LineClient c = first.client();
+  wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+  ASSERT_EQ(state_of(c), "ON");
+  ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 2}}}}).value("ok", false));
+  const std::vector<std::string> args = {"--config", kConfig, "--port", "0", "--state-dir", dir + "/other_state",
+                                         "--drive", drive};
+  // The lock file refuses first and says where it is; a tmp cleaner then removes it.
+  const SecondRun locked = run_second(dir + "/locked.log", args);
+  ASSERT_EQ(locked.exit_status, 2);
+  const std::string held = fmt::format("is driven by hexapodd pid {} (", first.process->pid());
+  const auto at = locked.stderr_text.find(held);
+  ASSERT_NE(at, std::string::npos) << locked.stderr_text;
+  const auto begin = at + held.size();
+  const std::string lock_file = locked.stderr_text.substr(begin, locked.stderr_text.find(')', begin) - begin);
+  ASSERT_TRUE(std::filesystem::remove(lock_file)) << lock_file;
+
+  const auto before = sim.commands();
+  std::set<char> first_handles;
+  for (const auto& command : before) first_handles.insert(command.handle);
+  const SecondRun second = run_second(dir + "/second.log", args);
+  EXPECT_EQ(second.exit_status, 2) << second.stderr_text;
+  EXPECT_THAT(second.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", first.process->pid())));
+  std::vector<std::string> sent;
+  const auto after = sim.commands();
+  for (std::size_t i = before.size(); i < after.size(); ++i)
+    if (!first_handles.contains(after[i].handle)) sent.push_back(after[i].line);
+  EXPECT_FALSE(sent.empty());
+  std::string other;
+  EXPECT_TRUE(sends_nothing_that_moves(sent, other)) << "the second daemon sent '" << other << "'";
+  expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
+}
+
+TEST(ControllerClaim, TheClaimOfAKilledDaemonIsTakenOnceStaleAndLogged) {
+  const std::string dir = scratch_dir("claim_stale");
+  HomedGalilSim sim(dir);
+  ASSERT_GT(sim.port, 0);
+  const std::string config = galil_config(dir, sim.port, 2.0);
+  auto first = std::make_unique<Daemon>("claim_stale_first", std::vector<std::string>{"--config", config}, 1.0);
+  {
+    LineClient c = first->client();
+    wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+    ASSERT_EQ(state_of(c), "ON");
+  }
+  const int killed = first->process->pid();
+  first->process->signal(SIGKILL);  // no release: the claim stays until it is stale
+  ASSERT_TRUE(first->process->wait(std::chrono::milliseconds(5000)).has_value());
+  const std::string other = "galil:127.0.0.2:" + std::to_string(sim.port);
+  const SecondRun too_early = run_second(dir + "/too_early.log", {"--config", config, "--port", "0", "--state-dir",
+                                                                  dir + "/early_state", "--drive", other});
+  EXPECT_EQ(too_early.exit_status, 2) << "within claim_stale_s the claim is live: " << too_early.stderr_text;
+  EXPECT_THAT(too_early.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", killed)));
+
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // past claim_stale_s (2 s)
+  Daemon taker("claim_stale_taker", {"--config", config, "--drive", other}, 1.0);
+  LineClient c = taker.client();
+  wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_THAT(read_file(taker.dir + "/hexapodd.log"),
+              HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", killed)));
+}
+
+TEST(ControllerClaim, AnOwnerWhoseClaimWasTakenWhileFrozenFaultsNamingTheNewOwnerAndSendsNothingThatMoves) {
+  const std::string dir = scratch_dir("claim_frozen");
+  HomedGalilSim sim(dir);
+  ASSERT_GT(sim.port, 0);
+  const std::string config = galil_config(dir, sim.port, 2.0);
+  Daemon first("claim_frozen_first", {"--config", config}, 1.0);
+  LineClient c = first.client();
+  wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+  ASSERT_EQ(state_of(c), "ON");
+  first.process->signal(SIGSTOP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // its heartbeat stale
+  Daemon second("claim_frozen_second", {"--config", config, "--drive", "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
+  LineClient c2 = second.client();
+  wait_for_state(c2, "ON", std::chrono::milliseconds(15000));
+  ASSERT_EQ(state_of(c2), "ON");
+  const std::size_t before = sim.commands().size();
+  first.process->signal(SIGCONT);
+  wait_for_state(c, "FAULT", std::chrono::milliseconds(10000));
+  EXPECT_EQ(state_of(c), "FAULT");
+  const json status = ask(c, {{"id", 3}, {"op", "status"}});
+  EXPECT_THAT(status.value("status", ""), HasSubstr(fmt::format("hexapodd pid {} on this host", second.process->pid())))
+      << status.dump();
+  // Init: the claim read again, refused again, nothing sent that moves.
+  (void)ask(c, {{"id", 4}, {"op", "command"}, {"name", "Init"}});
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // reconnection attempts
+  EXPECT_EQ(state_of(c), "FAULT");
+  std::string other;
+  const auto sent = sim.commands_to("127.0.0.1", before);
+  EXPECT_FALSE(sent.empty());
+  EXPECT_TRUE(sends_nothing_that_moves(sent, other)) << "the old owner sent '" << other << "'";
+  EXPECT_EQ(state_of(c2), "ON") << "the new owner goes on undisturbed";
+}
+
 }  // namespace
 }  // namespace hexapod::test
+
