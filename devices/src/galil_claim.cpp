@@ -47,6 +47,7 @@ const char* kind_name(ClaimState::Kind kind) {
     case ClaimState::Kind::ours: return "ours";
     case ClaimState::Kind::live: return "live";
     case ClaimState::Kind::stale: return "stale";
+    case ClaimState::Kind::dead: return "held by a daemon of this host that no longer runs";
   }
   return "?";
 }
@@ -62,9 +63,29 @@ std::int64_t host_tag_of(const std::string& host_identity) {
   return 1 + static_cast<std::int64_t>(h % static_cast<std::uint64_t>(galil_claim::kMaxHostTag));
 }
 
+std::string host_identity() { return host_name() + "/" + read_first_line("/etc/machine-id"); }
+
 std::int64_t this_host_tag() {
-  static const std::int64_t tag = host_tag_of(host_name() + "/" + read_first_line("/etc/machine-id"));
+  static const std::int64_t tag = host_tag_of(host_identity());
   return tag;
+}
+
+std::int64_t this_host_hash() {
+  static const std::int64_t hash = [] {
+    std::uint32_t h = 2166136261u;  // FNV-1a, 32 bits, of the identity read backwards (not the tag's hash)
+    const std::string identity = host_identity();
+    for (auto c = identity.rbegin(); c != identity.rend(); ++c) {
+      h ^= static_cast<unsigned char>(*c);
+      h *= 16777619u;
+    }
+    return static_cast<std::int64_t>(h % 2147483646u) + 1;
+  }();
+  return hash;
+}
+
+bool hexapodd_runs_as(long pid) {
+  if (pid <= 0) return false;
+  return read_first_line(fmt::format("/proc/{}/comm", pid).c_str()) == "hexapodd";
 }
 
 std::int64_t owner_word(std::int64_t host_tag, long pid) {
@@ -82,8 +103,8 @@ std::string describe_owner(std::int64_t owner) {
   return fmt::format("hexapodd pid {} on another host (host tag {}, hxown {})", pid, tag, owner);
 }
 
-GalilClaim::GalilClaim(ClaimSend send, std::int64_t self, double stale_s)
-    : send_(std::move(send)), self_(self), stale_s_(stale_s) {}
+GalilClaim::GalilClaim(ClaimSend send, std::int64_t self, double stale_s, std::function<bool(long pid)> owner_alive)
+    : send_(std::move(send)), self_(self), stale_s_(stale_s), owner_alive_(std::move(owner_alive)) {}
 
 ClaimResult GalilClaim::failed(const std::string& what, const GalilCommandResult& r) const {
   return {ClaimResult::Status::failed, what + ": " + (r.error.empty() ? printable_reply(r.text()) : r.error), 0};
@@ -120,6 +141,14 @@ ClaimResult GalilClaim::read(ClaimState& state) {
   else if (state.owner == self_) state.kind = ClaimState::Kind::ours;
   else if (state.age_s >= 0 && state.age_s <= stale_s_) state.kind = ClaimState::Kind::live;
   else state.kind = ClaimState::Kind::stale;
+  // Live, of this host's tag, its pid not a hexapodd: this host's (hxhost says) and dead.
+  if (state.kind == ClaimState::Kind::live && (state.owner >> galil_claim::kPidBits) == this_host_tag() &&
+      !owner_alive_(static_cast<long>(state.owner & kPidMask))) {
+    const GalilCommandResult host = send_(fmt::format("MG {}", galil_claim::kHostVariable), true);
+    if (!host.ok() && host.status != GalilCommandResult::Status::rejected) return failed("reading hxhost", host);
+    const auto v = host.ok() ? numbers_of(host.text(), 1) : std::nullopt;
+    if (v && word_of((*v)[0]) == this_host_hash()) state.kind = ClaimState::Kind::dead;
+  }
   return {};
 }
 
@@ -158,8 +187,16 @@ ClaimResult GalilClaim::take(const ClaimState& found) {
             fmt::format("the controller was claimed by {} in the same moment: nothing was sent that moves",
                         describe_owner(winner)),
             winner};
+  // Which host it is, for a successor on this host after a crash (see ClaimState::Kind::dead).
+  if (const auto h = send_(fmt::format("{}={}", galil_claim::kHostVariable, this_host_hash()), false); !h.ok())
+    return failed("writing hxhost", h);
   held_ = true;
   next_beat_ = Clock::now() + std::chrono::milliseconds(static_cast<int>(galil_claim::kBeatPeriodS * 1000));
+  if (found.kind == ClaimState::Kind::dead) {
+    spdlog::warn("galil: took over the claim of {}, which no longer runs (its heartbeat {:.2f} s old), as {}",
+                 describe_owner(found.owner), found.age_s, describe_owner(self_));
+    return {ClaimResult::Status::ok, "", found.owner};
+  }
   if (found.kind == ClaimState::Kind::stale) {
     spdlog::warn("galil: took over the stale claim of {} (its heartbeat {}; claim_stale_s = {} s) as {}",
                  describe_owner(found.owner),

@@ -7,6 +7,8 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
+
 #include <chrono>
 
 #include "../kinematics/test_support.hpp"
@@ -62,6 +64,9 @@ class ControllerClaim : public ::testing::Test {
   double variable(const std::string& name) { return emulator_.variable(name).value_or(-1); }
 
   static constexpr double kStale = 3.0;  // s
+  // Whether the owners' pids run a hexapodd on this host: they do, unless a test says not.
+  bool owners_run_ = true;
+  std::function<bool(long)> alive_ = [this](long) { return owners_run_; };
   const std::int64_t first_ = owner_word(this_host_tag(), 4321);
   const std::int64_t second_ = owner_word(this_host_tag(), 8765);
   sim::GalilEmulator emulator_;
@@ -84,7 +89,7 @@ TEST(ClaimOwner, TheWordHoldsTheHostTagAndThePidBelowTwoToThe31) {
 
 TEST_F(ControllerClaim, AFreshControllerIsUnclaimedAndTheFirstDaemonTakesIt) {
   Handle a = open();
-  GalilClaim claim(a.sender(), first_, kStale);
+  GalilClaim claim(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(claim.acquire().ok());
   EXPECT_TRUE(claim.held());
   EXPECT_EQ(variable("hxown"), static_cast<double>(first_));
@@ -94,10 +99,10 @@ TEST_F(ControllerClaim, AFreshControllerIsUnclaimedAndTheFirstDaemonTakesIt) {
 
 TEST_F(ControllerClaim, ALiveClaimOfAnotherDaemonIsRefusedNamingItAndNothingIsWritten) {
   Handle a = open(), b = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   emulator_.advance(1.0);
-  GalilClaim second(b.sender(), second_, kStale);
+  GalilClaim second(b.sender(), second_, kStale, alive_);
   const ClaimResult r = second.acquire();
   EXPECT_EQ(r.status, ClaimResult::Status::held_by_other);
   EXPECT_EQ(r.owner, first_);
@@ -110,7 +115,7 @@ TEST_F(ControllerClaim, ALiveClaimOfAnotherDaemonIsRefusedNamingItAndNothingIsWr
 
 TEST_F(ControllerClaim, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
   Handle a = open(), b = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   auto now = Clock::now();
   // 10 s of controller time, a refresh every 0.25 s (the host clock given to heartbeat()).
@@ -119,7 +124,7 @@ TEST_F(ControllerClaim, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
     now += std::chrono::milliseconds(250);
     ASSERT_TRUE(owner.heartbeat(now).ok());
   }
-  EXPECT_FALSE(GalilClaim(b.sender(), second_, kStale).acquire().ok());
+  EXPECT_FALSE(GalilClaim(b.sender(), second_, kStale, alive_).acquire().ok());
   // Called faster than the beat period: one command per period, not per call.
   const std::size_t before = a.sent.size();
   for (int i = 0; i < 10; ++i) ASSERT_TRUE(owner.heartbeat(now + std::chrono::milliseconds(10 * i)).ok());
@@ -131,12 +136,12 @@ TEST_F(ControllerClaim, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
 
 TEST_F(ControllerClaim, AStaleClaimIsTakenAndItsOwnerLearnsAtItsNextHeartbeat) {
   Handle a = open(), b = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   emulator_.advance(kStale - 0.1);
-  EXPECT_FALSE(GalilClaim(b.sender(), second_, kStale).acquire().ok()) << "not stale yet";
+  EXPECT_FALSE(GalilClaim(b.sender(), second_, kStale, alive_).acquire().ok()) << "not stale yet";
   emulator_.advance(0.2);
-  GalilClaim second(b.sender(), second_, kStale);
+  GalilClaim second(b.sender(), second_, kStale, alive_);
   const ClaimResult taken = second.acquire();
   ASSERT_TRUE(taken.ok()) << taken.message;
   EXPECT_EQ(taken.owner, first_) << "the old owner, for the log";
@@ -154,7 +159,7 @@ TEST_F(ControllerClaim, AHeartbeatFromBeforeAResetIsStale) {
   emulator_.define_variable("hxown", static_cast<double>(first_));
   emulator_.define_variable("hxbeat", variable("TIME") + 100000);
   Handle b = open();
-  GalilClaim second(b.sender(), second_, kStale);
+  GalilClaim second(b.sender(), second_, kStale, alive_);
   ClaimState state;
   ASSERT_TRUE(second.read(state).ok());
   EXPECT_EQ(state.kind, ClaimState::Kind::stale);
@@ -164,7 +169,7 @@ TEST_F(ControllerClaim, AHeartbeatFromBeforeAResetIsStale) {
 TEST_F(ControllerClaim, AnOwnerWithoutAHeartbeatIsStaleAndZeroIsUnclaimed) {
   emulator_.define_variable("hxown", static_cast<double>(first_));  // hxbeat never defined
   Handle b = open();
-  GalilClaim second(b.sender(), second_, kStale);
+  GalilClaim second(b.sender(), second_, kStale, alive_);
   ClaimState state;
   ASSERT_TRUE(second.read(state).ok());
   EXPECT_EQ(state.kind, ClaimState::Kind::stale);
@@ -175,30 +180,30 @@ TEST_F(ControllerClaim, AnOwnerWithoutAHeartbeatIsStaleAndZeroIsUnclaimed) {
 
 TEST_F(ControllerClaim, AReleasedClaimIsFreeAtOnceAndOursAgainOnAReconnection) {
   Handle a = open(), b = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   ASSERT_TRUE(owner.acquire().ok()) << "a reconnection of the same daemon finds its own claim";
   owner.release();
   EXPECT_EQ(variable("hxown"), 0);
   EXPECT_FALSE(owner.held());
-  EXPECT_TRUE(GalilClaim(b.sender(), second_, kStale).acquire().ok()) << "no wait after an orderly release";
+  EXPECT_TRUE(GalilClaim(b.sender(), second_, kStale, alive_).acquire().ok()) << "no wait after an orderly release";
   owner.release();  // not held: nothing sent, the new owner's claim stays
   EXPECT_EQ(variable("hxown"), static_cast<double>(second_));
 }
 
 TEST_F(ControllerClaim, OfTwoDaemonsTakingAStaleClaimAtOnceOneWins) {
   Handle a = open(), b = open(), c = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   emulator_.advance(kStale + 1);
   // b reads the claim stale; c takes it between b's read and b's take.
   const std::int64_t third = owner_word(this_host_tag(), 999);
   b.before = [&](const std::string& line) {
     if (line.rfind("hxown=hxown+", 0) == 0) {
-      EXPECT_TRUE(GalilClaim(c.sender(), third, kStale).acquire().ok());
+      EXPECT_TRUE(GalilClaim(c.sender(), third, kStale, alive_).acquire().ok());
     }
   };
-  const ClaimResult r = GalilClaim(b.sender(), second_, kStale).acquire();
+  const ClaimResult r = GalilClaim(b.sender(), second_, kStale, alive_).acquire();
   EXPECT_EQ(r.status, ClaimResult::Status::held_by_other);
   EXPECT_THAT(r.message, HasSubstr("claimed by hexapodd pid 999 on this host"));
   EXPECT_EQ(variable("hxown"), static_cast<double>(third));
@@ -206,7 +211,7 @@ TEST_F(ControllerClaim, OfTwoDaemonsTakingAStaleClaimAtOnceOneWins) {
 
 TEST_F(ControllerClaim, AResetBehindTheLinkIsNoticedAtTheHeartbeat) {
   Handle a = open();
-  GalilClaim owner(a.sender(), first_, kStale);
+  GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
   sim::GalilEmulator power_cycled(sim::Controller(sim::Plant(test::m3(), {}, {})));  // no variables
   a.emulator = &power_cycled;
@@ -214,6 +219,38 @@ TEST_F(ControllerClaim, AResetBehindTheLinkIsNoticedAtTheHeartbeat) {
   const ClaimResult r = owner.heartbeat(Clock::now() + std::chrono::seconds(1));
   EXPECT_EQ(r.status, ClaimResult::Status::failed);
   EXPECT_THAT(r.message, HasSubstr("claim variables are gone"));
+}
+
+TEST_F(ControllerClaim, ALiveClaimOfADaemonOfThisHostThatNoLongerRunsIsTakenAtOnce) {
+  // A crash, then a restart (systemd's RestartSec=2s): the claim is seconds old, but its
+  // pid runs no hexapodd here, and hxhost says the claim is this host's.
+  Handle a = open(), b = open();
+  ASSERT_TRUE(GalilClaim(a.sender(), first_, kStale, alive_).acquire().ok());
+  EXPECT_EQ(variable("hxhost"), static_cast<double>(this_host_hash()));
+  emulator_.advance(0.5);
+  owners_run_ = false;
+  const ClaimResult r = GalilClaim(b.sender(), second_, kStale, alive_).acquire();
+  ASSERT_TRUE(r.ok()) << r.message;
+  EXPECT_EQ(r.owner, first_);
+  EXPECT_EQ(variable("hxown"), static_cast<double>(second_));
+}
+
+TEST_F(ControllerClaim, ALiveClaimOfAnotherHostWithTheSameTagIsNotTakenForADeadOne) {
+  Handle a = open(), b = open();
+  ASSERT_TRUE(GalilClaim(a.sender(), first_, kStale, alive_).acquire().ok());
+  const std::int64_t other_host = this_host_hash() == 7 ? 8 : 7;  // another host whose tag is this host's
+  emulator_.define_variable("hxhost", static_cast<double>(other_host));
+  owners_run_ = false;  // no such pid here: it runs on the other host
+  const ClaimResult r = GalilClaim(b.sender(), second_, kStale, alive_).acquire();
+  EXPECT_EQ(r.status, ClaimResult::Status::held_by_other);
+  EXPECT_EQ(variable("hxown"), static_cast<double>(first_));
+}
+
+TEST(ClaimOwner, ThisProcessIsNoHexapoddAndPidZeroIsNone) {
+  EXPECT_FALSE(hexapodd_runs_as(static_cast<long>(::getpid())));  // the test binary's name
+  EXPECT_FALSE(hexapodd_runs_as(0));
+  EXPECT_GE(this_host_hash(), 1);
+  EXPECT_LE(this_host_hash(), 2147483647);
 }
 
 }  // namespace

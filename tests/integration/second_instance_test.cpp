@@ -19,6 +19,7 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <sys/socket.h>
 
 #include "daemon_fixture.hpp"
 
@@ -98,7 +99,7 @@ struct HomedGalilSim {
 // the homed flag and the claim (and, once it owned it, the heartbeat that finds it lost).
 bool sends_nothing_that_moves(const std::vector<std::string>& lines, std::string& first_other) {
   static const std::vector<std::string> allowed = {"^R^V", "QZ", "WH", "MG hxhomed", "MG hxown,hxbeat,TIME",
-                                                   "MG hxown", "TC1", "hxbeat=TIME;MG hxown"};
+                                                   "MG hxown", "MG hxhost", "TC1", "hxbeat=TIME;MG hxown"};
   for (const std::string& line : lines) {
     if (std::find(allowed.begin(), allowed.end(), line) != allowed.end()) continue;
     first_other = line;
@@ -280,33 +281,74 @@ TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
   expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
 }
 
-TEST(ControllerClaim, TheClaimOfAKilledDaemonIsTakenOnceStaleAndLogged) {
+// A DMC command on a connection of its own (an engineer's terminal on the controller).
+std::string raw_galil(int port, const std::string& command) {
+  LineClient c;
+  if (!c.connect(port)) return "";
+  c.send_raw(command + "\r");
+  std::string out;
+  char buf[256];
+  for (int i = 0; i < 100 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
+    const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
+    if (n > 0) out.append(buf, static_cast<std::size_t>(n));
+    else std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return out;
+}
+
+// The first daemon on galil-sim by 127.0.0.1 (claims stale after 2 s), ON, then SIGKILLed:
+// its claim stays on the controller, unreleased.
+struct KilledOwner {
+  std::string config;
+  int pid = 0;
+  KilledOwner(const std::string& name, const std::string& dir, int sim_port) : config(galil_config(dir, sim_port, 2.0)) {
+    Daemon first(name, {"--config", config}, 1.0);
+    LineClient c = first.client();
+    wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+    EXPECT_EQ(state_of(c), "ON");
+    pid = first.process->pid();
+    first.process->signal(SIGKILL);
+    EXPECT_TRUE(first.process->wait(std::chrono::milliseconds(5000)).has_value());
+  }
+};
+
+TEST(ControllerClaim, AKilledDaemonOfAnotherHostHoldsItsClaimUntilStaleThenItIsTakenAndLogged) {
   const std::string dir = scratch_dir("claim_stale");
   HomedGalilSim sim(dir);
   ASSERT_GT(sim.port, 0);
-  const std::string config = galil_config(dir, sim.port, 2.0);
-  auto first = std::make_unique<Daemon>("claim_stale_first", std::vector<std::string>{"--config", config}, 1.0);
-  {
-    LineClient c = first->client();
-    wait_for_state(c, "ON", std::chrono::milliseconds(15000));
-    ASSERT_EQ(state_of(c), "ON");
-  }
-  const int killed = first->process->pid();
-  first->process->signal(SIGKILL);  // no release: the claim stays until it is stale
-  ASSERT_TRUE(first->process->wait(std::chrono::milliseconds(5000)).has_value());
+  const KilledOwner killed("claim_stale_first", dir, sim.port);
+  // Its claim as a daemon of another host would leave it (hxhost is the owner host's):
+  // a pid that runs nothing here proves nothing there.
+  ASSERT_EQ(raw_galil(sim.port, "hxhost=7"), ":");
   const std::string other = "galil:127.0.0.2:" + std::to_string(sim.port);
-  const SecondRun too_early = run_second(dir + "/too_early.log", {"--config", config, "--port", "0", "--state-dir",
-                                                                  dir + "/early_state", "--drive", other});
+  const SecondRun too_early = run_second(dir + "/too_early.log", {"--config", killed.config, "--port", "0",
+                                                                  "--state-dir", dir + "/early_state", "--drive", other});
   EXPECT_EQ(too_early.exit_status, 2) << "within claim_stale_s the claim is live: " << too_early.stderr_text;
-  EXPECT_THAT(too_early.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", killed)));
+  EXPECT_THAT(too_early.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", killed.pid)));
 
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // past claim_stale_s (2 s)
-  Daemon taker("claim_stale_taker", {"--config", config, "--drive", other}, 1.0);
+  Daemon taker("claim_stale_taker", {"--config", killed.config, "--drive", other}, 1.0);
   LineClient c = taker.client();
   wait_for_state(c, "ON", std::chrono::milliseconds(15000));
   EXPECT_EQ(state_of(c), "ON");
   EXPECT_THAT(read_file(taker.dir + "/hexapodd.log"),
-              HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", killed)));
+              HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", killed.pid)));
+}
+
+TEST(ControllerClaim, AKilledDaemonRestartedOnItsHostTakesItsClaimAtOnce) {
+  // systemd restarts a crashed hexapodd after 2 s (RestartSec) and takes exit 2 as final:
+  // the successor must not wait for the claim to go stale.
+  const std::string dir = scratch_dir("claim_dead");
+  HomedGalilSim sim(dir);
+  ASSERT_GT(sim.port, 0);
+  const KilledOwner killed("claim_dead_first", dir, sim.port);
+  Daemon successor("claim_dead_successor", {"--config", killed.config, "--drive",
+                                            "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
+  LineClient c = successor.client();
+  wait_for_state(c, "ON", std::chrono::milliseconds(15000));
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_THAT(read_file(successor.dir + "/hexapodd.log"),
+              HasSubstr(fmt::format("galil: took over the claim of hexapodd pid {} on this host", killed.pid)));
 }
 
 TEST(ControllerClaim, AnOwnerWhoseClaimWasTakenWhileFrozenFaultsNamingTheNewOwnerAndSendsNothingThatMoves) {
@@ -324,6 +366,8 @@ TEST(ControllerClaim, AnOwnerWhoseClaimWasTakenWhileFrozenFaultsNamingTheNewOwne
   LineClient c2 = second.client();
   wait_for_state(c2, "ON", std::chrono::milliseconds(15000));
   ASSERT_EQ(state_of(c2), "ON");
+  EXPECT_THAT(read_file(second.dir + "/hexapodd.log"),
+              HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", first.process->pid())));
   const std::size_t before = sim.commands().size();
   first.process->signal(SIGCONT);
   wait_for_state(c, "FAULT", std::chrono::milliseconds(10000));

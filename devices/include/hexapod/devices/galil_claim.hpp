@@ -13,6 +13,11 @@
 //   if (auto r = claim.acquire(); !r.ok()) return r;  // FAULT / exit 2 naming the owner
 //   ... (void)claim.heartbeat(now) from read() ...;  claim.release() at shutdown.
 //
+// A live claim of a daemon on this host that no longer runs (killed, crashed: its pid gone
+// or another program's) is taken at once, logged: a restart after a crash need not wait
+// for the claim to go stale. "This host" is the owner word's host tag and `hxhost`, a
+// 31-bit hash of the host's identity the owner writes once it has the claim.
+//
 // Two daemons taking a free claim in the same moment: the take is one host line that
 // sets hxown only if it still holds the value read (`=` in an expression is 1 or 0
 // on a DMC), so one of them wins; the other sees the winner in its reply.
@@ -28,6 +33,7 @@ namespace hexapod::dev {
 namespace galil_claim {
 inline constexpr const char* kOwnerVariable = "hxown";
 inline constexpr const char* kBeatVariable = "hxbeat";
+inline constexpr const char* kHostVariable = "hxhost";
 inline constexpr double kTimePerSecond = 1024.0;  // TIME counts servo samples (TM 1000)
 inline constexpr int kPidBits = 22;               // Linux's pid_max is at most 2^22
 inline constexpr std::int64_t kMaxHostTag = 511;  // 9 bits: the owner word stays below 2^31
@@ -40,6 +46,11 @@ inline constexpr double kMinStaleS = 2.0;         // s, twice the slowest read()
 std::int64_t host_tag_of(const std::string& host_identity);
 // This host's tag (hostname and /etc/machine-id), computed once.
 std::int64_t this_host_tag();
+// 1..2^31-1 from the same identity: hxhost, which tells this host's claims from those of
+// another host whose tag is the same (1 in 511).
+std::int64_t this_host_hash();
+// Whether a hexapodd runs as `pid` on this host (/proc/PID/comm).
+bool hexapodd_runs_as(long pid);
 // The owner word of a daemon: host tag * 2^22 + pid (never 0: the tag is at least 1).
 std::int64_t owner_word(std::int64_t host_tag, long pid);
 // This process's owner word.
@@ -61,7 +72,7 @@ struct ClaimResult {
 
 // What the controller holds now.
 struct ClaimState {
-  enum class Kind { unclaimed, undefined, ours, live, stale };
+  enum class Kind { unclaimed, undefined, ours, live, stale, dead };  // dead: its owner on this host no longer runs
   Kind kind = Kind::undefined;
   std::int64_t owner = 0;  // hxown
   double age_s = -1;       // s since the last heartbeat on the controller's clock; -1: none
@@ -69,7 +80,9 @@ struct ClaimState {
 
 class GalilClaim {
  public:
-  GalilClaim(ClaimSend send, std::int64_t self, double stale_s);
+  // `owner_alive`: whether the daemon of a pid on this host still runs (tests fake it).
+  GalilClaim(ClaimSend send, std::int64_t self, double stale_s,
+             std::function<bool(long pid)> owner_alive = hexapodd_runs_as);
 
   // Reads the claim (read-only).
   ClaimResult read(ClaimState& state);
@@ -94,6 +107,7 @@ class GalilClaim {
   ClaimSend send_;
   std::int64_t self_;
   double stale_s_;
+  std::function<bool(long)> owner_alive_;
   bool held_ = false;
   std::chrono::steady_clock::time_point next_beat_{};
 };
