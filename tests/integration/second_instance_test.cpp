@@ -386,6 +386,17 @@ TEST(ControllerClaim, AnOwnerWhoseClaimWasTakenWhileFrozenFaultsNamingTheNewOwne
   EXPECT_EQ(state_of(c2), "ON") << "the new owner goes on undisturbed";
 }
 
+TEST(ControllerClaim, AClaimStaleTimeOutsideItsRangeIsRefusedNamingIt) {
+  const std::string dir = scratch_dir("claim_config");
+  const std::string config = galil_config(dir, 23, 1.0);
+  const SecondRun checked = run_second(dir + "/check.log", {"--check-config", config});
+  EXPECT_EQ(checked.exit_status, 1);
+  ChildProcess daemon(hexapodd_path(), {"--config", config, "--port", "0", "--state-dir", dir + "/state"}, dir + "/run.log");
+  EXPECT_EQ(daemon.wait(std::chrono::milliseconds(15000)), 2);
+  EXPECT_THAT(read_file(dir + "/run.log"),
+              HasSubstr("devices[0].drive.claim_stale_s: must be in [2, 3600] s (a claim's heartbeat comes at least "
+                        "every second), got 1"));
+}
+
 }  // namespace
 }  // namespace hexapod::test
-
