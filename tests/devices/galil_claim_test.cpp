@@ -56,9 +56,9 @@ struct Handle {
   }
 };
 
-class ControllerClaim : public ::testing::Test {
+class ClaimInTheController : public ::testing::Test {
  protected:
-  ControllerClaim() : emulator_(sim::Controller(sim::Plant(test::m3(), {}, {}))) {}
+  ClaimInTheController() : emulator_(sim::Controller(sim::Plant(test::m3(), {}, {}))) {}
 
   Handle open() { return Handle{&emulator_, *emulator_.open_handle(), {}, {}}; }
   double variable(const std::string& name) { return emulator_.variable(name).value_or(-1); }
@@ -87,7 +87,7 @@ TEST(ClaimOwner, TheWordHoldsTheHostTagAndThePidBelowTwoToThe31) {
   EXPECT_THAT(describe_owner(7), HasSubstr("an owner hexapodd does not know (hxown 7"));
 }
 
-TEST_F(ControllerClaim, AFreshControllerIsUnclaimedAndTheFirstDaemonTakesIt) {
+TEST_F(ClaimInTheController, AFreshControllerIsUnclaimedAndTheFirstDaemonTakesIt) {
   Handle a = open();
   GalilClaim claim(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(claim.acquire().ok());
@@ -97,7 +97,7 @@ TEST_F(ControllerClaim, AFreshControllerIsUnclaimedAndTheFirstDaemonTakesIt) {
   EXPECT_EQ(a.sent.front(), "MG hxown,hxbeat,TIME") << "the claim is read first";
 }
 
-TEST_F(ControllerClaim, ALiveClaimOfAnotherDaemonIsRefusedNamingItAndNothingIsWritten) {
+TEST_F(ClaimInTheController, ALiveClaimOfAnotherDaemonIsRefusedNamingItAndNothingIsWritten) {
   Handle a = open(), b = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -113,7 +113,7 @@ TEST_F(ControllerClaim, ALiveClaimOfAnotherDaemonIsRefusedNamingItAndNothingIsWr
   for (const std::string& line : b.sent) EXPECT_EQ(line.rfind("MG ", 0), 0u) << "only reads: " << line;
 }
 
-TEST_F(ControllerClaim, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
+TEST_F(ClaimInTheController, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
   Handle a = open(), b = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -134,7 +134,7 @@ TEST_F(ControllerClaim, TheHeartbeatKeepsTheClaimLiveOnTheControllersClock) {
   EXPECT_EQ(a.sent.back(), "hxbeat=TIME;MG hxown");
 }
 
-TEST_F(ControllerClaim, AStaleClaimIsTakenAndItsOwnerLearnsAtItsNextHeartbeat) {
+TEST_F(ClaimInTheController, AStaleClaimIsTakenAndItsOwnerLearnsAtItsNextHeartbeat) {
   Handle a = open(), b = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -153,7 +153,7 @@ TEST_F(ControllerClaim, AStaleClaimIsTakenAndItsOwnerLearnsAtItsNextHeartbeat) {
   EXPECT_FALSE(owner.held());
 }
 
-TEST_F(ControllerClaim, AHeartbeatFromBeforeAResetIsStale) {
+TEST_F(ClaimInTheController, AHeartbeatFromBeforeAResetIsStale) {
   // Variables burned (BV) come back after a reset while TIME starts again: a heartbeat
   // later than the clock is no sign of life.
   emulator_.define_variable("hxown", static_cast<double>(first_));
@@ -166,7 +166,7 @@ TEST_F(ControllerClaim, AHeartbeatFromBeforeAResetIsStale) {
   EXPECT_TRUE(second.acquire().ok());
 }
 
-TEST_F(ControllerClaim, AnOwnerWithoutAHeartbeatIsStaleAndZeroIsUnclaimed) {
+TEST_F(ClaimInTheController, AnOwnerWithoutAHeartbeatIsStaleAndZeroIsUnclaimed) {
   emulator_.define_variable("hxown", static_cast<double>(first_));  // hxbeat never defined
   Handle b = open();
   GalilClaim second(b.sender(), second_, kStale, alive_);
@@ -178,7 +178,7 @@ TEST_F(ControllerClaim, AnOwnerWithoutAHeartbeatIsStaleAndZeroIsUnclaimed) {
   EXPECT_EQ(state.kind, ClaimState::Kind::unclaimed);
 }
 
-TEST_F(ControllerClaim, AReleasedClaimIsFreeAtOnceAndOursAgainOnAReconnection) {
+TEST_F(ClaimInTheController, AReleasedClaimIsFreeAtOnceAndOursAgainOnAReconnection) {
   Handle a = open(), b = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -191,7 +191,7 @@ TEST_F(ControllerClaim, AReleasedClaimIsFreeAtOnceAndOursAgainOnAReconnection) {
   EXPECT_EQ(variable("hxown"), static_cast<double>(second_));
 }
 
-TEST_F(ControllerClaim, OfTwoDaemonsTakingAStaleClaimAtOnceOneWins) {
+TEST_F(ClaimInTheController, OfTwoDaemonsTakingAStaleClaimAtOnceOneWins) {
   Handle a = open(), b = open(), c = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -209,7 +209,7 @@ TEST_F(ControllerClaim, OfTwoDaemonsTakingAStaleClaimAtOnceOneWins) {
   EXPECT_EQ(variable("hxown"), static_cast<double>(third));
 }
 
-TEST_F(ControllerClaim, AResetBehindTheLinkIsNoticedAtTheHeartbeat) {
+TEST_F(ClaimInTheController, AResetBehindTheLinkIsNoticedAtTheHeartbeat) {
   Handle a = open();
   GalilClaim owner(a.sender(), first_, kStale, alive_);
   ASSERT_TRUE(owner.acquire().ok());
@@ -221,7 +221,7 @@ TEST_F(ControllerClaim, AResetBehindTheLinkIsNoticedAtTheHeartbeat) {
   EXPECT_THAT(r.message, HasSubstr("claim variables are gone"));
 }
 
-TEST_F(ControllerClaim, ALiveClaimOfADaemonOfThisHostThatNoLongerRunsIsTakenAtOnce) {
+TEST_F(ClaimInTheController, ALiveClaimOfADaemonOfThisHostThatNoLongerRunsIsTakenAtOnce) {
   // A crash, then a restart (systemd's RestartSec=2s): the claim is seconds old, but its
   // pid runs no hexapodd here, and hxhost says the claim is this host's.
   Handle a = open(), b = open();
@@ -235,7 +235,7 @@ TEST_F(ControllerClaim, ALiveClaimOfADaemonOfThisHostThatNoLongerRunsIsTakenAtOn
   EXPECT_EQ(variable("hxown"), static_cast<double>(second_));
 }
 
-TEST_F(ControllerClaim, ALiveClaimOfAnotherHostWithTheSameTagIsNotTakenForADeadOne) {
+TEST_F(ClaimInTheController, ALiveClaimOfAnotherHostWithTheSameTagIsNotTakenForADeadOne) {
   Handle a = open(), b = open();
   ASSERT_TRUE(GalilClaim(a.sender(), first_, kStale, alive_).acquire().ok());
   const std::int64_t other_host = this_host_hash() == 7 ? 8 : 7;  // another host whose tag is this host's

@@ -241,6 +241,16 @@ TEST(ControllerClaim, ADaemonReachingTheControllerByAnotherAddressExitsTwoNaming
   expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
   EXPECT_THAT(read_file(first.dir + "/hexapodd.log"),
               HasSubstr(fmt::format("galil: claimed the controller as hexapodd pid {} on host ", first.process->pid())));
+
+  // An orderly stop gives the claim back: the next daemon, by either address, need not wait.
+  first.process->signal(SIGTERM);
+  EXPECT_EQ(first.process->wait(std::chrono::milliseconds(10000)), 0);
+  EXPECT_THAT(read_file(first.dir + "/hexapodd.log"), HasSubstr("galil: released the controller's claim"));
+  Daemon next("claim_two_addresses_next", {"--drive", "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
+  LineClient n = next.client();
+  wait_for_state(n, "ON", std::chrono::milliseconds(15000));
+  EXPECT_EQ(state_of(n), "ON");
+  EXPECT_THAT(read_file(next.dir + "/hexapodd.log"), HasSubstr("; it was unclaimed"));
 }
 
 TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
