@@ -117,7 +117,9 @@ ClaimResult GalilClaim::read(ClaimState& state) {
   const GalilCommandResult r = send_(all, /*expect_refusal=*/true);
   if (r.ok()) {
     const auto v = numbers_of(r.text(), 3);
-    if (!v) return {ClaimResult::Status::failed, "'" + all + "' answered '" + printable_reply(r.text()) + "': expected 3 numbers", 0};
+    if (!v)
+      return {ClaimResult::Status::failed,
+              "'" + all + "' answered '" + printable_reply(r.text()) + "': expected 3 numbers", 0};
     state.owner = word_of((*v)[0]);
     // On the controller's clock; negative: the heartbeat is from before a reset (variables
     // burned with BV come back, TIME starts again).
@@ -137,10 +139,14 @@ ClaimResult GalilClaim::read(ClaimState& state) {
   } else {
     return failed("reading the controller's claim (" + all + ")", r);
   }
-  if (state.owner == 0) state.kind = ClaimState::Kind::unclaimed;
-  else if (state.owner == self_) state.kind = ClaimState::Kind::ours;
-  else if (state.age_s >= 0 && state.age_s <= stale_s_) state.kind = ClaimState::Kind::live;
-  else state.kind = ClaimState::Kind::stale;
+  if (state.owner == 0)
+    state.kind = ClaimState::Kind::unclaimed;
+  else if (state.owner == self_)
+    state.kind = ClaimState::Kind::ours;
+  else if (state.age_s >= 0 && state.age_s <= stale_s_)
+    state.kind = ClaimState::Kind::live;
+  else
+    state.kind = ClaimState::Kind::stale;
   // Live, of this host's tag, its pid not a hexapodd: this host's (hxhost says) and dead.
   if (state.kind == ClaimState::Kind::live && (state.owner >> galil_claim::kPidBits) == this_host_tag() &&
       !owner_alive_(static_cast<long>(state.owner & kPidMask))) {
@@ -173,14 +179,16 @@ ClaimResult GalilClaim::take(const ClaimState& found) {
     if (!defined.ok()) return failed("defining the claim variable hxown", defined);
   }
   // Set only if it still holds what was read: of two daemons taking it at once, one wins.
-  const std::string line = fmt::format("{0}={0}+(({0}={1})*({2}));{3}=TIME;MG {0}", kOwnerVariable, old, self_ - old,
-                                       kBeatVariable);
+  const std::string line =
+      fmt::format("{0}={0}+(({0}={1})*({2}));{3}=TIME;MG {0}", kOwnerVariable, old, self_ - old, kBeatVariable);
   GalilCommandResult r = send_(line, /*expect_refusal=*/true);
   if (r.status == GalilCommandResult::Status::rejected)  // a controller without comparisons in expressions
     r = send_(fmt::format("{0}={1};{2}=TIME;MG {0}", kOwnerVariable, self_, kBeatVariable), false);
   if (!r.ok()) return failed("taking the controller's claim", r);
   const auto v = numbers_of(r.last_text(), 1);
-  if (!v) return {ClaimResult::Status::failed, "taking the claim: MG hxown answered '" + printable_reply(r.last_text()) + "'", 0};
+  if (!v)
+    return {ClaimResult::Status::failed, "taking the claim: MG hxown answered '" + printable_reply(r.last_text()) + "'",
+            0};
   const std::int64_t winner = word_of((*v)[0]);
   if (winner != self_)
     return {ClaimResult::Status::held_by_other,
@@ -198,15 +206,18 @@ ClaimResult GalilClaim::take(const ClaimState& found) {
     return {ClaimResult::Status::ok, "", found.owner};
   }
   if (found.kind == ClaimState::Kind::stale) {
-    spdlog::warn("galil: took over the stale claim of {} (its heartbeat {}; claim_stale_s = {} s) as {}",
-                 describe_owner(found.owner),
-                 found.age_s >= 0 ? fmt::format("{:.2f} s old", found.age_s) : std::string("missing or from before a reset"),
-                 stale_s_, describe_owner(self_));
+    spdlog::warn(
+        "galil: took over the stale claim of {} (its heartbeat {}; claim_stale_s = {} s) as {}",
+        describe_owner(found.owner),
+        found.age_s >= 0 ? fmt::format("{:.2f} s old", found.age_s) : std::string("missing or from before a reset"),
+        stale_s_, describe_owner(self_));
     return {ClaimResult::Status::ok, "", found.owner};
   }
-  if (found.kind == ClaimState::Kind::ours) spdlog::info("galil: the controller's claim is this daemon's already ({})", describe_owner(self_));
-  else spdlog::info("galil: claimed the controller as hexapodd pid {} on host {} (hxown {}, host tag {}); it was {}",
-                    self_ & kPidMask, host_name(), self_, self_ >> galil_claim::kPidBits, kind_name(found.kind));
+  if (found.kind == ClaimState::Kind::ours)
+    spdlog::info("galil: the controller's claim is this daemon's already ({})", describe_owner(self_));
+  else
+    spdlog::info("galil: claimed the controller as hexapodd pid {} on host {} (hxown {}, host tag {}); it was {}",
+                 self_ & kPidMask, host_name(), self_, self_ >> galil_claim::kPidBits, kind_name(found.kind));
   return {};
 }
 
@@ -251,8 +262,9 @@ ClaimResult check_controller_claim(const std::string& host, std::uint16_t port, 
   if (!identity.ok() || identity.text().rfind("DMC", 0) != 0)
     return {ClaimResult::Status::failed,
             "identify (^R^V) answered '" + printable_reply(identity.ok() ? identity.text() : identity.error) + "'", 0};
-  GalilClaim claim([&](const std::string& line, bool expect_refusal) { return link.command(line, timeout, 0, expect_refusal); },
-                   this_process_owner(), stale_s);
+  GalilClaim claim(
+      [&](const std::string& line, bool expect_refusal) { return link.command(line, timeout, 0, expect_refusal); },
+      this_process_owner(), stale_s);
   ClaimState state;
   if (auto r = claim.read(state); !r.ok()) return r;
   if (state.kind != ClaimState::Kind::live) return {};

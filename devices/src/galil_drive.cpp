@@ -194,7 +194,8 @@ DriveResult GalilDrive::claim_controller() {
     spdlog::error("galil: {}: {}", where, r.message);
     return {DriveStatus::rejected, where + ": " + r.message};
   }
-  return {link_.connected() ? DriveStatus::rejected : DriveStatus::not_connected, "reading the claim on the " + where + ": " + r.message};
+  return {link_.connected() ? DriveStatus::rejected : DriveStatus::not_connected,
+          "reading the claim on the " + where + ": " + r.message};
 }
 
 DriveResult GalilDrive::refresh_claim() {
@@ -205,7 +206,8 @@ DriveResult GalilDrive::refresh_claim() {
   if (r.status == ClaimResult::Status::held_by_other) spdlog::error("galil: {}", r.message);
   link_.close();
   lost_ = true;
-  return {r.status == ClaimResult::Status::held_by_other ? DriveStatus::rejected : DriveStatus::not_connected, r.message};
+  return {r.status == ClaimResult::Status::held_by_other ? DriveStatus::rejected : DriveStatus::not_connected,
+          r.message};
 }
 
 DriveResult GalilDrive::stop_leftover_motion() {

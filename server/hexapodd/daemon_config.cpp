@@ -1,7 +1,7 @@
 #include "daemon_config.hpp"
 
-#include <fmt/format.h>
 #include <arpa/inet.h>
+#include <fmt/format.h>
 
 #include <fstream>
 #include <sstream>
@@ -142,8 +142,9 @@ void parse_drive(const Fields& f, dev::DriveSpec& d) {
   // At least twice the slowest heartbeat (one per read(), 1 s at the lowest estimate rate).
   d.galil.claim_stale_s = f.number_or("claim_stale_s", d.galil.claim_stale_s);
   if (!(d.galil.claim_stale_s >= 2 && d.galil.claim_stale_s <= 3600))
-    f.fail("claim_stale_s", fmt::format("must be in [2, 3600] s (a claim's heartbeat comes at least every second), got {}",
-                                        d.galil.claim_stale_s));
+    f.fail("claim_stale_s",
+           fmt::format("must be in [2, 3600] s (a claim's heartbeat comes at least every second), got {}",
+                       d.galil.claim_stale_s));
 }
 
 // "soleil/m3/hexapod" -> "soleil_m3_hexapod": the device's name for its state files.

@@ -73,8 +73,10 @@ dev::Status check_controller_claims(const DaemonConfig& config) {
                                                          "nothing was sent that moves",
                                                          galil.host, galil.port, device.options.name, r.message)};
     if (r.status == dev::ClaimResult::Status::failed)
-      spdlog::warn("{}: the claim on the Galil controller {}:{} could not be read ({}); the drive reads it again "
-                   "when it connects", device.options.name, galil.host, galil.port, r.message);
+      spdlog::warn(
+          "{}: the claim on the Galil controller {}:{} could not be read ({}); the drive reads it again "
+          "when it connects",
+          device.options.name, galil.host, galil.port, r.message);
   }
   return dev::ok_status();
 }

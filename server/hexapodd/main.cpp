@@ -135,7 +135,8 @@ int main(int argc, char** argv) {
     if (auto initialised = hexapod::tango::FrontEnd::init(daemon.tango, names); !initialised)
       return fail(initialised.error().desc);
   }
-  if (auto unclaimed = hexapod::daemon::check_controller_claims(daemon); !unclaimed) return fail(unclaimed.error().desc);
+  if (auto unclaimed = hexapod::daemon::check_controller_claims(daemon); !unclaimed)
+    return fail(unclaimed.error().desc);
 
   std::vector<std::shared_ptr<hexapod::dev::HexapodDevice>> devices;
   for (auto& d : daemon.devices) {

@@ -90,7 +90,7 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
     explicit Listener(asio::io_context& io, std::string a) : address(std::move(a)), acceptor(io), datagrams(io) {}
     std::string address;
     tcp::acceptor acceptor;
-    udp::socket datagrams;                 // the UDP socket on the TCP port's number
+    udp::socket datagrams;                  // the UDP socket on the TCP port's number
     std::array<char, 65536> datagram_in{};  // the datagram being received
     udp::endpoint datagram_sender;          // ... and its sender
   };
@@ -121,7 +121,7 @@ struct GalilServer::Impl : std::enable_shared_from_this<GalilServer::Impl> {
   std::set<std::shared_ptr<Session>> sessions;
   std::uint64_t accepted = 0;
   std::array<std::optional<UdpSender>, assumed::kHandles> udp_senders;  // each handle's UDP sender, if any
-  std::array<std::string, assumed::kHandles> partial_lines;             // each handle's command line so far (on_command)
+  std::array<std::string, assumed::kHandles> partial_lines;  // each handle's command line so far (on_command)
   bool stopped = false;
 
   // TCP and UDP on the same address and port number; with port 0, a number free for both

@@ -62,9 +62,12 @@ bool parse_leg_value(const std::string& text, int& leg, T& value) {
 std::string printable_line(std::string_view line) {
   std::string out;
   for (unsigned char c : line) {
-    if (c < 32) out += fmt::format("^{}", static_cast<char>(c + 64));
-    else if (c > 126) out += fmt::format("\\x{:02x}", c);
-    else out += static_cast<char>(c);
+    if (c < 32)
+      out += fmt::format("^{}", static_cast<char>(c + 64));
+    else if (c > 126)
+      out += fmt::format("\\x{:02x}", c);
+    else
+      out += static_cast<char>(c);
   }
   return out;
 }

@@ -13,13 +13,13 @@
 
 #include <fmt/format.h>
 
-#include <csignal>
+#include <sys/socket.h>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
-#include <sys/socket.h>
 
 #include "daemon_fixture.hpp"
 
@@ -98,8 +98,8 @@ struct HomedGalilSim {
 // What a daemon that does not own the controller may send: identification and reads of
 // the homed flag and the claim (and, once it owned it, the heartbeat that finds it lost).
 bool sends_nothing_that_moves(const std::vector<std::string>& lines, std::string& first_other) {
-  static const std::vector<std::string> allowed = {"^R^V", "QZ", "WH", "MG hxhomed", "MG hxown,hxbeat,TIME",
-                                                   "MG hxown", "MG hxhost", "TC1", "hxbeat=TIME;MG hxown"};
+  static const std::vector<std::string> allowed = {
+      "^R^V", "QZ", "WH", "MG hxhomed", "MG hxown,hxbeat,TIME", "MG hxown", "MG hxhost", "TC1", "hxbeat=TIME;MG hxown"};
   for (const std::string& line : lines) {
     if (std::find(allowed.begin(), allowed.end(), line) != allowed.end()) continue;
     first_other = line;
@@ -225,9 +225,9 @@ TEST(ControllerClaim, ADaemonReachingTheControllerByAnotherAddressExitsTwoNaming
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // well into the move
 
   // Another address of the same controller: another lock file; the controller's claim holds.
-  const SecondRun second = run_second(dir + "/second.log", {"--config", kConfig, "--port", "0", "--state-dir",
-                                                            dir + "/second_state", "--drive",
-                                                            "galil:127.0.0.2:" + std::to_string(sim.port)});
+  const SecondRun second =
+      run_second(dir + "/second.log", {"--config", kConfig, "--port", "0", "--state-dir", dir + "/second_state",
+                                       "--drive", "galil:127.0.0.2:" + std::to_string(sim.port)});
   EXPECT_EQ(second.exit_status, 2) << second.stderr_text;
   EXPECT_THAT(second.stderr_text,
               HasSubstr(fmt::format("hexapodd: the Galil controller 127.0.0.2:{} (of sim/hexapod/m3) is claimed by "
@@ -239,8 +239,9 @@ TEST(ControllerClaim, ADaemonReachingTheControllerByAnotherAddressExitsTwoNaming
   std::string other;
   EXPECT_TRUE(sends_nothing_that_moves(sent, other)) << "the second daemon sent '" << other << "'";
   expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
-  EXPECT_THAT(read_file(first.dir + "/hexapodd.log"),
-              HasSubstr(fmt::format("galil: claimed the controller as hexapodd pid {} on host ", first.process->pid())));
+  EXPECT_THAT(
+      read_file(first.dir + "/hexapodd.log"),
+      HasSubstr(fmt::format("galil: claimed the controller as hexapodd pid {} on host ", first.process->pid())));
 
   // An orderly stop gives the claim back: the next daemon, by either address, need not wait.
   first.process->signal(SIGTERM);
@@ -263,8 +264,8 @@ TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
   wait_for_state(c, "ON", std::chrono::milliseconds(15000));
   ASSERT_EQ(state_of(c), "ON");
   ASSERT_TRUE(ask(c, {{"id", 1}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 2}}}}).value("ok", false));
-  const std::vector<std::string> args = {"--config", kConfig, "--port", "0", "--state-dir", dir + "/other_state",
-                                         "--drive", drive};
+  const std::vector<std::string> args = {"--config",           kConfig,   "--port", "0", "--state-dir",
+                                         dir + "/other_state", "--drive", drive};
   // The lock file refuses first and says where it is; a tmp cleaner then removes it.
   const SecondRun locked = run_second(dir + "/locked.log", args);
   ASSERT_EQ(locked.exit_status, 2);
@@ -280,7 +281,8 @@ TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
   for (const auto& command : before) first_handles.insert(command.handle);
   const SecondRun second = run_second(dir + "/second.log", args);
   EXPECT_EQ(second.exit_status, 2) << second.stderr_text;
-  EXPECT_THAT(second.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", first.process->pid())));
+  EXPECT_THAT(second.stderr_text,
+              HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", first.process->pid())));
   std::vector<std::string> sent;
   const auto after = sim.commands();
   for (std::size_t i = before.size(); i < after.size(); ++i)
@@ -300,8 +302,10 @@ std::string raw_galil(int port, const std::string& command) {
   char buf[256];
   for (int i = 0; i < 100 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
     const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
-    if (n > 0) out.append(buf, static_cast<std::size_t>(n));
-    else std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (n > 0)
+      out.append(buf, static_cast<std::size_t>(n));
+    else
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   return out;
 }
@@ -311,7 +315,8 @@ std::string raw_galil(int port, const std::string& command) {
 struct KilledOwner {
   std::string config;
   int pid = 0;
-  KilledOwner(const std::string& name, const std::string& dir, int sim_port) : config(galil_config(dir, sim_port, 2.0)) {
+  KilledOwner(const std::string& name, const std::string& dir, int sim_port)
+      : config(galil_config(dir, sim_port, 2.0)) {
     Daemon first(name, {"--config", config}, 1.0);
     LineClient c = first.client();
     wait_for_state(c, "ON", std::chrono::milliseconds(15000));
@@ -331,8 +336,9 @@ TEST(ControllerClaim, AKilledDaemonOfAnotherHostHoldsItsClaimUntilStaleThenItIsT
   // a pid that runs nothing here proves nothing there.
   ASSERT_EQ(raw_galil(sim.port, "hxhost=7"), ":");
   const std::string other = "galil:127.0.0.2:" + std::to_string(sim.port);
-  const SecondRun too_early = run_second(dir + "/too_early.log", {"--config", killed.config, "--port", "0",
-                                                                  "--state-dir", dir + "/early_state", "--drive", other});
+  const SecondRun too_early =
+      run_second(dir + "/too_early.log",
+                 {"--config", killed.config, "--port", "0", "--state-dir", dir + "/early_state", "--drive", other});
   EXPECT_EQ(too_early.exit_status, 2) << "within claim_stale_s the claim is live: " << too_early.stderr_text;
   EXPECT_THAT(too_early.stderr_text, HasSubstr(fmt::format("is claimed by hexapodd pid {} on this host", killed.pid)));
 
@@ -352,8 +358,8 @@ TEST(ControllerClaim, AKilledDaemonRestartedOnItsHostTakesItsClaimAtOnce) {
   HomedGalilSim sim(dir);
   ASSERT_GT(sim.port, 0);
   const KilledOwner killed("claim_dead_first", dir, sim.port);
-  Daemon successor("claim_dead_successor", {"--config", killed.config, "--drive",
-                                            "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
+  Daemon successor("claim_dead_successor",
+                   {"--config", killed.config, "--drive", "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
   LineClient c = successor.client();
   wait_for_state(c, "ON", std::chrono::milliseconds(15000));
   EXPECT_EQ(state_of(c), "ON");
@@ -372,12 +378,14 @@ TEST(ControllerClaim, AnOwnerWhoseClaimWasTakenWhileFrozenFaultsNamingTheNewOwne
   ASSERT_EQ(state_of(c), "ON");
   first.process->signal(SIGSTOP);
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // its heartbeat stale
-  Daemon second("claim_frozen_second", {"--config", config, "--drive", "galil:127.0.0.2:" + std::to_string(sim.port)}, 1.0);
+  Daemon second("claim_frozen_second", {"--config", config, "--drive", "galil:127.0.0.2:" + std::to_string(sim.port)},
+                1.0);
   LineClient c2 = second.client();
   wait_for_state(c2, "ON", std::chrono::milliseconds(15000));
   ASSERT_EQ(state_of(c2), "ON");
-  EXPECT_THAT(read_file(second.dir + "/hexapodd.log"),
-              HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", first.process->pid())));
+  EXPECT_THAT(
+      read_file(second.dir + "/hexapodd.log"),
+      HasSubstr(fmt::format("galil: took over the stale claim of hexapodd pid {} on this host", first.process->pid())));
   const std::size_t before = sim.commands().size();
   first.process->signal(SIGCONT);
   wait_for_state(c, "FAULT", std::chrono::milliseconds(10000));
@@ -401,7 +409,8 @@ TEST(ControllerClaim, AClaimStaleTimeOutsideItsRangeIsRefusedNamingIt) {
   const std::string config = galil_config(dir, 23, 1.0);
   const SecondRun checked = run_second(dir + "/check.log", {"--check-config", config});
   EXPECT_EQ(checked.exit_status, 1);
-  ChildProcess daemon(hexapodd_path(), {"--config", config, "--port", "0", "--state-dir", dir + "/state"}, dir + "/run.log");
+  ChildProcess daemon(hexapodd_path(), {"--config", config, "--port", "0", "--state-dir", dir + "/state"},
+                      dir + "/run.log");
   EXPECT_EQ(daemon.wait(std::chrono::milliseconds(15000)), 2);
   EXPECT_THAT(read_file(dir + "/run.log"),
               HasSubstr("devices[0].drive.claim_stale_s: must be in [2, 3600] s (a claim's heartbeat comes at least "

@@ -816,7 +816,9 @@ UtilArguments& util_arguments() {
   return a;
 }
 
-dev::Error tango_refused(const std::string& desc) { return dev::Error{dev::reason::kInternal, "Tango refused to start: " + desc}; }
+dev::Error tango_refused(const std::string& desc) {
+  return dev::Error{dev::reason::kInternal, "Tango refused to start: " + desc};
+}
 
 }  // namespace
 

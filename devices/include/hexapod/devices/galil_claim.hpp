@@ -65,8 +65,8 @@ using ClaimSend = std::function<GalilCommandResult(const std::string& line, bool
 struct ClaimResult {
   enum class Status { ok, held_by_other, failed };
   Status status = Status::ok;
-  std::string message;      // for people: whose claim, how old its heartbeat; or what failed
-  std::int64_t owner = 0;   // the holder (held_by_other), or the stale owner taken over (ok)
+  std::string message;     // for people: whose claim, how old its heartbeat; or what failed
+  std::int64_t owner = 0;  // the holder (held_by_other), or the stale owner taken over (ok)
   bool ok() const { return status == Status::ok; }
 };
 
