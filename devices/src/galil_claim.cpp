@@ -2,7 +2,10 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
 
 #include <cmath>
 #include <fstream>
@@ -63,7 +66,11 @@ std::int64_t host_tag_of(const std::string& host_identity) {
   return 1 + static_cast<std::int64_t>(h % static_cast<std::uint64_t>(galil_claim::kMaxHostTag));
 }
 
-std::string host_identity() { return host_name() + "/" + read_first_line("/etc/machine-id"); }
+std::string host_identity() {
+  char ns[64] = {};
+  const ssize_t n = ::readlink("/proc/self/ns/pid", ns, sizeof ns - 1);
+  return host_name() + "/" + read_first_line("/etc/machine-id") + "/" + (n > 0 ? std::string(ns, n) : std::string());
+}
 
 std::int64_t this_host_tag() {
   static const std::int64_t tag = host_tag_of(host_identity());
@@ -83,9 +90,14 @@ std::int64_t this_host_hash() {
   return hash;
 }
 
-bool hexapodd_runs_as(long pid) {
+bool process_runs(long pid) {
   if (pid <= 0) return false;
-  return read_first_line(fmt::format("/proc/{}/comm", pid).c_str()) == "hexapodd";
+  // "PID (name) S ...": the state after the name's closing parenthesis; Z and X are gone.
+  const std::string stat = read_first_line(fmt::format("/proc/{}/stat", pid).c_str());
+  const auto close = stat.rfind(')');
+  if (close != std::string::npos && close + 2 < stat.size()) return stat[close + 2] != 'Z' && stat[close + 2] != 'X';
+  // No /proc: the signal 0 check (EPERM: it runs, as another user).
+  return ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
 }
 
 std::int64_t owner_word(std::int64_t host_tag, long pid) {
@@ -147,7 +159,7 @@ ClaimResult GalilClaim::read(ClaimState& state) {
     state.kind = ClaimState::Kind::live;
   else
     state.kind = ClaimState::Kind::stale;
-  // Live, of this host's tag, its pid not a hexapodd: this host's (hxhost says) and dead.
+  // Live, of this host's tag, its pid gone: this host's (hxhost says), so dead.
   if (state.kind == ClaimState::Kind::live && (state.owner >> galil_claim::kPidBits) == this_host_tag() &&
       !owner_alive_(static_cast<long>(state.owner & kPidMask))) {
     const GalilCommandResult host = send_(fmt::format("MG {}", galil_claim::kHostVariable), true);

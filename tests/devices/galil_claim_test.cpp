@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -246,9 +247,16 @@ TEST_F(ClaimInTheController, ALiveClaimOfAnotherHostWithTheSameTagIsNotTakenForA
   EXPECT_EQ(variable("hxown"), static_cast<double>(first_));
 }
 
-TEST(ClaimOwner, ThisProcessIsNoHexapoddAndPidZeroIsNone) {
-  EXPECT_FALSE(hexapodd_runs_as(static_cast<long>(::getpid())));  // the test binary's name
-  EXPECT_FALSE(hexapodd_runs_as(0));
+TEST(ClaimOwner, AProcessRunsUntilItIsReapedOrAZombie) {
+  EXPECT_TRUE(process_runs(static_cast<long>(::getpid())));
+  EXPECT_FALSE(process_runs(0));
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ASSERT_GT(child, 0);
+  for (int i = 0; i < 500 && process_runs(child); ++i) ::usleep(2000);  // until it is a zombie
+  EXPECT_FALSE(process_runs(child)) << "a zombie does not run";
+  ::waitpid(child, nullptr, 0);
+  EXPECT_FALSE(process_runs(child));
   EXPECT_GE(this_host_hash(), 1);
   EXPECT_LE(this_host_hash(), 2147483647);
 }

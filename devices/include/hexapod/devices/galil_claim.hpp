@@ -13,10 +13,10 @@
 //   if (auto r = claim.acquire(); !r.ok()) return r;  // FAULT / exit 2 naming the owner
 //   ... (void)claim.heartbeat(now) from read() ...;  claim.release() at shutdown.
 //
-// A live claim of a daemon on this host that no longer runs (killed, crashed: its pid gone
-// or another program's) is taken at once, logged: a restart after a crash need not wait
-// for the claim to go stale. "This host" is the owner word's host tag and `hxhost`, a
-// 31-bit hash of the host's identity the owner writes once it has the claim.
+// A live claim of a daemon on this host that no longer runs (killed, crashed: its pid gone)
+// is taken at once, logged: a restart after a crash need not wait for the claim to go
+// stale. "This host" is the owner word's host tag and `hxhost`, a 31-bit hash of the host's
+// identity (host name, machine id, pid namespace) the owner writes once it has the claim.
 //
 // Two daemons taking a free claim in the same moment: the take is one host line that
 // sets hxown only if it still holds the value read (`=` in an expression is 1 or 0
@@ -42,15 +42,17 @@ inline constexpr double kDefaultStaleS = 5.0;     // s, a claim without a heartb
 inline constexpr double kMinStaleS = 2.0;         // s, twice the slowest read() period (1 Hz)
 }  // namespace galil_claim
 
-// 1..511 from the host's name and machine id (FNV-1a): the same on every run on one host.
+// 1..511 from the host's identity (FNV-1a): the same on every run on one host.
 std::int64_t host_tag_of(const std::string& host_identity);
-// This host's tag (hostname and /etc/machine-id), computed once.
+// This host's tag (host name, /etc/machine-id and the pid namespace: a container with
+// its own pids is another host here), computed once.
 std::int64_t this_host_tag();
 // 1..2^31-1 from the same identity: hxhost, which tells this host's claims from those of
 // another host whose tag is the same (1 in 511).
 std::int64_t this_host_hash();
-// Whether a hexapodd runs as `pid` on this host (/proc/PID/comm).
-bool hexapodd_runs_as(long pid);
+// Whether a process runs as `pid` on this host (a zombie does not): any process, so that a
+// live daemon under another name is never taken for a dead one (pid reuse costs a wait).
+bool process_runs(long pid);
 // The owner word of a daemon: host tag * 2^22 + pid (never 0: the tag is at least 1).
 std::int64_t owner_word(std::int64_t host_tag, long pid);
 // This process's owner word.
@@ -82,7 +84,7 @@ class GalilClaim {
  public:
   // `owner_alive`: whether the daemon of a pid on this host still runs (tests fake it).
   GalilClaim(ClaimSend send, std::int64_t self, double stale_s,
-             std::function<bool(long pid)> owner_alive = hexapodd_runs_as);
+             std::function<bool(long pid)> owner_alive = process_runs);
 
   // Reads the claim (read-only).
   ClaimResult read(ClaimState& state);
