@@ -216,7 +216,7 @@ DriveResult GalilDrive::ensure_connected(bool urgent) {
   if (auto s = stop_leftover_motion(); !s.ok()) return retry_later(s);
   settling_ = true;
   settle_deadline_ = Clock::now() + kMaxSettle;
-  if (was_lost) spdlog::warn("galil: link to {}:{} re-established; stopping what still runs on the controller",
+  if (was_lost) spdlog::warn("galil: link re-established with {}:{}; stopping what still runs on the controller",
                              spec_.host, spec_.port);
   return settle_leftover_motion();
 }
