@@ -8,6 +8,7 @@ find_package(OpenSSL REQUIRED)  # SHA-256 of login tokens, random tokens
 
 add_library(hexapod_server
   src/access.cpp
+  src/device_lanes.cpp
   src/device_locks.cpp
   src/dispatcher.cpp
   src/event_hub.cpp

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <exception>
 #include <fmt/format.h>
 #include <limits>
 #include <optional>
@@ -33,6 +34,10 @@ using Clock = std::chrono::steady_clock;
 double wall_now() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
+
+// The stop fence of the write being served on this thread (write_fenced): the move a
+// write makes runs through run_command on the same thread, within the call.
+thread_local std::optional<std::uint64_t> t_write_fence;
 
 // Protocol units: mm and degrees; internal: mm and radians.
 double to_protocol(int axis, double v) { return kin::is_angular(axis) ? kin::rad_to_deg(v) : v; }
@@ -217,7 +222,13 @@ struct HexapodDevice::Impl {
   // the controller went on moving or stopped), and the command waits for it.
   std::uint64_t recoveries_at_estimate = 0;
   std::condition_variable estimate_after_recovery;  // with `mutex`
-  std::uint64_t stop_requests = 0;                   // Stop and Abort commands given
+  // The stop fence (Device::stop_sent): Stops and Aborts sent, counted as they arrive at
+  // the server and again as they run; of them Aborts.
+  std::atomic<std::uint64_t> stops_sent{0};
+  std::atomic<std::uint64_t> aborts_sent{0};
+  // Stops and Aborts whose drive call went out (without `mutex`) and whose state change
+  // is not yet made (under it): meanwhile the worker starts nothing and a move waits.
+  std::atomic<int> stops_in_flight{0};
   // The last drive read failed: readings show the last good values, INVALID.
   bool readings_stale = false;
   struct FaultRecord {
@@ -539,21 +550,90 @@ struct HexapodDevice::Impl {
   // the first reading taken after it (usually one estimate period) instead of planning
   // from the pose before. Stop and Abort never wait, and one given meanwhile cancels
   // the waiting command: it was sent before the Stop, so it must not begin after it.
-  Result<Json> run_command(const CommandSpec& spec, const Json& argument, std::unique_lock<std::mutex>& lock) {
+  // `stops_when_sent`: stops_sent when the command was sent (the stop fence): one that
+  // would start motion is refused once a Stop or Abort was sent after it, even if it
+  // waited on the device's lane behind another command.
+  Result<Json> run_command(const CommandSpec& spec, const Json& argument, std::unique_lock<std::mutex>& lock,
+                           std::uint64_t stops_when_sent) {
     ++command_epoch;
-    if (spec.info.stops) ++stop_requests;
     const bool plans = spec.info.moves && !spec.info.stops && spec.info.name != "Init" && spec.info.name != "Reset";
-    if (plans && !estimate_since_recovery()) {
-      const std::uint64_t stops_before = stop_requests;
+    const auto stop_sent_since = [&] { return stops_sent.load() != stops_when_sent; };
+    if (plans && stop_sent_since())
+      return Error{reason::kNotAllowed, spec.info.name + " not begun: a Stop or Abort was sent after it"};
+    if (plans && (!estimate_since_recovery() || stops_in_flight.load() > 0)) {
+      // The first reading after Init, or the end of a Stop sent before this command.
+      const std::string waited_for = estimate_since_recovery() ? "an earlier Stop to be carried out"
+                                                               : "the first reading of the legs after Init";
       const auto limit = std::chrono::duration<double>(std::max(1.0, 50.0 / std::max(1.0, options.estimate_rate_hz)));
       estimate_after_recovery.wait_for(lock, limit, [&] {
-        return estimate_since_recovery() || state == DevState::FAULT || stop_requests != stops_before;
+        return (estimate_since_recovery() && stops_in_flight.load() == 0) || state == DevState::FAULT ||
+               stop_sent_since();
       });
-      if (stop_requests != stops_before)
-        return Error{reason::kNotAllowed, spec.info.name + " not begun: a Stop or Abort came while it waited for "
-                                                           "the first reading of the legs after Init"};
+      if (stop_sent_since())
+        return Error{reason::kNotAllowed,
+                     spec.info.name + " not begun: a Stop or Abort came while it waited for " + waited_for};
+      if (stops_in_flight.load() > 0)
+        return Error{reason::kNotAllowed, spec.info.name + " not begun: a Stop sent before it is still being carried "
+                                                           "out (the controller is slow to answer); send it again"};
     }
-    return spec.run(argument);
+    const MotionMark mark = motion_mark();
+    Result<Json> result = spec.run(argument);
+    stop_again_if_raced(mark);
+    return result;
+  }
+
+  // Stop and Abort. The drive is told at once, outside `mutex` (another command may
+  // hold it across a call to a slow controller), then the device's state follows under
+  // it. Meanwhile nothing starts motion: the worker skips its supervision step and a move
+  // waits (stops_in_flight); a section that was already starting motion when the stop
+  // went out stops that motion too (stop_again_if_raced).
+  Result<Json> stop_now(bool abort) {
+    ++stops_in_flight;
+    ++stops_sent;
+    if (abort) ++aborts_sent;
+    DriveResult r = drive_ok();
+    try {
+      r = abort ? drive->abort() : drive->stop();
+    } catch (const std::exception& e) {
+      r = {DriveStatus::rejected, e.what()};
+    }
+    std::unique_lock lock(mutex);
+    struct Landed {  // destroyed before `lock`: under the mutex, whatever returns
+      Impl& d;
+      ~Landed() {
+        --d.stops_in_flight;
+        d.estimate_after_recovery.notify_all();
+      }
+    } landed{*this};
+    ++command_epoch;
+    const bool was_moving = state == DevState::MOVING;
+    supervisor.request_stop(abort);
+    if (fly) fly->interrupted = abort ? "Abort" : "Stop";
+    if (!r.ok()) {
+      const std::string failed = std::string(abort ? "Abort" : "Stop") + " failed: " + r.message;
+      // A link that is down already is the cause; a controller that refuses a stop is not.
+      raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
+      return Error{reason::kDriveError, failed + (status_text != failed ? " (device FAULT since: " + status_text + ")" : "")};
+    }
+    if (was_moving)
+      set_state(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
+    return Json(abort ? "aborted" : "stopping");
+  }
+
+  // Noted (with `mutex` held) before a section that may start motion: a Stop or Abort
+  // whose drive call went out while the section ran may have reached the drive before
+  // that motion did.
+  struct MotionMark {
+    std::uint64_t stops = 0;
+    std::uint64_t aborts = 0;
+  };
+  MotionMark motion_mark() const { return {stops_sent.load(), aborts_sent.load()}; }
+  void stop_again_if_raced(const MotionMark& mark) {
+    if (stops_sent.load() == mark.stops || supervisor.phase() == Phase::idle) return;
+    const bool abort = aborts_sent.load() != mark.aborts;
+    const DriveResult r = abort ? drive->abort() : drive->stop();
+    spdlog::warn("{}: a {} came while motion was being started: that motion {} too{}", options.name,
+                 abort ? "Abort" : "Stop", abort ? "aborted" : "stopped", r.ok() ? "" : " (failed: " + r.message + ")");
   }
 
   // Why motion may not start now, or nothing.
@@ -821,8 +901,12 @@ struct HexapodDevice::Impl {
         // a plan's end (the step below ends its phase) is the last row of that plan, and a
         // fly scan's last trigger is interpolated between it and the one before.
         record();
-        if (epoch_at_read == command_epoch) apply(supervisor.step(estimate, state));
-        step_fly();
+        // Nothing starts while a Stop is on its way (stop_now), or it could start after it.
+        const MotionMark mark = motion_mark();
+        const bool stop_on_its_way = stops_in_flight.load() > 0;
+        if (epoch_at_read == command_epoch && !stop_on_its_way) apply(supervisor.step(estimate, state));
+        if (!stop_on_its_way) step_fly();
+        stop_again_if_raced(mark);
       }
     }
     estimate_after_recovery.notify_all();
@@ -1401,8 +1485,9 @@ void HexapodDevice::declare_schema() {
   };
   // Commands of the device, run with its lock held; a write that moves goes through one.
   auto run = [&d](const std::string& name, const Json& argument) -> Result<Json> {
+    const std::uint64_t fence = t_write_fence.value_or(d.stops_sent.load());
     std::unique_lock lock(d.mutex);
-    return d.run_command(*d.schema.command(name), argument, lock);
+    return d.run_command(*d.schema.command(name), argument, lock, fence);
   };
   auto ok_if = [](const Result<Json>& r) -> Status {
     if (!r) return r.error();
@@ -1743,23 +1828,7 @@ void HexapodDevice::declare_schema() {
     };
   };
   auto halt = [&d](bool abort) {
-    return [&d, abort](const Json&) -> Result<Json> {
-      const DriveResult r = abort ? d.drive->abort() : d.drive->stop();
-      const bool was_moving = d.state == DevState::MOVING;
-      d.supervisor.request_stop(abort);
-      if (d.fly) d.fly->interrupted = abort ? "Abort" : "Stop";
-      if (!r.ok()) {
-        const std::string failed = std::string(abort ? "Abort" : "Stop") + " failed: " + r.message;
-        // A link that is down already is the cause; a controller that refuses a stop is not.
-        d.raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
-        return Error{reason::kDriveError,
-                     failed + (d.status_text != failed ? " (device FAULT since: " + d.status_text + ")" : "")};
-      }
-      if (was_moving)
-        d.set_state(DevState::MOVING,
-                    abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
-      return Json(abort ? "aborted" : "stopping");
-    };
+    return [&d, abort](const Json&) -> Result<Json> { return d.stop_now(abort); };  // without the mutex
   };
   auto recover = [&d](bool init) {
     return [&d, init](const Json&) -> Result<Json> {
@@ -2127,21 +2196,39 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
 }
 
 Status HexapodDevice::write(const std::string& attribute, const Json& value) {
+  return write_fenced(attribute, value, impl_->stops_sent.load());
+}
+
+Status HexapodDevice::write_fenced(const std::string& attribute, const Json& value, std::uint64_t stops_when_sent) {
   Impl& d = *impl_;
   const AttributeSpec* spec = d.schema.attribute(attribute);
   if (!spec) return Error{reason::kUnknownAttribute, "no attribute '" + attribute + "' on " + d.options.name};
   if (!spec->write) return Error{reason::kReadOnly, "attribute '" + attribute + "' is read-only"};
+  t_write_fence = stops_when_sent;
+  struct Clear {
+    ~Clear() { t_write_fence.reset(); }
+  } clear;
   return spec->write(value);
 }
 
 Result<Json> HexapodDevice::command(const std::string& command, const Json& argument) {
+  return command_fenced(command, argument, impl_->stops_sent.load());
+}
+
+Result<Json> HexapodDevice::command_fenced(const std::string& command, const Json& argument,
+                                           std::uint64_t stops_when_sent) {
   Impl& d = *impl_;
   const CommandSpec* spec = d.schema.command(command);
   if (!spec)
     return Error{reason::kUnknownCommand,
                  "no command '" + command + "' on " + d.options.name + " (commands: " + d.schema.command_names() + ")"};
+  if (spec->info.stops) return spec->run(argument);  // Impl::stop_now: the drive first, then the mutex
   std::unique_lock lock(d.mutex);
-  return d.run_command(*spec, argument, lock);
+  return d.run_command(*spec, argument, lock, stops_when_sent);
 }
+
+void HexapodDevice::stop_sent() { ++impl_->stops_sent; }
+
+std::uint64_t HexapodDevice::stops_sent() const { return impl_->stops_sent.load(); }
 
 }  // namespace hexapod::dev

@@ -115,17 +115,19 @@ Reply list(const Request& request, const dev::Registry& registry) {
   return reply;
 }
 
-Reply write_attribute(const Request& request, dev::Device& device) {
+Reply write_attribute(const Request& request, dev::Device& device, std::optional<std::uint64_t> stops_when_sent) {
   if (!all_finite(request.value))
     return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the value must be finite", request.attr)});
-  auto written = device.write(request.attr, request.value);
+  auto written = stops_when_sent ? device.write_fenced(request.attr, request.value, *stops_when_sent)
+                                 : device.write(request.attr, request.value);
   return written ? protocol::ok_reply(request) : protocol::error_reply(request, written.error());
 }
 
-Reply run_command(const Request& request, dev::Device& device) {
+Reply run_command(const Request& request, dev::Device& device, std::optional<std::uint64_t> stops_when_sent) {
   if (!all_finite(request.arg))
     return protocol::error_reply(request, {reason::kInvalidValue, fmt::format("{}: the argument must be finite", request.name)});
-  auto result = device.command(request.name, request.arg);
+  auto result = stops_when_sent ? device.command_fenced(request.name, request.arg, *stops_when_sent)
+                                : device.command(request.name, request.arg);
   if (!result) return protocol::error_reply(request, result.error());
   Reply reply = protocol::ok_reply(request);
   if (!result.value().is_null()) reply.body["result"] = OrderedJson(result.value());
@@ -161,7 +163,8 @@ Reply help_reply(const Request& request, const dev::Registry& registry) {
 }
 
 // The device the request names (or the only one), then `handler` on it.
-Reply on_device(const Request& request, const dev::Registry& registry, Reply (*handler)(const Request&, dev::Device&)) {
+template <class Handler>
+Reply on_device(const Request& request, const dev::Registry& registry, Handler&& handler) {
   auto found = registry.find(request.device);
   if (!found) return protocol::error_reply(request, found.error());
   return handler(request, *found.value());
@@ -187,14 +190,17 @@ Reply Dispatcher::dispatch(const Request& request) const {
   return answer_guarded(request, [&] { return answer(request); });
 }
 
-Reply Dispatcher::answer(const Request& request) const {
+Reply Dispatcher::answer(const Request& request, std::optional<std::uint64_t> stops_when_sent) const {
+  const auto fenced = [stops_when_sent](Reply (*handler)(const Request&, dev::Device&, std::optional<std::uint64_t>)) {
+    return [handler, stops_when_sent](const Request& r, dev::Device& d) { return handler(r, d, stops_when_sent); };
+  };
   switch (request.op) {
     case Op::Ping: return pong_reply(request);
     case Op::Help: return help_reply(request, registry_);
     case Op::List: return list(request, registry_);
     case Op::Read: return on_device(request, registry_, read);
-    case Op::Write: return on_device(request, registry_, write_attribute);
-    case Op::Command: return on_device(request, registry_, run_command);
+    case Op::Write: return on_device(request, registry_, fenced(write_attribute));
+    case Op::Command: return on_device(request, registry_, fenced(run_command));
     case Op::Info: return on_device(request, registry_, info);
     case Op::State:
     case Op::Status: return on_device(request, registry_, state_and_status);

@@ -32,9 +32,8 @@ struct Server::Impl {
   Impl(const dev::Registry& registry_, ServerOptions options_)
       : registry(registry_),
         options(std::move(options_)),
-        device_pool(static_cast<std::size_t>(std::max(1, options.device_threads))),
         hub(io, registry),
-        context{options, registry, Dispatcher(registry), hub, device_pool, {}, {}, policy, locks},
+        context{options, registry, Dispatcher(registry), hub, lanes, {}, {}, policy, locks},
         acceptor(asio::make_strand(io)),
         retry_timer(acceptor.get_executor()),
         pending_socket(asio::make_strand(io)) {
@@ -227,7 +226,7 @@ struct Server::Impl {
     io_threads.clear();
     // Device calls still queued finish here, before the hub and the sessions they
     // refer to are destroyed.
-    device_pool.join();
+    lanes.join();
     if (event_pool) event_pool->join();
   }
 
@@ -244,7 +243,8 @@ struct Server::Impl {
   // Declaration order is destruction order reversed: the io_context outlives
   // everything that holds its sockets and timers.
   asio::io_context io;
-  asio::thread_pool device_pool;
+  // Where device calls run: two lanes per device (device_lanes.hpp), made by start().
+  DeviceLanes lanes;
   // The event hub's reads, apart from client requests; one thread per device (a slow
   // device delays only its own events), made by start() once the devices are known.
   std::unique_ptr<asio::thread_pool> event_pool;
@@ -310,6 +310,7 @@ dev::Status Server::start() {
   if (auto bound = bind(); !bound) return bound;
   if (s.started.exchange(true)) return dev::Error{reason::kNotAllowed, "the server is already started"};
 
+  s.lanes.start(s.registry);
   s.event_pool = std::make_unique<asio::thread_pool>(std::max<std::size_t>(1, s.registry.devices().size()));
   s.hub.start(*s.event_pool);
   s.work.emplace(s.io.get_executor());

@@ -243,7 +243,7 @@ void Session::execute(Request request) {
   if (request.device.empty() && request.op != Op::List) request.device = selected_device_;
   switch (protocol::op_info(request.op).runs_on) {
     case protocol::RunsOn::DeviceThread:
-      run_on_device_pool(std::move(request));
+      run_on_device_lane(std::move(request));
       return;
     case protocol::RunsOn::IoThread:
     case protocol::RunsOn::Session:
@@ -261,7 +261,7 @@ const std::vector<dev::CommandInfo>& Session::selected_commands() {
   return commands_;
 }
 
-std::optional<Reply> Session::answer(const Request& request) {
+std::optional<Reply> Session::answer(const Request& request, std::optional<std::uint64_t> stops_when_sent) {
   switch (request.op) {
     case Op::Read:
     case Op::Write:
@@ -271,7 +271,7 @@ std::optional<Reply> Session::answer(const Request& request) {
     case Op::State:
     case Op::Status:
     case Op::Ping:
-    case Op::Help: return context_.dispatcher.answer(request);
+    case Op::Help: return context_.dispatcher.answer(request, stops_when_sent);
     case Op::Subscribe: return subscribe(request);
     case Op::Unsubscribe: return unsubscribe(request);
     case Op::Stats: return stats_reply(request);
@@ -285,12 +285,17 @@ std::optional<Reply> Session::answer(const Request& request) {
   return protocol::error_reply(request, {reason::kInternal, "not an op"});  // a Request built in process
 }
 
-void Session::run_on_device_pool(Request request) {
+void Session::run_on_device_lane(Request request) {
   busy_ = true;
-  asio::post(context_.device_pool, [self = shared_from_this(), request = std::move(request)]() mutable {
-    // Only the ops that run on the device pool get here: they touch the device and the
+  // Assigned as it arrives: a Stop is counted in its device's stop fence now, before it
+  // runs, and anything else notes the fence as it stands (docs/protocol.md).
+  const bool stops = request.op == Op::Command && stops_motion(request, context_.registry);
+  const DeviceLanes::Lane lane = context_.lanes.assign(request, context_.registry, stops);
+  asio::post(lane.executor, [self = shared_from_this(), request = std::move(request),
+                             fence = lane.stops_when_sent]() mutable {
+    // Only the ops that run on a device lane get here: they touch the device and the
     // hub, never the session's strand-bound members.
-    std::optional<Reply> reply = answer_guarded(request, [&] { return self->answer(request); });
+    std::optional<Reply> reply = answer_guarded(request, [&] { return self->answer(request, fence); });
     auto executor = self->transport_->executor();
     asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)] {
       self->busy_ = false;

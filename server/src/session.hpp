@@ -13,7 +13,6 @@
 #include <array>
 #include <atomic>
 #include <boost/asio/steady_timer.hpp>
-#include <boost/asio/thread_pool.hpp>
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -30,6 +29,7 @@
 #include "hexapod/server/event_hub.hpp"
 #include "hexapod/server/server.hpp"
 #include "hexapod/server/stats.hpp"
+#include "device_lanes.hpp"
 #include "transport.hpp"
 
 namespace hexapod::server {
@@ -40,7 +40,7 @@ struct ServerContext {
   const dev::Registry& registry;
   Dispatcher dispatcher;
   EventHub& hub;
-  boost::asio::thread_pool& device_pool;
+  DeviceLanes& lanes;  // where device calls run
   std::function<ServerStats()> server_stats;
   std::function<void(std::uint64_t session)> unregister;
   const SharedAccessPolicy& access;
@@ -96,10 +96,12 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   std::optional<dev::Error> authorize(const protocol::Request& request) const;
   // Every op's handler, one case each (the compiler names a missing one); called inside
   // answer_guarded, on the strand or, for the ops whose row in protocol::kOps says
-  // DeviceThread, on the device pool. Nothing: the reply comes later (wait).
-  std::optional<protocol::Reply> answer(const protocol::Request& request);
-  void run_on_device_pool(protocol::Request request);
-  protocol::Reply subscribe(const protocol::Request& request);  // on the device pool: touches only the hub
+  // DeviceThread, on the device's lane. Nothing: the reply comes later (wait).
+  // `stops_when_sent`: the device's stop fence when the request arrived (DeviceLanes).
+  std::optional<protocol::Reply> answer(const protocol::Request& request,
+                                        std::optional<std::uint64_t> stops_when_sent = std::nullopt);
+  void run_on_device_lane(protocol::Request request);
+  protocol::Reply subscribe(const protocol::Request& request);  // on a device lane: touches only the hub
   protocol::Reply unsubscribe(const protocol::Request& request);
   protocol::Reply stats_reply(const protocol::Request& request) const;
   protocol::Reply select(const protocol::Request& request);
@@ -136,7 +138,7 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   std::deque<Line> lines_;   // received, not yet answered
   bool reading_ = false;
   bool input_ended_ = false;
-  bool busy_ = false;        // a request is on the device pool
+  bool busy_ = false;        // a request is on a device lane
   bool paused_ = false;      // replies not read by the client fill the queue: stop taking requests
   std::unordered_set<std::uint64_t> waits_;  // `wait`s not yet answered (they do not hold up other requests)
   Clock::time_point last_input_ = Clock::now();

@@ -71,3 +71,13 @@ if(TARGET hexapodd AND TARGET hexapod-token)
     LABELS integration)
   add_dependencies(service_tests hexapodd hexapod-token)
 endif()
+
+# Where device calls run (issue 24, items 2 and 7): a frozen controller delays no other
+# device's Stop; a move sent before a Stop never begins after it.
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(device_lanes_tests
+    SOURCES device_lanes_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(device_lanes_tests hexapodd galil-sim)
+endif()

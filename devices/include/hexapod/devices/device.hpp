@@ -2,6 +2,7 @@
 // The Tango-style device model the server talks to: a named device with a state,
 // a status text, attributes (read, write, configuration), commands and properties.
 // Values cross this boundary as JSON in the protocol's units (mm, degrees).
+#include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -93,6 +94,24 @@ class Device {
   virtual Status write(const std::string& attribute, const Json& value) = 0;
   // `argument` is null for commands without input.
   virtual Result<Json> command(const std::string& command, const Json& argument) = 0;
+
+  // The stop fence: a move sent before a Stop never begins after it, however long it
+  // waited for its turn. The server counts each Stop and Abort in as it arrives
+  // (stop_sent(), before it runs) and reads stops_sent() as any other request arrives;
+  // command_fenced() and write_fenced() take that count, and refuse what would start
+  // motion once a Stop or Abort was sent after it. command() and write() are the same
+  // calls fenced at the moment they are made. Cheap and non-blocking (an io thread calls
+  // them); a device without a fence has these defaults.
+  virtual void stop_sent() {}
+  virtual std::uint64_t stops_sent() const { return 0; }
+  virtual Result<Json> command_fenced(const std::string& name, const Json& argument, std::uint64_t stops_when_sent) {
+    (void)stops_when_sent;
+    return command(name, argument);
+  }
+  virtual Status write_fenced(const std::string& attribute, const Json& value, std::uint64_t stops_when_sent) {
+    (void)stops_when_sent;
+    return write(attribute, value);
+  }
 
   // Called (from any thread) whenever new readings exist: after each state
   // estimate, each state change. Cheap; the listener must not block. One listener

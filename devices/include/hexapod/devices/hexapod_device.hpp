@@ -49,6 +49,10 @@ class HexapodDevice final : public Device {
   Result<AttributeReading> read(const std::string& attribute) override;
   Status write(const std::string& attribute, const Json& value) override;
   Result<Json> command(const std::string& command, const Json& argument) override;
+  void stop_sent() override;
+  std::uint64_t stops_sent() const override;
+  Result<Json> command_fenced(const std::string& name, const Json& argument, std::uint64_t stops_when_sent) override;
+  Status write_fenced(const std::string& attribute, const Json& value, std::uint64_t stops_when_sent) override;
   void set_update_listener(std::function<void()> listener) override;
   bool add_update_observer(std::function<void()> observer) override;
 

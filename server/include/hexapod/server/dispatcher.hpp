@@ -3,7 +3,9 @@
 // ops that talk to devices: read, write, command, info, list, state, status, plus
 // ping and help. The session answers the ops of its own state (protocol::kOps says
 // which runs where).
+#include <cstdint>
 #include <exception>
+#include <optional>
 
 #include "hexapod/devices/registry.hpp"
 #include "hexapod/protocol/request.hpp"
@@ -20,7 +22,10 @@ class Dispatcher {
 
   // dispatch() without the exception guard, for a caller that guards every op it
   // runs with answer_guarded (the session). An op of the session's gives INTERNAL.
-  protocol::Reply answer(const protocol::Request& request) const;
+  // `stops_when_sent`: the device's stop fence when the request arrived
+  // (dev::Device::command_fenced); nothing: as the call is made.
+  protocol::Reply answer(const protocol::Request& request,
+                         std::optional<std::uint64_t> stops_when_sent = std::nullopt) const;
 
  private:
   const dev::Registry& registry_;

@@ -53,7 +53,9 @@ struct ServerOptions {
   std::size_t max_subscriptions_per_session = 64;
   int socket_send_buffer = 0;               // bytes (SO_SNDBUF of client sockets); 0: the system's default
   int io_threads = 1;                       // threads running the io_context
-  int device_threads = 2;                   // threads making device calls (reads, writes, commands)
+  // Unused: device calls run on lanes of their own, two per device (docs/protocol.md);
+  // kept so that configuration files that set it still load.
+  int device_threads = 2;
   AccessOptions access;                     // who may connect and act (docs/security.md); none: loopback only
   int max_failed_logins = 5;                // per connection; the connection is closed after that many
   HttpOptions http;                         // off unless enabled

@@ -1,0 +1,201 @@
+// Where device calls run (issue 24, items 2 and 7): one device's hung controller does
+// not delay another device's Stop, and a move sent before a Stop never begins after it
+// (docs/protocol.md, "Where device calls run").
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <csignal>
+#include <fstream>
+#include <sstream>
+
+#include "daemon_fixture.hpp"
+
+namespace hexapod::test {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using ::testing::HasSubstr;
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::string file_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// galil-sim, homed, in real time (a move lasts seconds), with its control port.
+struct HomedGalilSim {
+  std::unique_ptr<ChildProcess> process;
+  int port = 0;
+  int control_port = 0;
+  HomedGalilSim(const std::string& dir, const std::string& name) {
+    process = std::make_unique<ChildProcess>(
+        std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
+        std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
+                                 "--start-homed", "--time-scale", "1"},
+        dir + "/" + name + ".log");
+    port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
+    const auto control = process->wait_for("control ", std::chrono::milliseconds(5000));
+    if (control) control_port = std::stoi(control->substr(control->rfind(':') + 1));
+  }
+  // The plant's true pose (mm, deg) from the control port's `truth`; NaN when unreadable.
+  std::array<double, 6> truth() const {
+    std::array<double, 6> pose;
+    pose.fill(std::nan(""));
+    LineClient c;
+    if (!c.connect(control_port)) return pose;
+    const auto line = c.request("truth");
+    if (!line || line->rfind("ok pose ", 0) != 0) return pose;
+    std::istringstream in(line->substr(8));
+    for (double& v : pose) in >> v;
+    return pose;
+  }
+};
+
+json ask_device(LineClient& c, const std::string& device, json request) {
+  request["device"] = device;
+  return ask(c, request);
+}
+
+std::string state_of_device(LineClient& c, const std::string& device) {
+  const json r = ask_device(c, device, {{"id", 900}, {"op", "read"}, {"attrs", {"State"}}});
+  return r.value("ok", false) ? r["values"]["State"]["value"].get<std::string>() : "?";
+}
+
+std::string wait_for_state(LineClient& c, const std::string& device, const std::string& wanted,
+                           std::chrono::milliseconds limit) {
+  const auto deadline = Clock::now() + limit;
+  std::string state = state_of_device(c, device);
+  while (state != wanted && Clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    state = state_of_device(c, device);
+  }
+  return state;
+}
+
+TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
+  // Issue 24 item 2: one daemon, two Galil devices. Device A's controller is frozen
+  // (SIGSTOP) with reads and Stops queued on A, each of which holds its call for about
+  // the command timeout (1 s): device B's Stop is answered at once and B stops at once.
+  const std::string dir = scratch_dir("device_lanes_frozen");
+  HomedGalilSim sim_a(dir, "galil-sim-a");
+  HomedGalilSim sim_b(dir, "galil-sim-b");
+  ASSERT_GT(sim_a.control_port, 0);
+  ASSERT_GT(sim_b.control_port, 0);
+  const std::string a = "test/hexapod/a";
+  const std::string b = "test/hexapod/b";
+  json config{{"server", {{"bind", "127.0.0.1"}, {"port", 0}, {"idle_timeout_s", 0}}}, {"devices", json::array()}};
+  for (const auto& [name, sim] : {std::pair{a, &sim_a}, std::pair{b, &sim_b}})
+    config["devices"].push_back({{"name", name},
+                                 {"hexapod", source_path("config/m3.json")},
+                                 {"estimate_rate_hz", 1000},
+                                 {"drive", {{"type", "galil"}, {"host", "127.0.0.1"}, {"port", sim->port}, {"command_timeout_s", 1.0}}}});
+  std::ofstream(dir + "/hexapodd.json") << config.dump(2);
+  Daemon daemon("device_lanes_frozen_daemon", {"--config", dir + "/hexapodd.json"}, 1.0);
+  ASSERT_GT(daemon.port, 0);
+  LineClient c = daemon.client();
+  ASSERT_EQ(wait_for_state(c, a, "ON", std::chrono::seconds(15)), "ON");
+  ASSERT_EQ(wait_for_state(c, b, "ON", std::chrono::seconds(15)), "ON");
+
+  const json moved = ask_device(c, b, {{"id", 1}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 3}}}});
+  ASSERT_TRUE(moved.value("ok", false)) << moved.dump();
+  sim_a.process->signal(SIGSTOP);
+  // Queued on A from connections of their own, none of them answered while A is frozen.
+  std::vector<LineClient> on_a;
+  const std::vector<json> requests = {
+      {{"id", 10}, {"op", "read"}, {"attrs", {"homed"}}},     {{"id", 11}, {"op", "read"}, {"attrs", {"diagnostics"}}},
+      {{"id", 12}, {"op", "command"}, {"name", "Stop"}},      {{"id", 13}, {"op", "read"}, {"attrs", {"homed"}}},
+      {{"id", 14}, {"op", "command"}, {"name", "Stop"}},      {{"id", 15}, {"op", "read"}, {"attrs", {"diagnostics"}}}};
+  for (json request : requests) {
+    on_a.push_back(daemon.client());
+    request["device"] = a;
+    ASSERT_TRUE(on_a.back().send_line(request.dump()));
+  }
+  // B moves on (its plant says so: no request to the daemon before the Stop, which
+  // would itself queue behind A's calls); A's calls block.
+  const std::array<double, 6> moving = sim_b.truth();
+  std::this_thread::sleep_for(std::chrono::milliseconds(700));
+  const std::array<double, 6> at_stop = sim_b.truth();
+  ASSERT_GT(at_stop[2] - moving[2], 0.3) << "B is not moving";
+  const auto sent = Clock::now();
+  const json stopped = ask_device(c, b, {{"id", 2}, {"op", "command"}, {"name", "Stop"}});
+  const double reply_s = seconds_since(sent);
+  EXPECT_TRUE(stopped.value("ok", false)) << stopped.dump();
+  EXPECT_LT(reply_s, 0.1) << "B's Stop waited behind A's frozen controller";
+  EXPECT_EQ(wait_for_state(c, b, "ON", std::chrono::seconds(10)), "ON");
+  // B at rest, where a prompt Stop leaves it: 0.9 mm/s braked at 2 mm/s^2 travels
+  // 0.2 mm (the issue measured 1.6-3.5 mm behind a frozen A).
+  const std::array<double, 6> rest = sim_b.truth();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const std::array<double, 6> later = sim_b.truth();
+  ASSERT_TRUE(std::isfinite(at_stop[2]) && std::isfinite(rest[2])) << "B's galil-sim control port did not answer";
+  EXPECT_NEAR(later[2], rest[2], 1e-4) << "B still moves";
+  EXPECT_LT(rest[2] - at_stop[2], 0.4) << "B travelled on after its Stop";
+  EXPECT_LT(rest[2], 2.5) << "B ran on towards its target";
+  sim_a.process->signal(SIGCONT);
+}
+
+TEST(DeviceLanes, NoMoveSentBeforeAStopBeginsAfterIt) {
+  // Issue 24 item 7: at a 1 Hz estimate rate, Init leaves the next reading up to 1 s
+  // away; two clients each send a move meanwhile (both wait for that reading), then a
+  // third sends Stop. The Stop is answered at once, neither move begins, nothing moves.
+  const std::string dir = scratch_dir("device_lanes_one_hz");
+  std::ifstream in(source_path("config/hexapodd.json"));
+  json config = json::parse(in);
+  config["devices"][0]["hexapod"] = source_path("config/m3.json");
+  config["devices"][0]["estimate_rate_hz"] = 1;
+  std::ofstream(dir + "/hexapodd.json") << config.dump(2);
+  Daemon daemon("device_lanes_one_hz_daemon", {"--config", dir + "/hexapodd.json"}, 1.0);
+  ASSERT_GT(daemon.port, 0);
+  LineClient c = daemon.client();
+  const std::string log = daemon.dir + "/hexapodd.log";
+  const auto ready_by = Clock::now() + std::chrono::seconds(10);
+  while (state_of(c) != "ON" && Clock::now() < ready_by) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_EQ(state_of(c), "ON");
+  const auto solves = [&] {
+    const json r = ask(c, {{"id", 3}, {"op", "read"}, {"attrs", {"diagnostics"}}});
+    return r["values"]["diagnostics"]["value"]["estimator"]["solves"].get<long>();
+  };
+  for (int run = 0; run < 2; ++run) {
+    SCOPED_TRACE("run " + std::to_string(run));
+    const json before = ask(c, {{"id", 4}, {"op", "read"}, {"attrs", {"sim_true_position"}}});
+    const double z_before = before["values"]["sim_true_position"]["value"][2].get<double>();
+    // Init just after a reading: the next one is about 1 s away.
+    const long seen = solves();
+    const auto reading_by = Clock::now() + std::chrono::seconds(3);
+    while (solves() == seen && Clock::now() < reading_by) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_TRUE(ask(c, {{"id", 5}, {"op", "command"}, {"name", "Init"}}).value("ok", false));
+    const std::size_t log_at_init = file_text(log).size();
+    LineClient mover_1 = daemon.client();
+    LineClient mover_2 = daemon.client();
+    ASSERT_TRUE(mover_1.send_line(json{{"id", 6}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", z_before + 0.5}}}}.dump()));
+    ASSERT_TRUE(mover_2.send_line(json{{"id", 7}, {"op", "write"}, {"attr", "z"}, {"value", z_before + 0.4}}.dump()));
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    LineClient stopper = daemon.client();
+    const auto sent = Clock::now();
+    const json stopped = ask(stopper, {{"id", 8}, {"op", "command"}, {"name", "Stop"}});
+    const double reply_s = seconds_since(sent);
+    EXPECT_TRUE(stopped.value("ok", false)) << stopped.dump();
+    EXPECT_LT(reply_s, 0.1) << "the Stop queued behind the moves waiting after Init";
+    for (LineClient* mover : {&mover_1, &mover_2}) {
+      const auto line = mover->read_line(std::chrono::milliseconds(5000));
+      ASSERT_TRUE(line.has_value());
+      const json reply = json::parse(*line);
+      EXPECT_FALSE(reply.value("ok", true)) << "a move sent before the Stop began: " << *line;
+      EXPECT_THAT(reply.dump(), HasSubstr("not begun")) << *line;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // past the next reading
+    EXPECT_EQ(state_of(c), "ON");
+    const json after = ask(c, {{"id", 9}, {"op", "read"}, {"attrs", {"sim_true_position"}}});
+    EXPECT_NEAR(after["values"]["sim_true_position"]["value"][2].get<double>(), z_before, 1e-4) << "z moved";
+    const std::string since_init = file_text(log).substr(log_at_init);
+    EXPECT_THAT(since_init, ::testing::Not(HasSubstr("MOVING"))) << since_init;
+  }
+}
+
+}  // namespace
+}  // namespace hexapod::test
