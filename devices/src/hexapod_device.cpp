@@ -171,12 +171,72 @@ constexpr std::size_t kFaultHistory = 16;
 // before any unit conversion can turn it into inf.
 constexpr double kAbsurdCoordinate = 1e6;
 
+// The drive as the device and its supervisor use it: no motion start overtakes a Stop
+// or Abort. A start already on its way to the controller finishes first (the stop is
+// sent after it and stops it); one that comes while a Stop or Abort command is on its
+// way (`stops_in_flight` > 0: HexapodDevice::Impl::stop_now) is refused, so that a
+// command that was starting motion as the Stop went out moves nothing. Every Drive
+// function is passed on: one added to Drive must be added here.
+class StopFirstDrive final : public Drive {
+ public:
+  StopFirstDrive(std::unique_ptr<Drive> inner, const std::atomic<int>& stops_in_flight)
+      : inner_(std::move(inner)), stops_in_flight_(stops_in_flight) {}
+
+  std::string describe() const override { return inner_->describe(); }
+  DriveResult configure(const config::HexapodConfig& config) override { return inner_->configure(config); }
+  DriveResult activate() override { return inner_->activate(); }
+  DriveResult deactivate() override { return inner_->deactivate(); }
+  DriveResult read(LegReadings& out) override { return inner_->read(out); }
+  DriveResult execute(const motion::MovePlan& plan) override {
+    return start([&] { return inner_->execute(plan); });
+  }
+  DriveResult move_legs(const LegVector& target_deltas, double speed, double acceleration) override {
+    return start([&] { return inner_->move_legs(target_deltas, speed, acceleration); });
+  }
+  DriveResult jog(const LegVector& speeds) override {
+    return start([&] { return inner_->jog(speeds); });
+  }
+  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override {
+    return start([&] { return inner_->find_index(legs, speed); });
+  }
+  DriveResult define_position(const LegVector& deltas) override { return inner_->define_position(deltas); }
+  DriveResult arm_triggers(const TriggerPlan& triggers) override { return inner_->arm_triggers(triggers); }
+  bool has_trigger_output() const override { return inner_->has_trigger_output(); }
+  DriveResult fired_triggers(std::vector<double>& edges) override { return inner_->fired_triggers(edges); }
+  DriveResult stop() override {
+    std::lock_guard gate(gate_);
+    return inner_->stop();
+  }
+  DriveResult abort() override {
+    std::lock_guard gate(gate_);
+    return inner_->abort();
+  }
+  void declare_rows(DeviceSchema& schema, const DriveRowContext& device) override {
+    inner_->declare_rows(schema, device);
+  }
+  bool positions_known() const override { return inner_->positions_known(); }
+  DriveResult set_positions_known(bool known) override { return inner_->set_positions_known(known); }
+
+ private:
+  template <class Start>
+  DriveResult start(Start&& begin) {
+    std::lock_guard gate(gate_);
+    if (stops_in_flight_.load() > 0)
+      return {DriveStatus::rejected, "not started: a Stop or Abort came first"};
+    return begin();
+  }
+
+  std::unique_ptr<Drive> inner_;
+  const std::atomic<int>& stops_in_flight_;
+  std::mutex gate_;  // orders motion starts and stops; held across the drive's call
+};
+
 }  // namespace
 
 struct HexapodDevice::Impl {
   Impl(config::HexapodConfig c, std::unique_ptr<Drive> d, const HexapodDeviceOptions& o)
       : config(std::move(c)),
-        drive(std::move(d)),
+        drive(std::make_unique<StopFirstDrive>(std::move(d), stops_in_flight)),  // only its reference is kept
         options(o),
         store(o.properties_file),
         estimator(config.geometry, config.pivot),
@@ -223,9 +283,8 @@ struct HexapodDevice::Impl {
   std::uint64_t recoveries_at_estimate = 0;
   std::condition_variable estimate_after_recovery;  // with `mutex`
   // The stop fence (Device::stop_sent): Stops and Aborts sent, counted as they arrive at
-  // the server and again as they run; of them Aborts.
+  // the server and again as they run.
   std::atomic<std::uint64_t> stops_sent{0};
-  std::atomic<std::uint64_t> aborts_sent{0};
   // Stops and Aborts whose drive call went out (without `mutex`) and whose state change
   // is not yet made (under it): meanwhile the worker starts nothing and a move waits.
   std::atomic<int> stops_in_flight{0};
@@ -576,21 +635,17 @@ struct HexapodDevice::Impl {
         return Error{reason::kNotAllowed, spec.info.name + " not begun: a Stop sent before it is still being carried "
                                                            "out (the controller is slow to answer); send it again"};
     }
-    const MotionMark mark = motion_mark();
-    Result<Json> result = spec.run(argument);
-    stop_again_if_raced(mark);
-    return result;
+    return spec.run(argument);
   }
 
   // Stop and Abort. The drive is told at once, outside `mutex` (another command may
   // hold it across a call to a slow controller), then the device's state follows under
-  // it. Meanwhile nothing starts motion: the worker skips its supervision step and a move
-  // waits (stops_in_flight); a section that was already starting motion when the stop
-  // went out stops that motion too (stop_again_if_raced).
+  // it. Meanwhile nothing starts motion (stops_in_flight): the worker skips its
+  // supervision step, a move waits, and the drive refuses a start from a command that
+  // was under way as the stop went out (StopFirstDrive).
   Result<Json> stop_now(bool abort) {
     ++stops_in_flight;
     ++stops_sent;
-    if (abort) ++aborts_sent;
     DriveResult r = drive_ok();
     try {
       r = abort ? drive->abort() : drive->stop();
@@ -618,22 +673,6 @@ struct HexapodDevice::Impl {
     if (was_moving)
       set_state(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
     return Json(abort ? "aborted" : "stopping");
-  }
-
-  // Noted (with `mutex` held) before a section that may start motion: a Stop or Abort
-  // whose drive call went out while the section ran may have reached the drive before
-  // that motion did.
-  struct MotionMark {
-    std::uint64_t stops = 0;
-    std::uint64_t aborts = 0;
-  };
-  MotionMark motion_mark() const { return {stops_sent.load(), aborts_sent.load()}; }
-  void stop_again_if_raced(const MotionMark& mark) {
-    if (stops_sent.load() == mark.stops || supervisor.phase() == Phase::idle) return;
-    const bool abort = aborts_sent.load() != mark.aborts;
-    const DriveResult r = abort ? drive->abort() : drive->stop();
-    spdlog::warn("{}: a {} came while motion was being started: that motion {} too{}", options.name,
-                 abort ? "Abort" : "Stop", abort ? "aborted" : "stopped", r.ok() ? "" : " (failed: " + r.message + ")");
   }
 
   // Why motion may not start now, or nothing.
@@ -901,12 +940,10 @@ struct HexapodDevice::Impl {
         // a plan's end (the step below ends its phase) is the last row of that plan, and a
         // fly scan's last trigger is interpolated between it and the one before.
         record();
-        // Nothing starts while a Stop is on its way (stop_now), or it could start after it.
-        const MotionMark mark = motion_mark();
+        // Nothing starts while a Stop is on its way (stop_now): the drive would refuse it.
         const bool stop_on_its_way = stops_in_flight.load() > 0;
         if (epoch_at_read == command_epoch && !stop_on_its_way) apply(supervisor.step(estimate, state));
         if (!stop_on_its_way) step_fly();
-        stop_again_if_raced(mark);
       }
     }
     estimate_after_recovery.notify_all();

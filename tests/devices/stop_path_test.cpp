@@ -1,6 +1,6 @@
 // A Stop or Abort tells the drive at once, even while another command holds the device
 // across a call to a slow controller (issue 24, item 2: Stop and Abort never wait for
-// another command); motion that command started after the stop went out is stopped too.
+// another command), and the motion that command was about to start does not begin.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -15,24 +15,21 @@ using dev::DevState;
 using dev::DriveResult;
 using Clock = std::chrono::steady_clock;
 
-// The simulator behind a controller slow to take a plan: execute() sleeps `delay`
-// before passing the plan on (as a reconnection or a long download would hold it).
-// Every other call passes straight through; stop() and abort() note when they came.
-class SlowToStartDrive final : public dev::Drive {
+// The simulator behind a slow controller: positions_known() asked from one thread (the
+// mover's) sleeps `delay` first, as GalilDrive's waits for its link while the worker's
+// read of a frozen controller holds it. Every other call passes straight through;
+// stop() and abort() note when they came.
+class SlowAnswerDrive final : public dev::Drive {
  public:
-  SlowToStartDrive(std::unique_ptr<dev::SimDrive> inner, std::chrono::milliseconds delay)
+  SlowAnswerDrive(std::unique_ptr<dev::SimDrive> inner, std::chrono::milliseconds delay)
       : inner_(std::move(inner)), delay_(delay) {}
 
-  std::string describe() const override { return "slow to start: " + inner_->describe(); }
+  std::string describe() const override { return "slow: " + inner_->describe(); }
   DriveResult configure(const config::HexapodConfig& config) override { return inner_->configure(config); }
   DriveResult activate() override { return inner_->activate(); }
   DriveResult deactivate() override { return inner_->deactivate(); }
   DriveResult read(dev::LegReadings& out) override { return inner_->read(out); }
-  DriveResult execute(const motion::MovePlan& plan) override {
-    executing_ = true;
-    std::this_thread::sleep_for(delay_);
-    return inner_->execute(plan);
-  }
+  DriveResult execute(const motion::MovePlan& plan) override { return inner_->execute(plan); }
   DriveResult move_legs(const dev::LegVector& deltas, double speed, double acceleration) override {
     return inner_->move_legs(deltas, speed, acceleration);
   }
@@ -50,10 +47,17 @@ class SlowToStartDrive final : public dev::Drive {
   void declare_rows(dev::DeviceSchema& schema, const dev::DriveRowContext& device) override {
     inner_->declare_rows(schema, device);
   }
-  bool positions_known() const override { return inner_->positions_known(); }
+  bool positions_known() const override {
+    if (slow_thread_ == std::this_thread::get_id()) {
+      answering_slowly_ = true;
+      std::this_thread::sleep_for(delay_);
+    }
+    return inner_->positions_known();
+  }
   DriveResult set_positions_known(bool known) override { return inner_->set_positions_known(known); }
 
-  std::atomic<bool> executing_{false};
+  std::atomic<std::thread::id> slow_thread_{};
+  mutable std::atomic<bool> answering_slowly_{false};
   std::atomic<Clock::rep> first_stop_at_{0};  // Clock ticks; 0: none yet
 
  private:
@@ -76,19 +80,23 @@ TEST(StopPath, AStopReachesTheDriveWhileAnotherCommandHoldsTheDevice) {
     SCOPED_TRACE(how);
     dev::SimDriveSpec spec;
     spec.start_homed = true;
-    auto slow = std::make_unique<SlowToStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec),
-                                                   std::chrono::milliseconds(800));
-    SlowToStartDrive& drive = *slow;
+    auto slow = std::make_unique<SlowAnswerDrive>(std::make_unique<dev::SimDrive>(m3(), spec),
+                                                  std::chrono::milliseconds(800));
+    SlowAnswerDrive& drive = *slow;
     auto device = std::make_shared<dev::HexapodDevice>(m3(), std::move(slow), dev::HexapodDeviceOptions{});
     ASSERT_TRUE(device->start().ok()) << device->status();
     const double z_before = true_z(*device);
 
+    // MoveTo holds the device while it asks the slow drive whether it is homed.
     dev::Result<dev::Json> moved = dev::Json(nullptr);
-    std::thread mover([&] { moved = device->command("MoveTo", dev::Json{{"z", 0.5}}); });
-    const auto started_by = Clock::now() + std::chrono::seconds(5);
-    while (!drive.executing_ && Clock::now() < started_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    ASSERT_TRUE(drive.executing_) << "the move never reached the drive";
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));  // MoveTo holds the device inside execute()
+    std::thread mover([&] {
+      drive.slow_thread_ = std::this_thread::get_id();
+      moved = device->command("MoveTo", dev::Json{{"z", 0.5}});
+    });
+    const auto asked_by = Clock::now() + std::chrono::seconds(5);
+    while (!drive.answering_slowly_ && Clock::now() < asked_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    ASSERT_TRUE(drive.answering_slowly_) << "MoveTo never asked the drive";
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
 
     const auto sent = Clock::now();
     const auto stopped = device->command(how, nullptr);
@@ -98,15 +106,13 @@ TEST(StopPath, AStopReachesTheDriveWhileAnotherCommandHoldsTheDevice) {
         std::chrono::duration<double>(Clock::time_point(Clock::duration(drive.first_stop_at_.load())) - sent).count();
     EXPECT_LT(to_drive_s, 0.1) << how << " waited for the command holding the device";
     EXPECT_TRUE(stopped.ok()) << stopped.error().desc;
-    ASSERT_TRUE(moved.ok()) << moved.error().desc;  // it had begun before the Stop was sent
+    // The move was under way when the Stop was sent, and had not begun: it never does.
+    ASSERT_FALSE(moved.ok()) << "the move began after the " << how;
+    EXPECT_NE(moved.error().desc.find("a Stop or Abort came first"), std::string::npos) << moved.error().desc;
 
-    // The plan reached the drive after the stop: the device stopped it at once.
-    const auto idle_by = Clock::now() + std::chrono::seconds(10);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    while (device->state() == DevState::MOVING && Clock::now() < idle_by)
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
     EXPECT_EQ(device->state(), DevState::ON) << device->status();
-    EXPECT_NEAR(true_z(*device), z_before, 0.01) << "the move ran on after the " << how;
+    EXPECT_NEAR(true_z(*device), z_before, 1e-4) << "z moved after the " << how;
     device->shutdown();
   }
 }
