@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -136,6 +137,7 @@ TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
   EXPECT_NEAR(later[2], rest[2], 1e-4) << "B still moves";
   EXPECT_LT(rest[2] - at_stop[2], 0.4) << "B travelled on after its Stop";
   EXPECT_LT(rest[2], 2.5) << "B ran on towards its target";
+  std::printf("B's Stop answered in %.4f s; B travelled %.3f mm after it was sent\n", reply_s, rest[2] - at_stop[2]);
   sim_a.process->signal(SIGCONT);
 }
 
@@ -181,6 +183,7 @@ TEST(DeviceLanes, NoMoveSentBeforeAStopBeginsAfterIt) {
     const double reply_s = seconds_since(sent);
     EXPECT_TRUE(stopped.value("ok", false)) << stopped.dump();
     EXPECT_LT(reply_s, 0.1) << "the Stop queued behind the moves waiting after Init";
+    std::printf("the Stop answered in %.4f s\n", reply_s);
     for (LineClient* mover : {&mover_1, &mover_2}) {
       const auto line = mover->read_line(std::chrono::milliseconds(5000));
       ASSERT_TRUE(line.has_value());
