@@ -119,8 +119,9 @@ SessionStats Session::stats() const {
 
 void Session::maybe_read() {
   // One read at a time, and only once every line already received is answered:
-  // a client that pipelines is slowed to the pace of its replies.
-  if (closed_ || closing_ || reading_ || input_ended_ || busy_ || paused_ || !lines_.empty()) return;
+  // a client that pipelines is slowed to the pace of its replies. While a request is
+  // on a device lane one read more is made, for a Stop sent after it (take_stop_ahead).
+  if (closed_ || closing_ || reading_ || input_ended_ || stop_ahead_ || paused_ || !lines_.empty()) return;
   reading_ = true;
   transport_->async_read_some(asio::buffer(read_buffer_), [self = shared_from_this()](const boost::system::error_code& ec,
                                                                                        std::size_t n, bool message_end) {
@@ -191,12 +192,50 @@ void Session::add_to_line(std::string_view segment, bool line_end) {
 }
 
 void Session::process_lines() {
-  while (!closed_ && !closing_ && !busy_ && !paused_ && !lines_.empty()) {
+  while (!closed_ && !closing_ && !busy_ && !stop_ahead_ && !paused_ && !lines_.empty()) {
     Line line = std::move(lines_.front());
     lines_.pop_front();
     handle_line(std::move(line));
   }
+  if (busy_) take_stop_ahead();
   maybe_finish();
+}
+
+// A Stop sent on a connection whose request is still on a device lane (a move waiting
+// for the first reading after Init, a read of a frozen controller) must not wait for
+// it: run it now, and answer it after that request, in order. Only the line next in
+// turn, so that nothing sent before the Stop runs after it unfenced.
+void Session::take_stop_ahead() {
+  if (closed_ || closing_ || stop_ahead_ || paused_ || lines_.empty() || !watches_.empty()) return;
+  const Line& line = lines_.front();
+  if (line.too_long) return;
+  protocol::Decoded decoded = protocol::decode_line(line.text, selected_commands());
+  if (!decoded.ok() || decoded.request.op != Op::Command) return;
+  Request request = std::move(decoded.request);
+  if (request.device.empty()) request.device = selected_device_;
+  if (!stops_motion(request, context_.registry) || authorize(request)) return;  // refused in turn, as any line
+  lines_.pop_front();
+  last_form_ = request.form;
+  stop_ahead_ = true;
+  const DeviceLanes::Lane lane = context_.lanes.assign(request, context_.registry, true);
+  asio::post(lane.executor, [self = shared_from_this(), request = std::move(request)]() mutable {
+    Reply reply = answer_guarded(request, [&] { return self->context_.dispatcher.answer(request); });
+    auto executor = self->transport_->executor();
+    asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)]() mutable {
+      self->stop_ahead_reply_.emplace(std::move(request), std::move(reply));
+      self->flush_stop_ahead();
+      self->process_lines();
+      self->maybe_read();
+    });
+  });
+}
+
+void Session::flush_stop_ahead() {
+  if (busy_ || !stop_ahead_reply_) return;
+  auto [request, reply] = std::move(*stop_ahead_reply_);
+  stop_ahead_reply_.reset();
+  stop_ahead_ = false;
+  finish(request, reply);
 }
 
 void Session::handle_line(Line line) {
@@ -300,6 +339,7 @@ void Session::run_on_device_lane(Request request) {
     asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)] {
       self->busy_ = false;
       if (reply) self->finish(request, *reply);
+      self->flush_stop_ahead();
       self->process_lines();
       self->maybe_read();
     });
@@ -600,7 +640,7 @@ void Session::close_after_output(Clock::duration grace) {
 
 void Session::maybe_finish() {
   // The client ended its input: close once every line is answered and written.
-  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_ && waits_.empty())
+  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_ && !stop_ahead_ && waits_.empty())
     close_after_output(kCloseGrace);
 }
 

@@ -21,6 +21,7 @@
 #include <optional>
 #include <string>
 #include <unordered_set>
+#include <utility>
 #include <vector>
 
 #include "hexapod/server/access.hpp"
@@ -101,6 +102,10 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   std::optional<protocol::Reply> answer(const protocol::Request& request,
                                         std::optional<std::uint64_t> stops_when_sent = std::nullopt);
   void run_on_device_lane(protocol::Request request);
+  // A Stop or Abort that is the next line while a request is on a device lane runs at
+  // once on its device's stop lane; its reply follows that request's (stop_ahead_).
+  void take_stop_ahead();
+  void flush_stop_ahead();
   protocol::Reply subscribe(const protocol::Request& request);  // on a device lane: touches only the hub
   protocol::Reply unsubscribe(const protocol::Request& request);
   protocol::Reply stats_reply(const protocol::Request& request) const;
@@ -139,6 +144,8 @@ class Session : public EventSink, public std::enable_shared_from_this<Session> {
   bool reading_ = false;
   bool input_ended_ = false;
   bool busy_ = false;        // a request is on a device lane
+  bool stop_ahead_ = false;  // a Stop read while busy_ runs (take_stop_ahead); nothing else is read meanwhile
+  std::optional<std::pair<protocol::Request, protocol::Reply>> stop_ahead_reply_;  // its reply, until busy_ ends
   bool paused_ = false;      // replies not read by the client fill the queue: stop taking requests
   std::unordered_set<std::uint64_t> waits_;  // `wait`s not yet answered (they do not hold up other requests)
   Clock::time_point last_input_ = Clock::now();

@@ -141,43 +141,65 @@ TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
   sim_a.process->signal(SIGCONT);
 }
 
-TEST(DeviceLanes, NoMoveSentBeforeAStopBeginsAfterIt) {
-  // Issue 24 item 7: at a 1 Hz estimate rate, Init leaves the next reading up to 1 s
-  // away; two clients each send a move meanwhile (both wait for that reading), then a
-  // third sends Stop. The Stop is answered at once, neither move begins, nothing moves.
-  const std::string dir = scratch_dir("device_lanes_one_hz");
+// hexapodd on the simulator in real time, estimating the pose at 1 Hz.
+std::unique_ptr<Daemon> one_hz_daemon(const std::string& name) {
+  const std::string dir = scratch_dir(name);
   std::ifstream in(source_path("config/hexapodd.json"));
   json config = json::parse(in);
   config["devices"][0]["hexapod"] = source_path("config/m3.json");
   config["devices"][0]["estimate_rate_hz"] = 1;
   std::ofstream(dir + "/hexapodd.json") << config.dump(2);
-  Daemon daemon("device_lanes_one_hz_daemon", {"--config", dir + "/hexapodd.json"}, 1.0);
-  ASSERT_GT(daemon.port, 0);
-  LineClient c = daemon.client();
-  const std::string log = daemon.dir + "/hexapodd.log";
+  auto daemon = std::make_unique<Daemon>(name + "_daemon", std::vector<std::string>{"--config", dir + "/hexapodd.json"}, 1.0);
+  LineClient c = daemon->client();
   const auto ready_by = Clock::now() + std::chrono::seconds(10);
   while (state_of(c) != "ON" && Clock::now() < ready_by) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  ASSERT_EQ(state_of(c), "ON");
+  EXPECT_EQ(state_of(c), "ON");
+  return daemon;
+}
+
+double true_z(LineClient& c) {
+  const json r = ask(c, {{"id", 4}, {"op", "read"}, {"attrs", {"sim_true_position"}}});
+  return r["values"]["sim_true_position"]["value"][2].get<double>();
+}
+
+// Init just after a reading: the next one is about 1 s away. The log's size then.
+std::size_t init_just_after_a_reading(LineClient& c, const Daemon& daemon) {
   const auto solves = [&] {
     const json r = ask(c, {{"id", 3}, {"op", "read"}, {"attrs", {"diagnostics"}}});
     return r["values"]["diagnostics"]["value"]["estimator"]["solves"].get<long>();
   };
+  const long seen = solves();
+  const auto reading_by = Clock::now() + std::chrono::seconds(3);
+  while (solves() == seen && Clock::now() < reading_by) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_TRUE(ask(c, {{"id", 5}, {"op", "command"}, {"name", "Init"}}).value("ok", false));
+  return file_text(daemon.dir + "/hexapodd.log").size();
+}
+
+// Nothing moved since the Init: the plant where it was, no MOVING in the log.
+void expect_nothing_moved(LineClient& c, const Daemon& daemon, double z_before, std::size_t log_at_init) {
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // past the next reading
+  EXPECT_EQ(state_of(c), "ON");
+  EXPECT_NEAR(true_z(c), z_before, 1e-4) << "z moved";
+  const std::string since_init = file_text(daemon.dir + "/hexapodd.log").substr(log_at_init);
+  EXPECT_THAT(since_init, ::testing::Not(HasSubstr("MOVING"))) << since_init;
+}
+
+TEST(DeviceLanes, NoMoveSentBeforeAStopBeginsAfterIt) {
+  // Issue 24 item 7: at a 1 Hz estimate rate, Init leaves the next reading up to 1 s
+  // away; two clients each send a move meanwhile (both wait for that reading), then a
+  // third sends Stop. The Stop is answered at once, neither move begins, nothing moves.
+  auto daemon = one_hz_daemon("device_lanes_one_hz");
+  LineClient c = daemon->client();
   for (int run = 0; run < 2; ++run) {
     SCOPED_TRACE("run " + std::to_string(run));
-    const json before = ask(c, {{"id", 4}, {"op", "read"}, {"attrs", {"sim_true_position"}}});
-    const double z_before = before["values"]["sim_true_position"]["value"][2].get<double>();
-    // Init just after a reading: the next one is about 1 s away.
-    const long seen = solves();
-    const auto reading_by = Clock::now() + std::chrono::seconds(3);
-    while (solves() == seen && Clock::now() < reading_by) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    ASSERT_TRUE(ask(c, {{"id", 5}, {"op", "command"}, {"name", "Init"}}).value("ok", false));
-    const std::size_t log_at_init = file_text(log).size();
-    LineClient mover_1 = daemon.client();
-    LineClient mover_2 = daemon.client();
+    const double z_before = true_z(c);
+    const std::size_t log_at_init = init_just_after_a_reading(c, *daemon);
+    LineClient mover_1 = daemon->client();
+    LineClient mover_2 = daemon->client();
     ASSERT_TRUE(mover_1.send_line(json{{"id", 6}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", z_before + 0.5}}}}.dump()));
     ASSERT_TRUE(mover_2.send_line(json{{"id", 7}, {"op", "write"}, {"attr", "z"}, {"value", z_before + 0.4}}.dump()));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    LineClient stopper = daemon.client();
+    LineClient stopper = daemon->client();
     const auto sent = Clock::now();
     const json stopped = ask(stopper, {{"id", 8}, {"op", "command"}, {"name", "Stop"}});
     const double reply_s = seconds_since(sent);
@@ -191,13 +213,31 @@ TEST(DeviceLanes, NoMoveSentBeforeAStopBeginsAfterIt) {
       EXPECT_FALSE(reply.value("ok", true)) << "a move sent before the Stop began: " << *line;
       EXPECT_THAT(reply.dump(), HasSubstr("not begun")) << *line;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // past the next reading
-    EXPECT_EQ(state_of(c), "ON");
-    const json after = ask(c, {{"id", 9}, {"op", "read"}, {"attrs", {"sim_true_position"}}});
-    EXPECT_NEAR(after["values"]["sim_true_position"]["value"][2].get<double>(), z_before, 1e-4) << "z moved";
-    const std::string since_init = file_text(log).substr(log_at_init);
-    EXPECT_THAT(since_init, ::testing::Not(HasSubstr("MOVING"))) << since_init;
+    expect_nothing_moved(c, *daemon, z_before, log_at_init);
   }
+}
+
+TEST(DeviceLanes, AStopOnTheMoversOwnConnectionIsNotHeldBehindItsMove) {
+  // The same on one connection (a console: `move`, then `stop` while the move waits
+  // after Init): the Stop runs at once; the replies come in order.
+  auto daemon = one_hz_daemon("device_lanes_own_connection");
+  LineClient c = daemon->client();
+  const double z_before = true_z(c);
+  const std::size_t log_at_init = init_just_after_a_reading(c, *daemon);
+  LineClient console = daemon->client();
+  ASSERT_TRUE(console.send_line("move z=" + std::to_string(z_before + 0.5)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const auto sent = Clock::now();
+  ASSERT_TRUE(console.send_line("stop"));
+  const auto move_reply = console.read_line(std::chrono::milliseconds(5000));
+  const auto stop_reply = console.read_line(std::chrono::milliseconds(5000));
+  const double reply_s = seconds_since(sent);
+  ASSERT_TRUE(move_reply.has_value() && stop_reply.has_value());
+  EXPECT_THAT(*move_reply, HasSubstr("not begun")) << "the move began after the Stop";
+  EXPECT_THAT(*stop_reply, ::testing::Not(::testing::StartsWith("ERROR"))) << *stop_reply;
+  EXPECT_LT(reply_s, 0.1) << "the Stop waited for its connection's move";
+  std::printf("the Stop on the move's connection answered in %.4f s\n", reply_s);
+  expect_nothing_moved(c, *daemon, z_before, log_at_init);
 }
 
 }  // namespace
