@@ -119,8 +119,9 @@ SessionStats Session::stats() const {
 
 void Session::maybe_read() {
   // One read at a time, and only once every line already received is answered:
-  // a client that pipelines is slowed to the pace of its replies.
-  if (closed_ || closing_ || reading_ || input_ended_ || busy_ || paused_ || !lines_.empty()) return;
+  // a client that pipelines is slowed to the pace of its replies. While a request is
+  // on a device lane one read more is made, for a Stop sent after it (take_stop_ahead).
+  if (closed_ || closing_ || reading_ || input_ended_ || stop_ahead_ || paused_ || !lines_.empty()) return;
   reading_ = true;
   transport_->async_read_some(asio::buffer(read_buffer_), [self = shared_from_this()](const boost::system::error_code& ec,
                                                                                        std::size_t n, bool message_end) {
@@ -191,12 +192,50 @@ void Session::add_to_line(std::string_view segment, bool line_end) {
 }
 
 void Session::process_lines() {
-  while (!closed_ && !closing_ && !busy_ && !paused_ && !lines_.empty()) {
+  while (!closed_ && !closing_ && !busy_ && !stop_ahead_ && !paused_ && !lines_.empty()) {
     Line line = std::move(lines_.front());
     lines_.pop_front();
     handle_line(std::move(line));
   }
+  if (busy_) take_stop_ahead();
   maybe_finish();
+}
+
+// A Stop sent on a connection whose request is still on a device lane (a move waiting
+// for the first reading after Init, a read of a frozen controller) must not wait for
+// it: run it now, and answer it after that request, in order. Only the line next in
+// turn, so that nothing sent before the Stop runs after it unfenced.
+void Session::take_stop_ahead() {
+  if (closed_ || closing_ || stop_ahead_ || paused_ || lines_.empty() || !watches_.empty()) return;
+  const Line& line = lines_.front();
+  if (line.too_long) return;
+  protocol::Decoded decoded = protocol::decode_line(line.text, selected_commands());
+  if (!decoded.ok() || decoded.request.op != Op::Command) return;
+  Request request = std::move(decoded.request);
+  if (request.device.empty()) request.device = selected_device_;
+  if (!stops_motion(request, context_.registry) || authorize(request)) return;  // refused in turn, as any line
+  lines_.pop_front();
+  last_form_ = request.form;
+  stop_ahead_ = true;
+  const DeviceLanes::Lane lane = context_.lanes.assign(request, context_.registry, true);
+  asio::post(lane.executor, [self = shared_from_this(), request = std::move(request)]() mutable {
+    Reply reply = answer_guarded(request, [&] { return self->context_.dispatcher.answer(request); });
+    auto executor = self->transport_->executor();
+    asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)]() mutable {
+      self->stop_ahead_reply_.emplace(std::move(request), std::move(reply));
+      self->flush_stop_ahead();
+      self->process_lines();
+      self->maybe_read();
+    });
+  });
+}
+
+void Session::flush_stop_ahead() {
+  if (busy_ || !stop_ahead_reply_) return;
+  auto [request, reply] = std::move(*stop_ahead_reply_);
+  stop_ahead_reply_.reset();
+  stop_ahead_ = false;
+  finish(request, reply);
 }
 
 void Session::handle_line(Line line) {
@@ -260,7 +299,7 @@ void Session::execute(Request request) {
   if (request.device.empty() && request.op != Op::List) request.device = selected_device_;
   switch (protocol::op_info(request.op).runs_on) {
     case protocol::RunsOn::DeviceThread:
-      run_on_device_pool(std::move(request));
+      run_on_device_lane(std::move(request));
       return;
     case protocol::RunsOn::IoThread:
     case protocol::RunsOn::Session:
@@ -278,7 +317,7 @@ const std::vector<dev::CommandInfo>& Session::selected_commands() {
   return commands_;
 }
 
-std::optional<Reply> Session::answer(const Request& request) {
+std::optional<Reply> Session::answer(const Request& request, std::optional<std::uint64_t> stops_when_sent) {
   switch (request.op) {
     case Op::Read:
     case Op::Write:
@@ -288,7 +327,7 @@ std::optional<Reply> Session::answer(const Request& request) {
     case Op::State:
     case Op::Status:
     case Op::Ping:
-    case Op::Help: return context_.dispatcher.answer(request);
+    case Op::Help: return context_.dispatcher.answer(request, stops_when_sent);
     case Op::Subscribe: return subscribe(request);
     case Op::Unsubscribe: return unsubscribe(request);
     case Op::Stats: return stats_reply(request);
@@ -302,16 +341,22 @@ std::optional<Reply> Session::answer(const Request& request) {
   return protocol::error_reply(request, {reason::kInternal, "not an op"});  // a Request built in process
 }
 
-void Session::run_on_device_pool(Request request) {
+void Session::run_on_device_lane(Request request) {
   busy_ = true;
-  asio::post(context_.device_pool, [self = shared_from_this(), request = std::move(request)]() mutable {
-    // Only the ops that run on the device pool get here: they touch the device and the
+  // Assigned as it arrives: a Stop is counted in its device's stop fence now, before it
+  // runs, and anything else notes the fence as it stands (docs/protocol.md).
+  const bool stops = request.op == Op::Command && stops_motion(request, context_.registry);
+  const DeviceLanes::Lane lane = context_.lanes.assign(request, context_.registry, stops);
+  asio::post(lane.executor, [self = shared_from_this(), request = std::move(request),
+                             fence = lane.stops_when_sent]() mutable {
+    // Only the ops that run on a device lane get here: they touch the device and the
     // hub, never the session's strand-bound members.
-    std::optional<Reply> reply = answer_guarded(request, [&] { return self->answer(request); });
+    std::optional<Reply> reply = answer_guarded(request, [&] { return self->answer(request, fence); });
     auto executor = self->transport_->executor();
     asio::post(executor, [self = std::move(self), request = std::move(request), reply = std::move(reply)] {
       self->busy_ = false;
       if (reply) self->finish(request, *reply);
+      self->flush_stop_ahead();
       self->process_lines();
       self->maybe_read();
     });
@@ -612,7 +657,7 @@ void Session::close_after_output(Clock::duration grace) {
 
 void Session::maybe_finish() {
   // The client ended its input: close once every line is answered and written.
-  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_ && waits_.empty())
+  if (input_ended_ && !closed_ && !closing_ && lines_.empty() && !busy_ && !stop_ahead_ && waits_.empty())
     close_after_output(kCloseGrace);
 }
 
