@@ -79,7 +79,8 @@ TEST(Frames, AFrameAndTheLegErrorsReadWithoutFloatNoise) {
   ASSERT_TRUE(write(sim, "user_frame", six(typed)).ok());
   EXPECT_EQ(numbers(sim.device->read("user_frame").value().value), typed);
   run(sim, "MoveTo", six({0.2, 0.1, 0.3, 0.01, 0.02, 30.05}));
-  for (const auto& e : sim.device->read("leg_errors").value().value) {
+  const Json errors = sim.device->read("leg_errors").value().value;
+  for (const auto& e : errors) {
     const double um = e.get<double>();
     EXPECT_EQ(um, std::round(um * 1000) / 1000 + 0.0) << "a leg error of " << um << " um off the 1 nm grid";
   }
