@@ -333,6 +333,29 @@ DriveResult GalilDrive::refresh_claim() {
 }
 
 DriveResult GalilDrive::configure(const config::HexapodConfig&) {
+  // The first configure is the device's start: no client is served before it returns,
+  // so the legs that a stopped or killed daemon left decelerating are waited for (the
+  // lock given back between looks), and a restart comes up ON. An Init later does not
+  // wait: it runs under the device's lock, which a Stop needs.
+  bool first = false;
+  {
+    DriveLock lock(*this);
+    first = !configured_;
+  }
+  DriveResult r = configure_now();
+  const auto give_up = Clock::now() + kMaxSettle;
+  while (first && !r.ok() && Clock::now() < give_up) {
+    {
+      DriveLock lock(*this);
+      if (!settling_) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    r = configure_now();
+  }
+  return r;
+}
+
+DriveResult GalilDrive::configure_now() {
   DriveLock lock(*this);
   next_reconnect_ = {};
   const bool was_connected = link_.connected() && !settling_;

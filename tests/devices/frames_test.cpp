@@ -78,7 +78,7 @@ TEST(Frames, AFrameAndTheLegErrorsReadWithoutFloatNoise) {
   const std::array<double, 6> typed = {0.1, -1.8, 0, 0, 0, 30};
   ASSERT_TRUE(write(sim, "user_frame", six(typed)).ok());
   EXPECT_EQ(numbers(sim.device->read("user_frame").value().value), typed);
-  run(sim, "MoveTo", six({0.2, 0.1, 0.3, 0.01, 0.02, 30.05}));
+  run(sim, "MoveTo", six({0.2, 0.1, 0.3, 0.01, 0.02, -29.95}));  // the machine psi near 0 in a frame turned 30 deg
   const Json errors = sim.device->read("leg_errors").value().value;
   for (const auto& e : errors) {
     const double um = e.get<double>();

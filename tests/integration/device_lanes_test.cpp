@@ -11,7 +11,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
@@ -28,34 +28,13 @@ std::string file_text(const std::string& path) {
   return text.str();
 }
 
-// galil-sim, homed, in real time (a move lasts seconds), with its control port.
-struct HomedGalilSim {
-  std::unique_ptr<ChildProcess> process;
-  int port = 0;
-  int control_port = 0;
-  HomedGalilSim(const std::string& dir, const std::string& name) {
-    process = std::make_unique<ChildProcess>(
-        std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
-        std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
-                                 "--start-homed", "--time-scale", "1"},
-        dir + "/" + name + ".log");
-    port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
-    const auto control = process->wait_for("control ", std::chrono::milliseconds(5000));
-    if (control) control_port = std::stoi(control->substr(control->rfind(':') + 1));
-  }
-  // The plant's true pose (mm, deg) from the control port's `truth`; NaN when unreadable.
-  std::array<double, 6> truth() const {
-    std::array<double, 6> pose;
-    pose.fill(std::nan(""));
-    LineClient c;
-    if (!c.connect(control_port)) return pose;
-    const auto line = c.request("truth");
-    if (!line || line->rfind("ok pose ", 0) != 0) return pose;
-    std::istringstream in(line->substr(8));
-    for (double& v : pose) in >> v;
-    return pose;
-  }
-};
+// B's true pose (mm, deg); NaN when the control port does not answer.
+std::array<double, 6> true_pose(const GalilSimProcess& sim) {
+  std::array<double, 6> pose;
+  pose.fill(std::nan(""));
+  if (const auto t = sim.truth()) pose = t->pose;
+  return pose;
+}
 
 json ask_device(LineClient& c, const std::string& device, json request) {
   request["device"] = device;
@@ -83,8 +62,8 @@ TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
   // (SIGSTOP) with reads and Stops queued on A, each of which holds its call for about
   // the command timeout (1 s): device B's Stop is answered at once and B stops at once.
   const std::string dir = scratch_dir("device_lanes_frozen");
-  HomedGalilSim sim_a(dir, "galil-sim-a");
-  HomedGalilSim sim_b(dir, "galil-sim-b");
+  GalilSimProcess sim_a(dir + "/galil-sim-a.log");
+  GalilSimProcess sim_b(dir + "/galil-sim-b.log");
   ASSERT_GT(sim_a.control_port, 0);
   ASSERT_GT(sim_b.control_port, 0);
   const std::string a = "test/hexapod/a";
@@ -118,9 +97,9 @@ TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
   }
   // B moves on (its plant says so: no request to the daemon before the Stop, which
   // would itself queue behind A's calls); A's calls block.
-  const std::array<double, 6> moving = sim_b.truth();
+  const std::array<double, 6> moving = true_pose(sim_b);
   std::this_thread::sleep_for(std::chrono::milliseconds(700));
-  const std::array<double, 6> at_stop = sim_b.truth();
+  const std::array<double, 6> at_stop = true_pose(sim_b);
   ASSERT_GT(at_stop[2] - moving[2], 0.3) << "B is not moving";
   const auto sent = Clock::now();
   const json stopped = ask_device(c, b, {{"id", 2}, {"op", "command"}, {"name", "Stop"}});
@@ -130,9 +109,9 @@ TEST(DeviceLanes, AFrozenControllerDoesNotDelayAnotherDevicesStop) {
   EXPECT_EQ(wait_for_state(c, b, "ON", std::chrono::seconds(10)), "ON");
   // B at rest, where a prompt Stop leaves it: 0.9 mm/s braked at 2 mm/s^2 travels
   // 0.2 mm (the issue measured 1.6-3.5 mm behind a frozen A).
-  const std::array<double, 6> rest = sim_b.truth();
+  const std::array<double, 6> rest = true_pose(sim_b);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  const std::array<double, 6> later = sim_b.truth();
+  const std::array<double, 6> later = true_pose(sim_b);
   ASSERT_TRUE(std::isfinite(at_stop[2]) && std::isfinite(rest[2])) << "B's galil-sim control port did not answer";
   EXPECT_NEAR(later[2], rest[2], 1e-4) << "B still moves";
   EXPECT_LT(rest[2] - at_stop[2], 0.4) << "B travelled on after its Stop";

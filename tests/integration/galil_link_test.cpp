@@ -10,59 +10,21 @@
 #include <csignal>
 #include <sstream>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The plant's true pose (mm, deg) and leg length changes (mm), from the control port.
-struct Truth {
-  std::array<double, 6> pose{};
-  std::array<double, 6> legs{};
-  Clock::time_point at;
-};
-
-struct RealTimeGalilSim {
-  std::unique_ptr<ChildProcess> process;
-  int port = 0;
-  int control_port = 0;
-  explicit RealTimeGalilSim(const std::string& dir) {
-    process = std::make_unique<ChildProcess>(
-        std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
-        std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
-                                 "--start-homed", "--time-scale", "1"},
-        dir + "/galil-sim.log");
-    port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
-    const auto control = process->wait_for("control ", std::chrono::milliseconds(5000));
-    if (control) control_port = std::stoi(control->substr(control->rfind(':') + 1));
-  }
-  std::string control(const std::string& line) const {
-    LineClient c;
-    if (!c.connect(control_port)) return "";
-    return c.request(line).value_or("");
-  }
-  std::optional<Truth> truth() const {
-    std::istringstream in(control("truth"));
-    std::string ok, pose_word, legs_word;
-    Truth t;
-    in >> ok >> pose_word;
-    for (double& v : t.pose) in >> v;
-    in >> legs_word;
-    for (double& v : t.legs) in >> v;
-    if (!in || ok != "ok") return std::nullopt;
-    t.at = Clock::now();
-    return t;
-  }
-};
+using Truth = GalilTruth;
 
 struct LinkRig {
   std::string dir;
-  std::unique_ptr<RealTimeGalilSim> sim;
+  std::unique_ptr<GalilSimProcess> sim;
   std::unique_ptr<Daemon> daemon;
   explicit LinkRig(const std::string& name) : dir(scratch_dir(name)) {
-    sim = std::make_unique<RealTimeGalilSim>(dir);
+    sim = std::make_unique<GalilSimProcess>(dir + "/galil-sim.log");
     daemon = std::make_unique<Daemon>(name + "_daemon",
                                       std::vector<std::string>{"--drive", "galil:127.0.0.1:" + std::to_string(sim->port)},
                                       1.0);
@@ -85,7 +47,7 @@ std::string state_now(LineClient& c) { return state_of(c); }
 
 // Samples the truth every ~20 ms until the legs have stood still for 0.3 s (or the
 // limit); returns every sample.
-std::vector<Truth> truth_until_standing(const RealTimeGalilSim& sim, std::chrono::milliseconds limit) {
+std::vector<Truth> truth_until_standing(const GalilSimProcess& sim, std::chrono::milliseconds limit) {
   std::vector<Truth> out;
   const auto deadline = Clock::now() + limit;
   while (Clock::now() < deadline) {

@@ -12,40 +12,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
-
-// galil-sim homed, at wall-clock speed, with its control port.
-struct ControlledGalilSim {
-  std::unique_ptr<ChildProcess> process;
-  int port = 0;
-  LineClient control;
-  explicit ControlledGalilSim(const std::string& dir) {
-    process = std::make_unique<ChildProcess>(
-        std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
-        std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
-                                 "--start-homed", "--time-scale", "1"},
-        dir + "/galil-sim.log");
-    port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
-    const auto line = process->wait_for("control ", std::chrono::milliseconds(5000));
-    if (line) {
-      EXPECT_TRUE(control.connect(std::stoi(line->substr(line->rfind(':') + 1))));
-    }
-  }
-  std::string ask(const std::string& line) { return control.request(line).value_or("no reply"); }
-  // The plant's true pose (mm, deg) about the configured pivot.
-  std::array<double, 6> truth() {
-    std::istringstream in(ask("truth"));
-    std::string ok, word;
-    std::array<double, 6> pose{};
-    in >> ok >> word;
-    for (double& v : pose) in >> v;
-    EXPECT_EQ(ok, "ok");
-    return pose;
-  }
-};
 
 // A configuration of the M3 at `estimate_rate_hz` (the drive is given with --drive).
 std::string config_at_rate(const std::string& dir, double estimate_rate_hz) {
@@ -63,12 +33,12 @@ std::string config_at_rate(const std::string& dir, double estimate_rate_hz) {
 
 struct Rig {
   std::string dir;
-  std::unique_ptr<ControlledGalilSim> sim;
+  std::unique_ptr<GalilSimProcess> sim;
   std::unique_ptr<Daemon> daemon;
   // `estimate_rate_hz` 0: config/hexapodd.json's (1 kHz).
   explicit Rig(const std::string& name, double estimate_rate_hz = 0) {
     dir = scratch_dir(name);
-    sim = std::make_unique<ControlledGalilSim>(dir);
+    sim = std::make_unique<GalilSimProcess>(dir + "/galil-sim.log");
     std::vector<std::string> args = {"--drive", "galil:127.0.0.1:" + std::to_string(sim->port)};
     if (estimate_rate_hz > 0) args.insert(args.end(), {"--config", config_at_rate(dir, estimate_rate_hz)});
     daemon = std::make_unique<Daemon>(name + "_daemon", args, 1.0);
@@ -107,10 +77,12 @@ TEST(GalilSupervision, AtAnEstimateRateOf1HzAStalledLegStopsEveryLegOnTheLine) {
   ASSERT_EQ(wait_state(c, "ON", std::chrono::seconds(15)), "ON") << read_attr(c, "Status");
   ASSERT_TRUE(command(c, "MoveTo", {{"z", 2.5}}).value("ok", false));
   std::this_thread::sleep_for(std::chrono::milliseconds(800));  // in the cruise
-  ASSERT_EQ(rig.sim->ask("fault 1 stall"), "ok");
+  ASSERT_EQ(rig.sim->control("fault 1 stall"), "ok");
   ASSERT_EQ(wait_state(c, "FAULT", std::chrono::seconds(10)), "FAULT") << read_attr(c, "Status");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the legs stand (AB stops them at once)
-  const auto t = rig.sim->truth();
+  const auto truth = rig.sim->truth();
+  ASSERT_TRUE(truth.has_value()) << "galil-sim's control port did not answer truth";
+  const std::array<double, 6>& t = truth->pose;
   EXPECT_GT(t[2], 0.3) << "the stall came in the cruise";
   std::printf("galil-sim at 1 Hz: true pose at FAULT x %.4f y %.4f z %.4f mm, theta %.1f phi %.1f psi %.1f urad\n", t[0],
               t[1], t[2], t[3] * M_PI / 180 * 1e6, t[4] * M_PI / 180 * 1e6, t[5] * M_PI / 180 * 1e6);
@@ -188,7 +160,7 @@ TEST(GalilSupervision, AFlyScanWhoseLinkDropsMidLineFailsAndKeepsTheTriggersFire
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   ASSERT_GE(fired_at_drop, 20) << read_attr(c, "Status");
-  ASSERT_EQ(rig.sim->ask("drop").rfind("ok dropped", 0), 0u);
+  ASSERT_EQ(rig.sim->control("drop").rfind("ok dropped", 0), 0u);
 
   const std::optional<int> scan_status = scan.wait(std::chrono::milliseconds(30000));
   ASSERT_TRUE(scan_status.has_value()) << "hexapod-scan did not end";

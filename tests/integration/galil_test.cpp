@@ -8,7 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
@@ -29,21 +29,6 @@ struct GalilSim {
   }
 };
 
-// A raw DMC command on a second connection to the emulator (what an engineer with
-// a terminal on the controller would do).
-std::string raw_galil(int port, const std::string& command) {
-  LineClient c;
-  if (!c.connect(port)) return "";
-  c.send_raw(command + "\r");
-  std::string out;
-  char buf[256];
-  for (int i = 0; i < 50 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
-    const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
-    if (n > 0) out.append(buf, static_cast<std::size_t>(n));
-    else ::usleep(10000);
-  }
-  return out;
-}
 
 struct GalilRig {
   std::string dir;

@@ -21,7 +21,7 @@
 
 #include <fmt/format.h>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
@@ -259,20 +259,6 @@ class FaultyController {
   std::thread thread_;
 };
 
-// One command on a connection of its own to the emulator (as an engineer's terminal).
-std::string emulator_command(int port, const std::string& command) {
-  LineClient c;
-  if (!c.connect(port)) return "";
-  c.send_raw(command + "\r");
-  std::string out;
-  char buf[256];
-  for (int i = 0; i < 100 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
-    const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
-    if (n > 0) out.append(buf, static_cast<std::size_t>(n));
-    else ::usleep(10000);
-  }
-  return out;
-}
 
 // galil-sim at a pose away from home, homed, then the fake controller in front of
 // it, then hexapodd connected through the fake one.
@@ -293,7 +279,7 @@ struct HostileRig {
     emulator_port = listening_port(*emulator, milliseconds(10000)).value_or(0);
     EXPECT_GT(emulator_port, 0) << "galil-sim did not print its port";
     // Homed in this power cycle, as the controller's own variable says.
-    EXPECT_EQ(emulator_command(emulator_port, "hxhomed=1"), ":");
+    EXPECT_EQ(raw_galil(emulator_port, "hxhomed=1"), ":");
     controller = std::make_unique<FaultyController>(emulator_port);
     daemon = std::make_unique<Daemon>(name + "_daemon",
                                       std::vector<std::string>{"--drive", "galil:127.0.0.1:" + std::to_string(controller->port())},

@@ -21,7 +21,7 @@
 #include <set>
 #include <sstream>
 
-#include "daemon_fixture.hpp"
+#include "galil_sim_process.hpp"
 
 namespace hexapod::test {
 namespace {
@@ -38,21 +38,10 @@ std::string read_file(const std::string& path) {  // "" when missing
 // galil-sim, homed, in real time (a move lasts seconds), with its control port; also on
 // 127.0.0.2 (one controller by two addresses), every command line logged with the
 // address it came to.
-struct HomedGalilSim {
-  std::unique_ptr<ChildProcess> process;
-  std::string log;
-  int port = 0;
-  int control_port = 0;
-  explicit HomedGalilSim(const std::string& dir) : log(dir + "/galil-sim.log") {
-    process = std::make_unique<ChildProcess>(
-        std::string(HEXAPOD_BINARY_DIR) + "/sim/galil-sim",
-        std::vector<std::string>{"--port", "0", "--control-port", "0", "--config", source_path("config/m3.json"),
-                                 "--start-homed", "--time-scale", "1", "--also-bind", "127.0.0.2", "--log-commands"},
-        log);
-    port = listening_port(*process, std::chrono::milliseconds(10000)).value_or(0);
-    const auto control = process->wait_for("control ", std::chrono::milliseconds(5000));
-    if (control) control_port = std::stoi(control->substr(control->rfind(':') + 1));
-  }
+struct HomedGalilSim : GalilSimProcess {
+  explicit HomedGalilSim(const std::string& dir)
+      : GalilSimProcess(dir + "/galil-sim.log",
+                        {"--start-homed", "--time-scale", "1", "--also-bind", "127.0.0.2", "--log-commands"}) {}
   // DMC connections accepted since the emulator started (its control port's `status`).
   int accepted_connections() const {
     LineClient c;
@@ -293,22 +282,6 @@ TEST(ControllerClaim, WithTheLockFileUnlinkedASecondDaemonStillExitsTwo) {
   expect_move_completed_without_replan(c, first.dir + "/hexapodd.log");
 }
 
-// A DMC command on a connection of its own (an engineer's terminal on the controller).
-std::string raw_galil(int port, const std::string& command) {
-  LineClient c;
-  if (!c.connect(port)) return "";
-  c.send_raw(command + "\r");
-  std::string out;
-  char buf[256];
-  for (int i = 0; i < 100 && out.find(':') == std::string::npos && out.find('?') == std::string::npos; ++i) {
-    const ssize_t n = ::recv(c.fd(), buf, sizeof buf, MSG_DONTWAIT);
-    if (n > 0)
-      out.append(buf, static_cast<std::size_t>(n));
-    else
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return out;
-}
 
 // The first daemon on galil-sim by 127.0.0.1 (claims stale after 2 s), ON, then SIGKILLed:
 // its claim stays on the controller, unreleased.

@@ -105,6 +105,7 @@ class GalilDrive final : public Drive {
   // refusal means "not homed since power-up", not a fault.
   DriveResult read_homed_flag();
   DriveResult send_setup();  // the axis setup of configure() (MT, CN, SP, AC, ...)
+  DriveResult configure_now();  // one attempt of configure(), without waiting for leftover motion
   // The claim in the controller (galil_claim.hpp): taken on each connection right after
   // identify(), refreshed from read(); a lost or foreign claim closes the link.
   DriveResult claim_controller();
