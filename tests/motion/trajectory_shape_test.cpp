@@ -15,6 +15,7 @@
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/motion/trajectory.hpp"
 #include "plan_checks.hpp"
+#include "trajectory_support.hpp"
 
 // A namespace of its own: the unity build puts this file beside trajectory_test.cpp.
 namespace hexapod::motion::trajectory_shape_test {
@@ -27,21 +28,9 @@ constexpr double kEpsilonMm = 1e-12;   // mm: rounding in evaluating a cubic
 constexpr double kEpsilonRad = 1e-14;  // rad
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-kin::Pose mm_deg(double x, double y, double z, double theta = 0, double phi = 0, double psi = 0) {
-  return kin::pose_from_mm_deg({x, y, z, theta, phi, psi});
-}
-
-PlanRequest traj_request() {
-  PlanRequest r;
-  r.mode = ExecutionMode::pvt;
-  return r;
-}
-
-TrajectoryTiming at_speed(double mm_s) {
-  TrajectoryTiming t;
-  t.speed_mm_s = mm_s;
-  return t;
-}
+using test::at_speed;
+using test::mm_deg;
+using test::traj_request;
 
 TrajectoryShape overshoot(double mm, double rad) {
   TrajectoryShape s;

@@ -11,6 +11,7 @@
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/motion/trajectory.hpp"
 #include "plan_checks.hpp"
+#include "trajectory_support.hpp"
 
 namespace hexapod::motion {
 namespace {
@@ -19,21 +20,9 @@ using test::m3;
 
 constexpr double kRate = 1024.0;  // PVT samples per second, as the controller counts them
 
-kin::Pose mm_deg(double x, double y, double z, double theta = 0, double phi = 0, double psi = 0) {
-  return kin::pose_from_mm_deg({x, y, z, theta, phi, psi});
-}
-
-PlanRequest traj_request() {
-  PlanRequest r;
-  r.mode = ExecutionMode::pvt;
-  return r;
-}
-
-TrajectoryTiming at_speed(double mm_s) {
-  TrajectoryTiming t;
-  t.speed_mm_s = mm_s;
-  return t;
-}
+using test::at_speed;
+using test::mm_deg;
+using test::traj_request;
 
 TrajectoryTiming at_times(std::vector<double> s) {
   TrajectoryTiming t;
