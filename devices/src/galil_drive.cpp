@@ -107,7 +107,11 @@ GalilDrive::~GalilDrive() {
 }
 
 std::string GalilDrive::describe() const {
-  std::lock_guard lock(mutex_);
+  // Not behind a reconnection or a command waiting out its timeout: the device asks it
+  // under its own mutex. Busy, the drive names itself without its link's state.
+  std::unique_lock lock(mutex_, std::defer_lock);
+  if (!lock.try_lock_for(kStopLockWait))
+    return fmt::format("Galil controller at {}:{} (busy with it just now)", spec_.host, spec_.port);
   if (!link_.connected())
     return fmt::format("Galil {} at {}:{} (not connected)", identity_.empty() ? "controller" : identity_, spec_.host, spec_.port);
   return fmt::format("Galil {} at {}:{}, records {}", identity_.empty() ? "controller" : identity_, spec_.host, spec_.port,
@@ -304,7 +308,7 @@ DriveResult GalilDrive::settle_leftover_motion() {
   settling_ = false;
   lost_ = false;
   spdlog::info("galil: re-synchronised: every axis stands, setup sent again and state re-read (homed: {})",
-               positions_known_);
+               positions_known_.load());
   return drive_ok();
 }
 
@@ -808,6 +812,7 @@ DriveResult GalilDrive::stop() {
     // Busy with a controller that does not answer: the stop goes first once it does.
     PendingStop none = PendingStop::none;
     pending_stop_.compare_exchange_strong(none, PendingStop::stop);
+    if (lost_.load()) return link_down_while_busy("Stop");
     return {DriveStatus::ok, "stop pending: the controller has not answered the drive's last command yet; the Stop is "
                              "sent the moment it does, before anything else"};
   }
@@ -845,6 +850,7 @@ DriveResult GalilDrive::abort() {
   DriveLock lock(*this, kStopLockWait);
   if (!lock.owns_lock()) {
     pending_stop_.store(PendingStop::abort);  // an Abort outranks a pending Stop
+    if (lost_.load()) return link_down_while_busy("Abort");
     return {DriveStatus::ok, "abort pending: the controller has not answered the drive's last command yet; the Abort is "
                              "sent the moment it does, before anything else"};
   }
@@ -863,6 +869,15 @@ DriveResult GalilDrive::abort_now() {
   return r;
 }
 
+DriveResult GalilDrive::link_down_while_busy(const char* what) const {
+  // Not a promise that it will be sent: the link is down and the drive is trying to
+  // get it back; what stops the motion then is the reconnection itself.
+  return {DriveStatus::not_connected,
+          fmt::format("{} not sent: the link to {}:{} is down and the drive is reconnecting; the reconnection stops "
+                      "the motion on its line before anything else",
+                      what, spec_.host, spec_.port)};
+}
+
 void GalilDrive::honour_pending_stop() {
   const PendingStop pending = pending_stop_.exchange(PendingStop::none);
   if (pending == PendingStop::none) return;
@@ -871,10 +886,7 @@ void GalilDrive::honour_pending_stop() {
                r.ok() ? std::string("ok") : r.message);
 }
 
-bool GalilDrive::positions_known() const {
-  std::lock_guard lock(mutex_);
-  return positions_known_;
-}
+bool GalilDrive::positions_known() const { return positions_known_.load(); }
 
 DriveResult GalilDrive::set_positions_known(bool known) {
   DriveLock lock(*this);

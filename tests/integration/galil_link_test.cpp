@@ -220,5 +220,26 @@ TEST(GalilLink, AStopAgainstAFrozenControllerDoesNotWaitBehindTheDrivesOwnAttemp
   EXPECT_EQ(state, "ON") << "the device recovers once the controller answers again";
 }
 
+TEST(GalilLink, ReadsOfAFrozenControllersDeviceDoNotWaitBehindTheDrivesReconnection) {
+  LinkRig rig("galil_link_frozen_reads");
+  LineClient c = rig.daemon->client();
+  ASSERT_EQ(state_now(c), "ON");
+  rig.sim->process->signal(SIGSTOP);
+  // The worker's reconnection attempts hold the drive's lock for the connection's 1 s
+  // bound each; `homed` and `State` are answered under the device's mutex meanwhile.
+  double slowest = 0;
+  const auto until = Clock::now() + std::chrono::seconds(4);
+  while (Clock::now() < until) {
+    const auto asked = Clock::now();
+    const json r = ask(c, {{"id", 74}, {"op", "read"}, {"attrs", {"homed", "State"}}});
+    slowest = std::max(slowest, std::chrono::duration<double>(Clock::now() - asked).count());
+    EXPECT_TRUE(r.value("ok", false)) << r.dump();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  rig.sim->process->signal(SIGCONT);
+  // Before: up to the 1 s connection bound behind each attempt.
+  EXPECT_LT(slowest, 0.5) << "a read waited " << slowest << " s";
+}
+
 }  // namespace
 }  // namespace hexapod::test

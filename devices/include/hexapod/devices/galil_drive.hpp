@@ -100,6 +100,7 @@ class GalilDrive final : public Drive {
   void honour_pending_stop();  // lock held
   DriveResult stop_now();      // lock held
   DriveResult abort_now();     // lock held
+  DriveResult link_down_while_busy(const char* what) const;  // a Stop's or Abort's refusal then
   DriveResult identify();
   // The controller's homed flag (MG hxhomed): undefined after a power cycle, so a
   // refusal means "not homed since power-up", not a fault.
@@ -131,8 +132,11 @@ class GalilDrive final : public Drive {
   std::optional<std::uint16_t> records_after_;
   std::string identity_;  // "DMC4080 Rev 1.3k"
   int axes_ = 8;          // from QZ
-  bool positions_known_ = false;
-  bool lost_ = false;     // the link dropped: re-synchronise before anything moves
+  // Read without the lock (positions_known()): the device asks it under its own mutex,
+  // which must not wait for a reconnection that holds this drive's lock.
+  std::atomic<bool> positions_known_{false};
+  // The link dropped: re-synchronise before anything moves. Read unlocked by stop().
+  std::atomic<bool> lost_{false};
   bool settling_ = false;  // connected, the leftover motion stopped and not yet standing
   std::chrono::steady_clock::time_point settle_deadline_{};
   double plan_leg_acceleration_ = 0;  // mm/s^2, of the last plan executed (0: none yet)
