@@ -448,6 +448,9 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
     }
     if (auto written = device_->write(slot.info.name, value); !written)
       throw_error(written.error(), "HexapodTangoDevice::write");
+    // A frame (or anything else that moves the ranges) may have changed: a client's
+    // get_attribute_config right after the write sees the ranges that hold now.
+    if (device_->state() != dev::DevState::MOVING) refresh_ranges();
     shared_.notify();  // the state changed (MOVING): events go out now
   }
 
