@@ -20,6 +20,22 @@ add_library(hexapod_devices
   src/galil_record_stream.cpp
   src/galil_drive.cpp
   src/hexapod_device.cpp
+  src/hexapod_schema.cpp
+  src/hexapod_schema_state.cpp
+  src/hexapod_schema_commands.cpp
+  src/device_values.cpp
+  src/device_state.cpp
+  src/device_readings.cpp
+  src/device_lifecycle.cpp
+  src/device_settings.cpp
+  src/command_args.cpp
+  src/set_point.cpp
+  src/reachability.cpp
+  src/motion_commands.cpp
+  src/motion_recorder.cpp
+  src/fly_scan_run.cpp
+  src/estimate_worker.cpp
+  src/update_notifier.cpp
   src/user_frame_ranges.cpp
   src/stop_code.cpp
   src/plan_sequencer.cpp

@@ -61,6 +61,13 @@ add_library(fuzz_protocol STATIC ${PROTOCOL_SOURCES})
 target_include_directories(fuzz_protocol PUBLIC ${HEXAPOD_ROOT}/protocol/include)
 target_link_libraries(fuzz_protocol PUBLIC fuzz_device_model nlohmann_json::nlohmann_json ${HEXAPOD_FUZZ_FMT})
 
+# The hexapod device's argument parsers (command_args.hpp): JSON to typed requests,
+# fed every command argument and written value the JSON fuzz target decodes.
+add_library(fuzz_device_args STATIC ${HEXAPOD_ROOT}/devices/src/device_values.cpp
+                                    ${HEXAPOD_ROOT}/devices/src/command_args.cpp)
+target_include_directories(fuzz_device_args PUBLIC ${HEXAPOD_ROOT}/devices/src ${HEXAPOD_ROOT}/motion/include)
+target_link_libraries(fuzz_device_args PUBLIC fuzz_config fuzz_device_model ${HEXAPOD_FUZZ_FMT})
+
 # The emulator without its TCP server and its main.
 file(GLOB SIM_SOURCES CONFIGURE_DEPENDS ${HEXAPOD_ROOT}/sim/src/*.cpp)
 list(FILTER SIM_SOURCES EXCLUDE REGEX "/(galil_server|galil_sim_main)\\.cpp$")
@@ -83,7 +90,7 @@ function(fuzz_target name)
   target_link_options(${name}_fuzz PRIVATE -fsanitize=fuzzer)
 endfunction()
 
-fuzz_target(json_request fuzz_protocol)
+fuzz_target(json_request fuzz_protocol fuzz_device_args)
 fuzz_target(text_console fuzz_protocol)
 fuzz_target(galil_reply fuzz_protocol)
 fuzz_target(hexapod_config fuzz_config)

@@ -10,7 +10,11 @@
 //   ok exactly when decoding succeeded;
 // - decode_line (the server's entry point) agrees with decode_json on JSON lines;
 // - a line nested deeper than kMaxJsonDepth is refused (deeper ones overflowed the
-//   stack in nlohmann's recursive copy and dump).
+//   stack in nlohmann's recursive copy and dump);
+// - a command's argument or a written value, given to each of the hexapod device's
+//   argument parsers (devices/src/command_args.hpp), gives a typed request or a
+//   refusal with a reason and a description, and a typed request holds only finite
+//   numbers within what the parser promises.
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -19,6 +23,7 @@
 #include "fuzz_check.hpp"
 #include "request_checks.hpp"
 #include "hexapod/protocol/json_codec.hpp"
+#include "command_args.hpp"
 #include "hexapod/protocol/request.hpp"
 
 namespace {
@@ -41,12 +46,52 @@ void check_request(const Request& r) {
   if (r.op == Op::Select) FUZZ_CHECK(!r.device.empty(), "select without a device");
 }
 
+template <class T>
+bool parsed(const hexapod::dev::Result<T>& r, const char* parser) {
+  if (!r) FUZZ_CHECK(!r.error().reason.empty() && !r.error().desc.empty(), std::string(parser) + ": a refusal without words");
+  return bool(r);
+}
+
+void check_axes(const hexapod::dev::AxisRequest& r, const char* parser) {
+  for (const auto& v : r.values)
+    FUZZ_CHECK(!v || (std::isfinite(*v) && std::abs(*v) <= 6 * hexapod::dev::kAbsurdCoordinate),
+               std::string(parser) + ": an axis value that is not finite or absurd");
+}
+
+// The device's parsers, on a command argument or a written value.
+void check_device_arguments(const Json& arg) {
+  namespace dev = hexapod::dev;
+  static const hexapod::kin::WorkspaceLimits ranges{};
+  for (const bool relative : {false, true})
+    if (auto r = dev::axis_request(arg, relative, ranges); parsed(r, "axis_request")) check_axes(r.value(), "axis_request");
+  if (auto r = dev::trajectory_request(arg, ranges); parsed(r, "trajectory_request")) {
+    FUZZ_CHECK(!r.value().points.empty() && r.value().points.size() <= dev::kMaxTrajectoryPoints, "trajectory points");
+    for (const auto& p : r.value().points) check_axes(p, "trajectory_request");
+  }
+  if (auto r = dev::fly_scan_args(arg, ranges); parsed(r, "fly_scan_args")) {
+    check_axes(r.value().first, "fly_scan_args");
+    FUZZ_CHECK(std::isfinite(r.value().interval_s), "fly_scan_args: interval");
+  }
+  parsed(dev::record_args(arg), "record_args");
+  if (auto r = dev::recorder_query(arg); parsed(r, "recorder_query"))
+    FUZZ_CHECK(r.value().from <= r.value().to && r.value().every >= 1, "recorder_query: from, to, every");
+  if (auto r = dev::reach_direction(arg); parsed(r, "reach_direction") && r.value())
+    FUZZ_CHECK(r.value()->allFinite() && r.value()->norm() > 0, "reach_direction: a direction that is none");
+  const dev::LegLimitRange speed{"velocity", "mm/s", 0.1, 10, 200};
+  if (auto r = dev::leg_limit_value(arg, speed); parsed(r, "leg_limit_value"))
+    FUZZ_CHECK(r.value() >= speed.min && r.value() <= speed.max, "leg_limit_value: outside its range");
+  for (const char* name : {"user_frame", "pose"}) parsed(dev::frame_from(name, arg), "frame_from");
+  parsed(dev::pivot_from(arg), "pivot_from");
+}
+
 void check_line(std::string_view line) {
   const Decoded decoded = hexapod::protocol::decode_json(line);
   if (hexapod::protocol::json_nesting_exceeds(line))
     FUZZ_CHECK(!decoded.ok(), "a line nested deeper than kMaxJsonDepth was accepted");
   if (decoded.ok()) {
     check_request(decoded.request);
+    if (decoded.request.op == Op::Command) check_device_arguments(decoded.request.arg);
+    if (decoded.request.op == Op::Write) check_device_arguments(decoded.request.value);
   } else {
     const auto& error = *decoded.error;
     FUZZ_CHECK(error.reason == reason::kBadRequest || error.reason == reason::kInvalidValue,

@@ -2,7 +2,14 @@
 
 #include "hexapod/devices/registry.hpp"
 
+#include <chrono>
+
 namespace hexapod::dev {
+
+double wall_clock_now() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
 
 const char* to_string(DevState s) {
   switch (s) {

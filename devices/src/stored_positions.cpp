@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cctype>
 
+#include "device_values.hpp"
+
 namespace hexapod::dev {
 
 namespace {
@@ -40,6 +42,56 @@ Result<SavePositionRequest> save_position_request(const Json& argument) {
   request.name = name.get<std::string>();
   if (const Status good = check_position_name(request.name); !good) return good.error();
   return request;
+}
+
+Result<StoredPositions> StoredPositions::from_json(const Json& saved) {
+  if (!saved.is_object()) return Error{reason::kInvalidValue, "positions is an object, got " + saved.dump()};
+  StoredPositions out;
+  for (const auto& [name, stored] : saved.items()) {
+    if (const Status good = check_position_name(name); !good) return good.error();
+    auto refused = [&name] {
+      return Error{reason::kInvalidValue, "position '" + name + "' is not {pose, user_frame, object_frame}"};
+    };
+    if (!stored.is_object() || !stored.contains("pose")) return refused();
+    const auto axes = frame_from("pose", stored["pose"]);
+    const auto user = frame_from("user_frame", stored.value("user_frame", Json()));
+    const auto object = frame_from("object_frame", stored.value("object_frame", Json()));
+    if (!axes || !user || !object) return refused();
+    const Json time = stored.value("time", Json(0.0));
+    out.positions_[name] = {axes.value(), {user.value(), object.value()}, time.is_number() ? time.get<double>() : 0.0};
+  }
+  return out;
+}
+
+Json StoredPositions::json(const StoredPosition& p) const {
+  return {{"pose", frame_json(p.axes)},
+          {"user_frame", frame_json(p.frames.user)},
+          {"object_frame", frame_json(p.frames.object)},
+          {"time", p.time}};
+}
+
+Json StoredPositions::json() const {
+  Json out = Json::object();
+  for (const auto& [name, p] : positions_) out[name] = json(p);
+  return out;
+}
+
+const StoredPosition* StoredPositions::find(const std::string& name) const {
+  const auto it = positions_.find(name);
+  return it == positions_.end() ? nullptr : &it->second;
+}
+
+std::string StoredPositions::names() const {
+  std::string names;
+  for (const auto& [known, stored] : positions_) names += (names.empty() ? "" : ", ") + known;
+  return names.empty() ? "none" : names;
+}
+
+Status StoredPositions::store(const std::string& name, const StoredPosition& position) {
+  if (!positions_.count(name) && positions_.size() >= kMaxPositions)
+    return Error{reason::kNotAllowed, "256 positions are stored already: DeletePosition one first"};
+  positions_[name] = position;
+  return ok_status();
 }
 
 }  // namespace hexapod::dev

@@ -17,6 +17,9 @@ using Json = nlohmann::json;
 enum class DevState { ON, OFF, MOVING, STANDBY, FAULT, ALARM, INIT, DISABLE, UNKNOWN };
 const char* to_string(DevState state);
 
+// Now, in s since the Unix epoch: the time readings and records carry.
+double wall_clock_now();
+
 enum class Quality { VALID, INVALID, ALARM, WARNING, CHANGING };
 const char* to_string(Quality quality);
 
@@ -65,6 +68,7 @@ struct CommandInfo {
   std::string description{};
   bool moves = false;      // starts motion or changes configuration (operator-only)
   bool stops = false;      // stops motion: any operator may, even while another holds the lock
+  bool recovers = false;   // Init, Reset: brings the device back (plans no motion, never waits)
   ArgType arg = ArgType::Void;
   int arg_count = 0;       // ArgType::Doubles: how many
   ResultType result = ResultType::Text;

@@ -60,8 +60,7 @@ class HexapodDevice final : public Device {
   Estimate estimate() const;
 
  private:
-  struct Impl;
-  void declare_schema();  // every attribute and command, once
+  struct Impl;  // the parts (devices/src/device_parts.hpp)
   std::unique_ptr<Impl> impl_;
   HexapodDeviceOptions options_;
 };
