@@ -4,7 +4,12 @@
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TANGO REQUIRED IMPORTED_TARGET tango)
 
-add_library(hexapod_tango ${CMAKE_CURRENT_SOURCE_DIR}/tango/src/front_end.cpp)
+# One file per concept (docs/tango.md, "The Tango front end's rooms"); the headers
+# beside them in src/ are private (they include Tango's).
+set(HEXAPOD_TANGO_SOURCES front_end.cpp context.cpp tango_types.cpp lock_mirror.cpp event_pusher.cpp
+  tango_device.cpp attribute_adapter.cpp command_adapter.cpp admin_commands.cpp tango_class.cpp)
+list(TRANSFORM HEXAPOD_TANGO_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/tango/src/)
+add_library(hexapod_tango ${HEXAPOD_TANGO_SOURCES})
 target_include_directories(hexapod_tango PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tango/include)
 target_link_libraries(hexapod_tango
   PUBLIC hexapod_server hexapod_device_model
