@@ -17,3 +17,7 @@ target_link_libraries(hexapod_tango
 # Tango's AutoTangoMonitor warns -Wmaybe-uninitialized at -O2 inside its own header;
 # silenced for this target's translation units only.
 target_compile_options(hexapod_tango PRIVATE -Wno-maybe-uninitialized)
+# One unity batch for all of them: <tango.h> costs most of a translation unit's time
+# (~8 s of CPU): in two batches the target took 20.4 s of CPU, in one 13.6 s (the one
+# front_end.cpp before the split: 13.4 s).
+set_target_properties(hexapod_tango PROPERTIES UNITY_BUILD_BATCH_SIZE 0)
