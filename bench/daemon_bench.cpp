@@ -15,16 +15,13 @@
 #include <thread>
 
 #include "../tests/integration/process.hpp"
+#include "hexapod/devices/device.hpp"
 
 using namespace hexapod::test;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-
-double wall_now() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
 
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0;
@@ -82,7 +79,7 @@ int main(int argc, char** argv) {
     while (Clock::now() < deadline) {
       auto line = watcher.read_line(std::chrono::milliseconds(500));
       if (!line) break;
-      const double received = wall_now();
+      const double received = hexapod::dev::wall_clock_now();
       json e = json::parse(*line, nullptr, false);
       if (e.is_discarded() || !e.contains("event")) continue;
       latency.push_back((received - e["time"].get<double>()) * 1e6);

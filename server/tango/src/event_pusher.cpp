@@ -56,7 +56,7 @@ void EventPusher::loop() {
       wake_.wait_for(lock, std::chrono::milliseconds(100), [&] { return dirty_ || stopping_; });
       if (stopping_) break;
       dirty_ = false;
-      now = wall_now();
+      now = dev::wall_clock_now();
     }
     lock_mirror_.expire(now);
     push_round(now);

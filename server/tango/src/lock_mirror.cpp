@@ -26,8 +26,8 @@ void LockMirror::sync(const std::string& device, Tango::DeviceImpl& impl) {
     std::string who = "a Tango client";
     if (const Tango::client_addr* locker = impl.get_locker())
       who = fmt::format("a Tango client (pid {}) at {}", static_cast<long>(locker->client_pid), locker->client_ip);
-    (void)locks_.lock(device, server::LockHolder{kTangoSession, who, wall_now()});
-    expires_[device] = wall_now() + impl.get_lock_validity();
+    (void)locks_.lock(device, server::LockHolder{kTangoSession, who, dev::wall_clock_now()});
+    expires_[device] = dev::wall_clock_now() + impl.get_lock_validity();
   } else if (expires_.erase(device) > 0) {
     (void)locks_.unlock(device, kTangoSession);
   }

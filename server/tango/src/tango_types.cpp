@@ -16,12 +16,8 @@ std::string lower(std::string s) {
   return s;
 }
 
-double wall_now() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
 timeval to_timeval(double t) {
-  if (!(t > 0)) t = wall_now();
+  if (!(t > 0)) t = dev::wall_clock_now();
   timeval tv{};
   tv.tv_sec = static_cast<time_t>(t);
   tv.tv_usec = static_cast<suseconds_t>((t - static_cast<double>(tv.tv_sec)) * 1e6);

@@ -14,7 +14,6 @@
 namespace hexapod::tango {
 
 std::string lower(std::string s);
-double wall_now();  // s since the epoch
 // A reading's time (s since the epoch) as Tango's; none (<= 0) is now.
 timeval to_timeval(double t);
 // The device's error as Tango's DevFailed (reason and description as they are).
