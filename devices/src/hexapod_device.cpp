@@ -149,8 +149,9 @@ constexpr std::size_t kFaultHistory = 16;
 constexpr double kAbsurdCoordinate = 1e6;
 
 // The drive as the device and its supervisor use it: no motion start overtakes a Stop
-// or Abort. A start already on its way to the controller finishes first (the stop is
-// sent after it and stops it); one that comes while a Stop or Abort command is on its
+// or Abort. A start already on its way to the controller goes on, the Stop goes to the
+// drive at the same time, and the Stop is sent again as the start's call returns (the
+// device then records the Stop of that move); one that comes while a Stop or Abort is on its
 // way (`stops_in_flight` > 0: HexapodDevice::Impl::stop_now) is refused, so that a
 // command that was starting motion as the Stop went out moves nothing. Every Drive
 // function is passed on: one added to Drive must be added here.
@@ -180,14 +181,8 @@ class StopFirstDrive final : public Drive {
   DriveResult arm_triggers(const TriggerPlan& triggers) override { return inner_->arm_triggers(triggers); }
   bool has_trigger_output() const override { return inner_->has_trigger_output(); }
   DriveResult fired_triggers(std::vector<double>& edges) override { return inner_->fired_triggers(edges); }
-  DriveResult stop() override {
-    std::lock_guard gate(gate_);
-    return inner_->stop();
-  }
-  DriveResult abort() override {
-    std::lock_guard gate(gate_);
-    return inner_->abort();
-  }
+  DriveResult stop() override { return halt(false); }
+  DriveResult abort() override { return halt(true); }
   void declare_rows(DeviceSchema& schema, const DriveRowContext& device) override {
     inner_->declare_rows(schema, device);
   }
@@ -195,17 +190,52 @@ class StopFirstDrive final : public Drive {
   DriveResult set_positions_known(bool known) override { return inner_->set_positions_known(known); }
 
  private:
+  enum : unsigned { kStopCame = 1, kAbortCame = 2 };
+
+  // A Stop or Abort never waits for the gate (a start holds it for as long as a frozen
+  // controller or a reconnection keeps its drive call): it goes to the drive at once,
+  // and a start it overlapped is stopped again as that start's call returns.
+  DriveResult halt(bool abort) {
+    {
+      std::lock_guard book(book_);
+      ++halting_;
+      if (starting_) came_while_starting_ |= abort ? kAbortCame : kStopCame;
+    }
+    const DriveResult r = abort ? inner_->abort() : inner_->stop();
+    std::lock_guard book(book_);
+    --halting_;
+    return r;
+  }
+
   template <class Start>
   DriveResult start(Start&& begin) {
+    const DriveResult refused{DriveStatus::rejected, "not started: a Stop or Abort came first"};
     std::lock_guard gate(gate_);
-    if (stops_in_flight_.load() > 0)
-      return {DriveStatus::rejected, "not started: a Stop or Abort came first"};
-    return begin();
+    {
+      std::lock_guard book(book_);
+      if (stops_in_flight_.load() > 0 || halting_ > 0) return refused;
+      starting_ = true;
+      came_while_starting_ = 0;
+    }
+    const DriveResult begun = begin();
+    unsigned came = 0;
+    {
+      std::lock_guard book(book_);
+      starting_ = false;
+      came = came_while_starting_;
+    }
+    // The Stop may have reached the controller before the start: it is sent again after it.
+    if (came != 0) (void)((came & kAbortCame) ? inner_->abort() : inner_->stop());
+    return begun;
   }
 
   std::unique_ptr<Drive> inner_;
   const std::atomic<int>& stops_in_flight_;
-  std::mutex gate_;  // orders motion starts and stops; held across the drive's call
+  std::mutex gate_;  // one motion start at a time; held across its drive call
+  std::mutex book_;  // the three below; never held across a drive call
+  bool starting_ = false;             // a start is in its drive call
+  int halting_ = 0;                   // Stops and Aborts in their drive call
+  unsigned came_while_starting_ = 0;  // kStopCame | kAbortCame: what came during that start
 };
 
 }  // namespace
@@ -291,6 +321,8 @@ struct HexapodDevice::Impl {
   std::mutex listener_mutex;
   std::function<void()> listener;
   std::vector<std::function<void()>> observers;  // add_update_observer (the Tango front end)
+  std::thread::id notifying;                // the worker while it calls them (notify), else none
+  std::condition_variable listener_idle;    // with listener_mutex: `notifying` cleared
 
   // --- the data recorder and fly scans ------------------------------------------
   DataRecorder recorder;
@@ -1517,14 +1549,19 @@ struct HexapodDevice::Impl {
     if (outcome.persist) persist();
   }
 
+  // Called without any lock held, so that they may call back into the device (even
+  // set_update_listener); set_update_listener waits for a call in progress to return.
   void notify() {
-    std::function<void()> l;
-    {
-      std::lock_guard lock(listener_mutex);
-      l = listener;
-      for (const auto& observer : observers) observer();
-    }
+    std::unique_lock lock(listener_mutex);
+    const std::function<void()> l = listener;
+    const std::vector<std::function<void()>> o = observers;
+    notifying = std::this_thread::get_id();
+    lock.unlock();
+    for (const auto& observer : o) observer();
     if (l) l();
+    lock.lock();
+    notifying = std::thread::id();
+    listener_idle.notify_all();
   }
 
   DevState idle_state() const { return homed() ? DevState::ON : DevState::STANDBY; }
@@ -1686,7 +1723,12 @@ void HexapodDevice::shutdown() {
     }
     d.persist();
   }
-  d.wake.notify_all();
+  {
+    // Under the worker's wake mutex: a worker between its check of `running` and its wait
+    // would miss a bare notify and sleep out its period (a second at 1 Hz).
+    std::lock_guard lock(d.wake_mutex);
+    d.wake.notify_all();
+  }
   if (d.worker.joinable()) d.worker.join();
 }
 
@@ -1706,7 +1748,12 @@ Estimate HexapodDevice::estimate() const {
 }
 
 void HexapodDevice::set_update_listener(std::function<void()> listener) {
-  std::lock_guard lock(impl_->listener_mutex);
+  // Once this returns the old listener is not running and is not called again (unless
+  // it is the caller: a listener that replaces itself).
+  std::unique_lock lock(impl_->listener_mutex);
+  impl_->listener_idle.wait(lock, [&] {
+    return impl_->notifying == std::thread::id() || impl_->notifying == std::this_thread::get_id();
+  });
   impl_->listener = std::move(listener);
 }
 

@@ -9,3 +9,9 @@ hexapod_add_test(devices_tests
 hexapod_add_test(galil_claim_tests
   SOURCES galil_claim_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_sim fmt::fmt)
+
+# The device's threads and locks (issue 25, docs/architecture.md "Lock order"). A binary
+# of its own: it interposes pthread_cond_clockwait to hold the worker before its wait.
+hexapod_add_test(device_threading_tests
+  SOURCES device_threading_test.cpp
+  LIBS hexapod_devices hexapod_config hexapod_motion ${CMAKE_DL_LIBS})

@@ -119,3 +119,13 @@ if(TARGET hexapodd AND TARGET galil-sim)
     LABELS integration)
   add_dependencies(device_lanes_tests hexapodd galil-sim)
 endif()
+
+# The stop lane over the real protocol (issue 25): a frozen controller's Stop and Abort
+# do not wait behind moves waiting after Init, nor does another device's read.
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(stop_lane_tests
+    SOURCES stop_lane_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(stop_lane_tests hexapodd galil-sim)
+endif()
