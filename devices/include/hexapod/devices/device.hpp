@@ -119,6 +119,8 @@ class Device {
   // Called (from any thread) whenever new readings exist: after each state
   // estimate, each state change. Cheap; the listener must not block. One listener
   // per device; setting a new one replaces the old, an empty function removes it.
+  // HexapodDevice calls it with no lock held (it may call back into the device), and
+  // once this returns the old listener is not running and is not called again.
   virtual void set_update_listener(std::function<void()> listener) = 0;
   // Another listener, for a front end other than the server's event hub (Tango): called
   // like the update listener and never replaced by it; it must not block either. False
