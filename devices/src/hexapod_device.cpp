@@ -151,9 +151,9 @@ constexpr double kAbsurdCoordinate = 1e6;
 // The drive as the device and its supervisor use it: no motion start overtakes a Stop
 // or Abort. A start already on its way to the controller goes on, the Stop goes to the
 // drive at the same time, and the Stop is sent again as the start's call returns (the
-// device then records the Stop of that move); one that comes while a Stop or Abort is on its
-// way (`stops_in_flight` > 0: HexapodDevice::Impl::stop_now) is refused, so that a
-// command that was starting motion as the Stop went out moves nothing. Every Drive
+// device then records the Stop of that move). A start that comes while a Stop or Abort
+// is on its way (`stops_in_flight` > 0: HexapodDevice::Impl::stop_now) is refused, so
+// that a command that was starting motion as the Stop went out moves nothing. Every Drive
 // function is passed on: one added to Drive must be added here.
 class StopFirstDrive final : public Drive {
  public:

@@ -98,7 +98,8 @@ TEST(DeviceThreading, AnObserverMayAddAnObserverOrSetTheListener) {
   if (!returned) keep_until_exit(sim.device);
   ASSERT_TRUE(returned) << "the observer's call back into the device never returned: the worker is deadlocked";
   const auto called_by = Clock::now() + std::chrono::seconds(2);
-  while (listener_calls.load() == 0 && Clock::now() < called_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  while (listener_calls.load() == 0 && Clock::now() < called_by)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   EXPECT_GT(listener_calls.load(), 0) << "the listener the observer set is not called";
   const double z = sim.read_number("z");
   EXPECT_TRUE(std::isfinite(z));
@@ -177,7 +178,9 @@ class SlowStartDrive final : public dev::Drive {
     return inner_->move_legs(deltas, speed, acceleration);
   }
   DriveResult jog(const dev::LegVector& speeds) override { return inner_->jog(speeds); }
-  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override { return inner_->find_index(legs, speed); }
+  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override {
+    return inner_->find_index(legs, speed);
+  }
   DriveResult define_position(const dev::LegVector& deltas) override { return inner_->define_position(deltas); }
   DriveResult stop() override {
     note_stop();
@@ -226,8 +229,8 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
     dev::SimDriveSpec spec;
     spec.start_homed = true;
     spec.time_scale = 1;
-    auto slow = std::make_unique<SlowStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec),
-                                                 std::chrono::milliseconds(800));
+    auto slow =
+        std::make_unique<SlowStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800));
     SlowStartDrive& drive = *slow;
     auto device = std::make_shared<dev::HexapodDevice>(m3(), std::move(slow), dev::HexapodDeviceOptions{});
     ASSERT_TRUE(device->start().ok()) << device->status();
@@ -239,7 +242,8 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
       moved = device->command("MoveTo", dev::Json{{"z", 2.0}});
     });
     const auto started_by = Clock::now() + std::chrono::seconds(5);
-    while (!drive.starting_slowly_ && Clock::now() < started_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    while (!drive.starting_slowly_ && Clock::now() < started_by)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     ASSERT_TRUE(drive.starting_slowly_) << "MoveTo never started its plan";
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
 

@@ -32,9 +32,10 @@ std::string device_state(LineClient& c, const std::string& device) {
 
 bool reaches_state(LineClient& c, const std::string& device, const std::string& wanted, std::chrono::seconds limit) {
   const auto deadline = Clock::now() + limit;
-  while (device_state(c, device) != wanted)
+  while (device_state(c, device) != wanted) {
     if (Clock::now() >= deadline) return false;
-    else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   return true;
 }
 
@@ -58,10 +59,11 @@ TEST(StopLane, StopAndAbortOfAFrozenControllerDoNotWaitBehindMovesWaitingAfterIn
   const std::string a = "test/hexapod/galil";
   const std::string b = "test/hexapod/sim";
   json config{{"server", {{"bind", "127.0.0.1"}, {"port", 0}, {"idle_timeout_s", 0}}}, {"devices", json::array()}};
-  config["devices"].push_back({{"name", a},
-                               {"hexapod", source_path("config/m3.json")},
-                               {"estimate_rate_hz", 1},
-                               {"drive", {{"type", "galil"}, {"host", "127.0.0.1"}, {"port", sim.port}, {"command_timeout_s", 1.0}}}});
+  config["devices"].push_back(
+      {{"name", a},
+       {"hexapod", source_path("config/m3.json")},
+       {"estimate_rate_hz", 1},
+       {"drive", {{"type", "galil"}, {"host", "127.0.0.1"}, {"port", sim.port}, {"command_timeout_s", 1.0}}}});
   config["devices"].push_back({{"name", b},
                                {"hexapod", source_path("config/m3.json")},
                                {"estimate_rate_hz", 1000},
@@ -83,7 +85,8 @@ TEST(StopLane, StopAndAbortOfAFrozenControllerDoNotWaitBehindMovesWaitingAfterIn
   LineClient mover_1 = daemon.client();
   LineClient mover_2 = daemon.client();
   const double z = truth_before->pose[2];
-  ASSERT_TRUE(mover_1.send_line(on(a, {{"id", 6}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", z + 0.5}}}}).dump()));
+  ASSERT_TRUE(
+      mover_1.send_line(on(a, {{"id", 6}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", z + 0.5}}}}).dump()));
   ASSERT_TRUE(mover_2.send_line(on(a, {{"id", 7}, {"op", "write"}, {"attr", "z"}, {"value", z + 0.4}}).dump()));
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
 
@@ -108,8 +111,8 @@ TEST(StopLane, StopAndAbortOfAFrozenControllerDoNotWaitBehindMovesWaitingAfterIn
     ASSERT_TRUE(line.has_value()) << "a move was not answered";
     EXPECT_THAT(*line, HasSubstr("not begun")) << "a move sent before the Stop began after it: " << *line;
   }
-  // An Abort while the drive has lost the link to the frozen controller (the Stop closed
-  // it) and reconnects: answered at once too.
+  // An Abort after the Stop closed the link to the frozen controller: its own urgent
+  // reconnection is bounded by the short timeout too, and nothing else delays it.
   sent = Clock::now();
   const json aborted = ask(stopper, on(a, {{"id", 10}, {"op", "command"}, {"name", "Abort"}}));
   const double abort_s = seconds_since(sent);
