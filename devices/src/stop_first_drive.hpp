@@ -9,10 +9,11 @@
 namespace hexapod::dev {
 
 // The drive as the device and its supervisor use it: no motion start overtakes a Stop
-// or Abort. A start already on its way to the controller finishes first (the stop is
-// sent after it and stops it); one that comes while a Stop or Abort command is on its
-// way (`stops_in_flight` > 0: stop_now in device_lifecycle.cpp) is refused, so that a
-// command that was starting motion as the Stop went out moves nothing. Every Drive
+// or Abort. A start already on its way to the controller goes on, the Stop goes to the
+// drive at the same time, and the Stop is sent again as the start's call returns (the
+// device then records the Stop of that move). A start that comes while a Stop or Abort
+// is on its way (`stops_in_flight` > 0: stop_now in device_lifecycle.cpp) is refused, so
+// that a command that was starting motion as the Stop went out moves nothing. Every Drive
 // function is passed on: one added to Drive must be added here.
 class StopFirstDrive final : public Drive {
  public:
@@ -40,14 +41,8 @@ class StopFirstDrive final : public Drive {
   DriveResult arm_triggers(const TriggerPlan& triggers) override { return inner_->arm_triggers(triggers); }
   bool has_trigger_output() const override { return inner_->has_trigger_output(); }
   DriveResult fired_triggers(std::vector<double>& edges) override { return inner_->fired_triggers(edges); }
-  DriveResult stop() override {
-    std::lock_guard gate(gate_);
-    return inner_->stop();
-  }
-  DriveResult abort() override {
-    std::lock_guard gate(gate_);
-    return inner_->abort();
-  }
+  DriveResult stop() override { return halt(false); }
+  DriveResult abort() override { return halt(true); }
   void declare_rows(DeviceSchema& schema, const DriveRowContext& device) override {
     inner_->declare_rows(schema, device);
   }
@@ -55,17 +50,52 @@ class StopFirstDrive final : public Drive {
   DriveResult set_positions_known(bool known) override { return inner_->set_positions_known(known); }
 
  private:
+  enum : unsigned { kStopCame = 1, kAbortCame = 2 };
+
+  // A Stop or Abort never waits for the gate (a start holds it for as long as a frozen
+  // controller or a reconnection keeps its drive call): it goes to the drive at once,
+  // and a start it overlapped is stopped again as that start's call returns.
+  DriveResult halt(bool abort) {
+    {
+      std::lock_guard book(book_);
+      ++halting_;
+      if (starting_) came_while_starting_ |= abort ? kAbortCame : kStopCame;
+    }
+    const DriveResult r = abort ? inner_->abort() : inner_->stop();
+    std::lock_guard book(book_);
+    --halting_;
+    return r;
+  }
+
   template <class Start>
   DriveResult start(Start&& begin) {
+    const DriveResult refused{DriveStatus::rejected, "not started: a Stop or Abort came first"};
     std::lock_guard gate(gate_);
-    if (stops_in_flight_.load() > 0)
-      return {DriveStatus::rejected, "not started: a Stop or Abort came first"};
-    return begin();
+    {
+      std::lock_guard book(book_);
+      if (stops_in_flight_.load() > 0 || halting_ > 0) return refused;
+      starting_ = true;
+      came_while_starting_ = 0;
+    }
+    const DriveResult begun = begin();
+    unsigned came = 0;
+    {
+      std::lock_guard book(book_);
+      starting_ = false;
+      came = came_while_starting_;
+    }
+    // The Stop may have reached the controller before the start: it is sent again after it.
+    if (came != 0) (void)((came & kAbortCame) ? inner_->abort() : inner_->stop());
+    return begun;
   }
 
   std::unique_ptr<Drive> inner_;
   const std::atomic<int>& stops_in_flight_;
-  std::mutex gate_;  // orders motion starts and stops; held across the drive's call
+  std::mutex gate_;  // one motion start at a time; held across its drive call
+  std::mutex book_;  // the three below; never held across a drive call
+  bool starting_ = false;             // a start is in its drive call
+  int halting_ = 0;                   // Stops and Aborts in their drive call
+  unsigned came_while_starting_ = 0;  // kStopCame | kAbortCame: what came during that start
 };
 
 }  // namespace hexapod::dev

@@ -3,24 +3,29 @@
 // observers (the Tango front end). Called by the worker after each published estimate,
 // never with the device mutex held; the listeners are called outside this part's own
 // mutex too, so that one may call back into the device or change the listeners.
+#include <condition_variable>
 #include <functional>
-#include <memory>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 namespace hexapod::dev {
 
 class UpdateNotifier {
  public:
+  // Once this returns the old listener is not running and is not called again (unless
+  // it is the caller: a listener that replaces itself).
   void set_listener(std::function<void()> listener);
   void add_observer(std::function<void()> observer);
-  void notify() const;
+  // The observers, then the listener; one caller at a time (the worker).
+  void notify();
 
  private:
-  using Callbacks = std::vector<std::function<void()>>;
-  mutable std::mutex mutex_;  // guards the pointer only; taken alone
-  std::shared_ptr<const std::function<void()>> listener_;
-  std::shared_ptr<const Callbacks> observers_ = std::make_shared<const Callbacks>();
+  std::mutex mutex_;  // the three below; taken alone, never across a call out
+  std::function<void()> listener_;
+  std::vector<std::function<void()>> observers_;
+  std::thread::id notifying_;          // the worker while it calls them, else none
+  std::condition_variable idle_;       // with mutex_: notifying_ cleared
 };
 
 }  // namespace hexapod::dev

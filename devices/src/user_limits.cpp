@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "device_values.hpp"
 #include "hexapod/kinematics/pose.hpp"
 
 namespace hexapod::dev {
@@ -68,7 +69,7 @@ std::vector<kin::Reason> UserLimits::reasons(const AxisValues& axes, const AxisV
       continue;
     const double v = axes[a], min = axes_[a]->min, max = axes_[a]->max;
     const bool above = beyond[a] > 0;
-    const char* unit = kin::is_angular(a) ? "deg" : "mm";
+    const char* unit = unit_of(a);
     kin::Reason r;
     r.violation = kin::Violation::axis_range;
     r.index = a;
