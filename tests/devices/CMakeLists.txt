@@ -9,3 +9,8 @@ hexapod_add_test(devices_tests
 hexapod_add_test(galil_claim_tests
   SOURCES galil_claim_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_sim fmt::fmt)
+
+# The move supervisor alone on the simulator drive turned by hand (issue 25): no device, no thread.
+hexapod_add_test(move_supervisor_tests
+  SOURCES move_supervisor_test.cpp
+  LIBS hexapod_devices hexapod_config hexapod_motion fmt::fmt)

@@ -11,8 +11,11 @@ namespace hexapod::test {
 struct ManualClockDrive {
   double now = 0;  // s, simulated time the host reads at
   dev::SimDrive drive;
-  ManualClockDrive() : drive(m3(), home_spec(), [this] { return now; }) {
-    EXPECT_TRUE(drive.configure(m3()).ok());
+  ManualClockDrive() : ManualClockDrive(m3(), home_spec()) {}
+  // Another hexapod (which must outlive the drive) or another start (not homed, elsewhere).
+  ManualClockDrive(const config::HexapodConfig& config, dev::SimDriveSpec spec)
+      : drive(config, spec, [this] { return now; }) {
+    EXPECT_TRUE(drive.configure(config).ok());
     EXPECT_TRUE(drive.activate().ok());
   }
   static dev::SimDriveSpec home_spec() {
