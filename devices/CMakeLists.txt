@@ -13,6 +13,13 @@ add_library(hexapod_devices
   src/estimator.cpp
   src/plan_adapter.cpp
   src/move_supervisor.cpp
+  src/move_supervisor_start.cpp
+  src/move_supervisor_report.cpp
+  src/move_checks.cpp
+  src/limit_switches.cpp
+  src/homing_sequence.cpp
+  src/backlash_tracker.cpp
+  src/drive_clock.cpp
   src/sim_drive.cpp
   src/drive_spec.cpp
   src/galil_connection.cpp

@@ -16,7 +16,6 @@
 
 #include "../kinematics/test_support.hpp"
 #include "hexapod/devices/estimator.hpp"
-#include "hexapod/devices/hexapod_device.hpp"
 #include "hexapod/devices/move_supervisor.hpp"
 #include "hexapod/kinematics/inverse.hpp"
 #include "hexapod/motion/planner.hpp"
@@ -42,14 +41,17 @@ struct Rig {
   test::ManualClockDrive clock;
   double time_scale = 1;  // drive s per wall-clock s (an emulator at --time-scale)
   Estimator estimator;
-  HexapodDeviceOptions options;
+  SupervisorOptions options;
   MoveSupervisor supervisor;
   DevState state = DevState::ON;  // the device's state, as the outcomes leave it
   Estimate estimate;
   std::vector<std::pair<double, std::string>> progress;  // drive time (s), status text
 
   explicit Rig(const config::HexapodConfig& c = test::m3(), SimDriveSpec spec = started(true), double scale = 1)
-      : config(c), clock(c, spec), time_scale(scale), estimator(c.geometry, c.pivot),
+      : config(c),
+        clock(c, spec),
+        time_scale(scale),
+        estimator(c.geometry, c.pivot),
         supervisor(c, clock.drive, options) {
     sample();
     state = clock.drive.positions_known() ? DevState::ON : DevState::STANDBY;
@@ -139,8 +141,8 @@ TEST(MoveSupervisor, AMoveStartsAndEndsInsideTheStaticThresholds) {
   EXPECT_EQ(rig.supervisor.counters().moves, 1);
   ASSERT_TRUE(rig.supervisor.target().has_value());
   EXPECT_NEAR(rig.supervisor.target()->z, 0.5, 1e-12);
-  const double lower_bound = trapezoid_lower_bound(longest_leg_travel(rig.config, {}, *rig.supervisor.target()),
-                                                   rig.config.legs);
+  const double lower_bound =
+      trapezoid_lower_bound(longest_leg_travel(rig.config, {}, *rig.supervisor.target()), rig.config.legs);
   EXPECT_GE(start.value().plan["duration_s"].get<double>(), lower_bound);
   // Busy: a second start is refused and leaves the first running.
   auto second = rig.move_to({0, 0, 1, 0, 0, 0});

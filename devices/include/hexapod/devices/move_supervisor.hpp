@@ -6,18 +6,28 @@
 // the platform is inside the static thresholds, watches the limit switches, and
 // runs the homing sequence. It decides; the device applies its decisions to the
 // state machine. All calls are made with the device's mutex held.
+//
+// Its rooms (docs/architecture.md, "The move supervisor's rooms"): starting and
+// planning in move_supervisor_start.cpp, the closed loop, stop, finish and fail in
+// move_supervisor.cpp, reports in move_supervisor_report.cpp; the checks
+// (move_checks), the limit switches (limit_switches), homing (homing_sequence), the
+// lash (backlash_tracker.hpp) and the drive's clock (drive_clock.hpp) in their own.
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <functional>
-#include <vector>
 #include <limits>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "hexapod/config/hexapod_config.hpp"
+#include "hexapod/devices/backlash_tracker.hpp"
 #include "hexapod/devices/device.hpp"
 #include "hexapod/devices/drive.hpp"
+#include "hexapod/devices/drive_clock.hpp"
 #include "hexapod/devices/estimator.hpp"
 #include "hexapod/motion/planner.hpp"
 
@@ -27,7 +37,14 @@ struct MovePlan;
 
 namespace hexapod::dev {
 
-struct HexapodDeviceOptions;
+struct SupervisedMove;  // the active move (supervised_move.hpp)
+
+// What the supervisor takes from its device's options.
+struct SupervisorOptions {
+  std::string name = "sim/hexapod/m3";  // the device's, for the log
+  int max_correction_tries = 8;         // per move: static corrections, and stop-and-replan tries, before FAULT
+  double settle_timeout_s = 10;         // s after the plan ends to be inside the static thresholds
+};
 
 struct SupervisorOutcome {
   std::optional<DevState> new_state;         // a transition, when set
@@ -38,6 +55,12 @@ struct SupervisorOutcome {
   bool persist = false;                      // properties changed (homed)
   bool hexapod_fault = false;                // with FAULT: a fault of the hexapod (needs Init), not of the link
   std::optional<std::string> progress;       // no transition: a new status text for the running motion
+  static SupervisorOutcome transition(DevState state, std::string status) {
+    SupervisorOutcome out;
+    out.new_state = state;
+    out.status = std::move(status);
+    return out;
+  }
 };
 
 struct MoveStart {
@@ -56,19 +79,9 @@ enum class Phase {
   recovering,  // a dynamic check failed: all legs stopping, then re-plan
   settling,    // the plan ended: correcting into the static thresholds
   stopping,    // Stop or Abort requested: waiting for the legs to stand still
-  homing,      // the homing sequence (see HomingStep)
+  homing,      // the homing sequence has control (its steps: homing_sequence.hpp)
 };
 const char* to_string(Phase phase);
-
-enum class HomingStep {
-  none,
-  move_down,     // 1. synchronized move downwards
-  to_reverse,    // 2. each leg to its reverse limit switch
-  find_index,    // 3. each leg to its encoder index
-  index_to_home, // 4a. each leg by its index-to-home offset
-  move_home,     // 4b. synchronized move to the home pose
-};
-const char* to_string(HomingStep step);
 
 struct SupervisorCounters {
   long moves = 0;              // moves started
@@ -84,7 +97,8 @@ struct SupervisorCounters {
 
 class MoveSupervisor {
  public:
-  MoveSupervisor(const config::HexapodConfig& config, Drive& drive, const HexapodDeviceOptions& options);
+  // `config` and `drive` must outlive the supervisor.
+  MoveSupervisor(const config::HexapodConfig& config, Drive& drive, SupervisorOptions options);
   ~MoveSupervisor();
 
   // Plans a straight-line move from the estimate to `target` and starts it.
@@ -113,11 +127,7 @@ class MoveSupervisor {
   kin::Pose path_start(const Estimate& now) const { return plan_start(now); }
   // Whether every leg's place in its lash is known (a direction or a band position):
   // until then (after start-up) a plan cannot take the lash up before it moves.
-  bool backlash_known() const {
-    for (int i = 0; i < 6; ++i)
-      if (last_direction_[i] == 0 && !std::isfinite(band_[i])) return false;
-    return true;
-  }
+  bool backlash_known() const { return backlash_.known(); }
   // Plan time of the running plan at `e` (s), when a plan runs.
   std::optional<double> running_plan_time(const Estimate& e) const;
   // Counts the plans given to the drive (a retry's too): the running plan's number, or
@@ -167,8 +177,17 @@ class MoveSupervisor {
                              double acceleration) const;
 
  private:
-  struct Active;
+  SupervisorOutcome step_at_rest(const Estimate& e, DevState state);
   SupervisorOutcome step_motion(const Estimate& e);
+  SupervisorOutcome step_stopping();
+  SupervisorOutcome step_executing(const Estimate& e);
+  // Keeps the move's largest deviations, and each via point's as the plan passes it.
+  void note_errors(const LegVector& leg_error, const kin::PoseVector& pose_error, double plan_time);
+  // A dynamic check failed (`what`, the leg with the largest error, whether the
+  // platform left its line): stop every leg, then fail, end or re-plan.
+  SupervisorOutcome on_violation(const Estimate& e, const std::string& what, int worst_leg, bool off_line);
+  SupervisorOutcome step_recovering(const Estimate& e);
+  SupervisorOutcome step_settling(const Estimate& e);
   // Time into the running plan (s): the drive's own account when it gives one.
   double plan_clock(const Estimate& e) const;
   SupervisorOutcome step_homing(const Estimate& e);
@@ -177,7 +196,6 @@ class MoveSupervisor {
   // pose that looks right).
   SupervisorOutcome fail(const std::string& why, bool encoders_doubtful = false);
   SupervisorOutcome finish(DevState state, const std::string& status, bool adopt);
-  std::optional<std::string> limit_problem(const Estimate& e) const;
   Result<MoveStart> launch(const Estimate& now, const kin::Pose& target);
   // The end of every start: a refused one leaves no move active, a begun one is counted.
   Result<MoveStart> counted(Result<MoveStart> started);
@@ -192,35 +210,20 @@ class MoveSupervisor {
   std::pair<double, int> off_line(const Estimate& e) const;
   // The FAULT text for a leg that did not follow its motor and left the line.
   std::string leg_fault_text(const Estimate& e) const;
-  // The status text of the homing sequence now: step, per-leg progress, time left.
-  std::string homing_progress(const Estimate& e) const;
-  std::optional<std::string> throttled_progress(const Estimate& e);
-  // Follows how fast the drive's clock runs against the wall clock: an emulator at a
-  // time scale (galil-sim --time-scale 20) runs its controller clock 20 times faster.
-  void note_clock(const Estimate& e);
-  // "4.820 s", or "4.820 s of controller time (0.241 s wall-clock at x20)" when the
-  // drive's clock does not run at wall-clock speed.
-  std::string duration_text(double drive_seconds) const;
-  void note_directions(const LegVector& travel);  // the backlash state after a motor travel (mm)
-  void note_plan(const motion::MovePlan& plan);   // ... after a planned move
 
   const config::HexapodConfig& config_;
   Drive& drive_;
-  const HexapodDeviceOptions& options_;
+  const SupervisorOptions options_;
   Phase phase_ = Phase::idle;
-  HomingStep homing_step_ = HomingStep::none;
-  std::unique_ptr<Active> active_;
+  std::unique_ptr<SupervisedMove> active_;
   std::optional<std::pair<kin::Pose, kin::Pose>> abandoned_line_;  // from, to of a move abandoned mid-line
-  std::array<int, 6> last_direction_{};  // +1 / -1 / 0 per leg: the backlash state
-  // mm per leg: the motor's place within its lash (0 .. backlash), NaN until known.
-  LegVector band_ = LegVector::Constant(std::numeric_limits<double>::quiet_NaN());
+  BacklashTracker backlash_;
   config::Thresholds static_;
   config::Thresholds dynamic_;
   SupervisorCounters counters_;
   std::uint64_t plans_executed_ = 0;
   Json last_move_ = Json::object();
-  double clock_rate_ = std::numeric_limits<double>::quiet_NaN();  // drive s per wall-clock s
-  double clock_drive_ = 0, clock_wall_ = 0;                         // s, the last pair sampled
+  DriveClock clock_;
 };
 
 }  // namespace hexapod::dev

@@ -1,0 +1,155 @@
+// Starting and planning a supervised move: where the plan starts from, the plan, the
+// limit-switch checks before it runs, the drive's start, and what a running plan's
+// clock says. The closed loop that follows is in move_supervisor.cpp.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+
+#include "hexapod/devices/move_supervisor.hpp"
+#include "limit_switches.hpp"
+#include "move_checks.hpp"
+#include "plan_adapter.hpp"
+#include "supervised_move.hpp"
+
+namespace hexapod::dev {
+
+kin::Pose MoveSupervisor::plan_start(const Estimate& now) const {
+  // A platform that ended a hair past an axis limit (inside the static threshold) must
+  // not be stuck there: the plan starts from the limit, the closed loop absorbs the rest.
+  kin::PoseVector from = now.pose.vector();
+  for (int ax = 0; ax < 6; ++ax) {
+    const auto& range = config_.workspace.axes[ax];
+    if (from[ax] > range.max && from[ax] - range.max <= static_.pose[ax]) from[ax] = range.max;
+    if (from[ax] < range.min && range.min - from[ax] <= static_.pose[ax]) from[ax] = range.min;
+  }
+  return kin::Pose::from_vector(from);
+}
+
+Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
+                                           double speed, double acceleration) const {
+  auto p = plan::make(config_, {.from = plan_start(now),
+                                .to = target,
+                                .pivot = pivot,
+                                .speed = speed,
+                                .acceleration = acceleration,
+                                .last_direction = backlash_.last_direction(),
+                                .band = backlash_.band(),
+                                .motor_steps = now.legs.motor_steps});
+  if (!p) return p.error();
+  return plan::duration(*p.value());
+}
+
+Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
+  SupervisedMove& a = *active_;
+  const kin::Pose from = plan_start(now);
+  auto p = plan::make(config_, {.from = from,
+                                .to = target,
+                                .pivot = a.pivot,
+                                .speed = a.speed,
+                                .acceleration = a.acceleration,
+                                .last_direction = backlash_.last_direction(),
+                                .band = backlash_.band(),
+                                .motor_steps = now.legs.motor_steps});
+  if (!p) return p.error();
+  return run(now, p.value(), from, target);
+}
+
+Result<MoveStart> MoveSupervisor::run(const Estimate& now, plan::PlanPtr plan, const kin::Pose& from,
+                                      const kin::Pose& target) {
+  SupervisedMove& a = *active_;
+  if (!a.line_known && !a.homing && !a.prepared_curve) {
+    a.line_from = from;
+    a.line_known = true;
+  }
+  if (auto refusal = switches::refusal(now.legs, plan::directions(*plan))) return Error{reason::kOutOfRange, *refusal};
+  const DriveResult r = drive_.execute(*plan);
+  if (!r.ok()) return Error{reason::kDriveError, std::string("the drive refused the move: ") + r.message};
+  LegReadings after;
+  a.start_time = drive_.read(after).ok() ? after.time : now.legs.time;
+  if (std::isnan(a.command_time)) a.command_time = a.start_time;
+  a.plan = std::move(plan);
+  ++plans_executed_;
+  a.switch_active_at_start = switches::active(now.legs);
+  backlash_.note_plan(*a.plan);
+  // The move home runs under the homing sequence: the phase stays Phase::homing.
+  if (phase_ != Phase::homing) phase_ = Phase::executing;
+  MoveStart start;
+  start.plan = plan::to_json(*a.plan);
+  start.description =
+      fmt::format("moving to {} in {}", checks::pose_text(target), clock_.duration_text(plan::duration(*a.plan)));
+  return start;
+}
+
+Result<MoveStart> MoveSupervisor::start_move(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
+                                             double speed, double acceleration) {
+  if (phase_ != Phase::idle) return Error{reason::kNotAllowed, fmt::format("busy ({})", to_string(phase_))};
+  active_ = std::make_unique<SupervisedMove>();
+  active_->target = target;
+  active_->pivot = pivot;
+  active_->speed = speed;
+  active_->acceleration = acceleration;
+  return counted(launch(now, target));
+}
+
+motion::PlanRequest MoveSupervisor::path_request(const Estimate& now, const kin::Vec3& pivot, double speed,
+                                                 double acceleration) const {
+  return plan::to_request({.from = plan_start(now),
+                           .to = plan_start(now),
+                           .pivot = pivot,
+                           .speed = speed,
+                           .acceleration = acceleration,
+                           .last_direction = backlash_.last_direction(),
+                           .band = backlash_.band(),
+                           .motor_steps = now.legs.motor_steps});
+}
+
+Result<MoveStart> MoveSupervisor::start_path(const Estimate& now, const kin::Vec3& pivot, double speed,
+                                             double acceleration, const PathPlanner& planner, bool straight,
+                                             std::vector<double> via_times) {
+  if (phase_ != Phase::idle) return Error{reason::kNotAllowed, fmt::format("busy ({})", to_string(phase_))};
+  const kin::Pose from = plan_start(now);
+  auto planned = planner(from, path_request(now, pivot, speed, acceleration));
+  if (!planned) return planned.error();
+  active_ = std::make_unique<SupervisedMove>();
+  SupervisedMove& a = *active_;
+  const kin::Pose target = planned.value()->to;
+  a.target = target;
+  a.pivot = pivot;
+  a.speed = speed;
+  a.acceleration = acceleration;
+  a.prepared = true;
+  a.prepared_curve = !straight;
+  a.via_times = std::move(via_times);
+  a.via_errors.assign(a.via_times.size(), {});
+  return counted(run(now, planned.value(), from, target));
+}
+
+Result<MoveStart> MoveSupervisor::counted(Result<MoveStart> started) {
+  if (!started) {
+    active_.reset();
+    phase_ = Phase::idle;
+    return started.error();
+  }
+  ++counters_.moves;
+  spdlog::info("{}: {}", options_.name, started.value().description);
+  return started;
+}
+
+std::optional<kin::Pose> MoveSupervisor::target() const {
+  if (!active_) return std::nullopt;
+  return active_->target;
+}
+
+std::optional<double> MoveSupervisor::running_plan_time(const Estimate& e) const {
+  if (!active_ || !active_->plan || (phase_ != Phase::executing && phase_ != Phase::stopping)) return std::nullopt;
+  return plan_clock(e);
+}
+
+std::optional<kin::Pose> MoveSupervisor::reference_pose(const Estimate& e) const {
+  const std::optional<double> t = running_plan_time(e);
+  if (!t) return std::nullopt;
+  return plan::reference_pose(*active_->plan, *t);
+}
+
+}  // namespace hexapod::dev
