@@ -218,7 +218,8 @@ struct HexapodDevice::Impl {
         store(o.properties_file),
         estimator(config.geometry, config.pivot),
         supervisor(config, *drive,
-                   {.name = o.name, .max_correction_tries = o.max_correction_tries, .settle_timeout_s = o.settle_timeout_s}),
+                   {.name = o.name, .max_correction_tries = o.max_correction_tries,
+                    .settle_timeout_s = o.settle_timeout_s}),
         recorder(std::size_t(std::max(1.0, o.recorder_seconds * o.estimate_rate_hz))) {
     frames = pivot_frames(config.pivot);
     speed = config.legs.max_speed;

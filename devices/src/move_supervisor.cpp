@@ -90,7 +90,8 @@ SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
   clock_.note(e.legs.time, e.wall_time);
   if (phase_ == Phase::idle) return step_at_rest(e, state);
   SupervisorOutcome out = phase_ == Phase::homing ? step_homing(e) : step_motion(e);
-  if (!out.new_state && active_ && active_->homing) {
+  // A homing being stopped shows the Stop's status (the device's), not a homing step.
+  if (!out.new_state && active_ && active_->homing && phase_ != Phase::stopping) {
     std::optional<HomePlanClock> home_plan;
     if (active_->plan) home_plan = HomePlanClock{plan_clock(e), plan::duration(*active_->plan)};
     out.progress = active_->homing->progress(e, home_plan, active_->corrections);

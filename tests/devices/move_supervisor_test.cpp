@@ -528,11 +528,14 @@ TEST(MoveSupervisor, AStopDuringHomingLeavesThePlatformUnhomed) {
   ASSERT_FALSE(rig.run(1, 0.005).has_value());
   ASSERT_TRUE(rig.clock.drive.stop().ok());
   rig.supervisor.request_stop(false);
+  const std::size_t reports = rig.progress.size();
   const auto out = rig.run(5, 0.005);
   ASSERT_TRUE(out.has_value());
   EXPECT_EQ(*out->new_state, DevState::STANDBY) << out->status;
   EXPECT_EQ(rig.supervisor.phase(), Phase::idle);
   EXPECT_EQ(rig.supervisor.counters().stops, 1);
+  // While it stops, the status is the Stop's (the device's), not a homing step's.
+  EXPECT_EQ(rig.progress.size(), reports) << rig.progress.back().second;
 }
 
 // --- the drive's clock and the supervision rate ------------------------------------------
