@@ -14,6 +14,22 @@
 
 namespace hexapod::dev {
 
+namespace {
+// What every plan of the supervisor is made from: the move asked for, with the lash
+// state and the motor steps of `now`.
+plan::Request supervised_plan_request(const BacklashTracker& backlash, const Estimate& now, const kin::Pose& from,
+                                      const kin::Pose& to, const kin::Vec3& pivot, double speed, double acceleration) {
+  return {.from = from,
+          .to = to,
+          .pivot = pivot,
+          .speed = speed,
+          .acceleration = acceleration,
+          .last_direction = backlash.last_direction(),
+          .band = backlash.band(),
+          .motor_steps = now.legs.motor_steps};
+}
+}  // namespace
+
 kin::Pose MoveSupervisor::plan_start(const Estimate& now) const {
   // A platform that ended a hair past an axis limit (inside the static threshold) must
   // not be stuck there: the plan starts from the limit, the closed loop absorbs the rest.
@@ -28,14 +44,8 @@ kin::Pose MoveSupervisor::plan_start(const Estimate& now) const {
 
 Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
                                            double speed, double acceleration) const {
-  auto p = plan::make(config_, {.from = plan_start(now),
-                                .to = target,
-                                .pivot = pivot,
-                                .speed = speed,
-                                .acceleration = acceleration,
-                                .last_direction = backlash_.last_direction(),
-                                .band = backlash_.band(),
-                                .motor_steps = now.legs.motor_steps});
+  auto p =
+      plan::make(config_, supervised_plan_request(backlash_, now, plan_start(now), target, pivot, speed, acceleration));
   if (!p) return p.error();
   return plan::duration(*p.value());
 }
@@ -43,14 +53,7 @@ Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose&
 Result<MoveStart> MoveSupervisor::launch(const Estimate& now, const kin::Pose& target) {
   SupervisedMove& a = *active_;
   const kin::Pose from = plan_start(now);
-  auto p = plan::make(config_, {.from = from,
-                                .to = target,
-                                .pivot = a.pivot,
-                                .speed = a.speed,
-                                .acceleration = a.acceleration,
-                                .last_direction = backlash_.last_direction(),
-                                .band = backlash_.band(),
-                                .motor_steps = now.legs.motor_steps});
+  auto p = plan::make(config_, supervised_plan_request(backlash_, now, from, target, a.pivot, a.speed, a.acceleration));
   if (!p) return p.error();
   return run(now, p.value(), from, target);
 }
@@ -94,14 +97,8 @@ Result<MoveStart> MoveSupervisor::start_move(const Estimate& now, const kin::Pos
 
 motion::PlanRequest MoveSupervisor::path_request(const Estimate& now, const kin::Vec3& pivot, double speed,
                                                  double acceleration) const {
-  return plan::to_request({.from = plan_start(now),
-                           .to = plan_start(now),
-                           .pivot = pivot,
-                           .speed = speed,
-                           .acceleration = acceleration,
-                           .last_direction = backlash_.last_direction(),
-                           .band = backlash_.band(),
-                           .motor_steps = now.legs.motor_steps});
+  const kin::Pose from = plan_start(now);
+  return plan::to_request(supervised_plan_request(backlash_, now, from, from, pivot, speed, acceleration));
 }
 
 Result<MoveStart> MoveSupervisor::start_path(const Estimate& now, const kin::Vec3& pivot, double speed,

@@ -90,6 +90,12 @@ struct Rig {
       ASSERT_FALSE(out.new_state) << "at " << clock.now << " s: " << out.status;
     }
   }
+  // After `after_s` of the move begun, `fault` on leg `leg` (0-based): the next transition.
+  std::optional<SupervisorOutcome> inject_and_run(double after_s, const std::string& fault, int leg, double value) {
+    run_for(after_s);
+    EXPECT_TRUE(clock.drive.inject_fault(fault, leg, value).ok());
+    return run(20);
+  }
   Result<MoveStart> move_to(const std::array<double, 6>& target_mm_deg) {
     auto r = supervisor.start_move(estimate, kin::pose_from_mm_deg(target_mm_deg), kin::Vec3::Zero(),
                                    config.legs.max_speed, config.legs.max_acceleration);
@@ -258,9 +264,7 @@ TEST(MoveSupervisor, LegErrorsDuringAStopAreTakenAgainstTheBrakingPath) {
 TEST(MoveSupervisor, AStalledLegFaultsOnTheLineAndLeavesThePlatformUnhomed) {
   Rig rig;
   ASSERT_TRUE(rig.move_to({0, 0, 2.5, 0, 0, 0}).ok());
-  rig.run_for(0.7);
-  ASSERT_TRUE(rig.clock.drive.inject_fault("stall", 0, 1).ok());
-  const auto out = rig.run(10);
+  const auto out = rig.inject_and_run(0.7, "stall", 0, 1);
   ASSERT_TRUE(out.has_value());
   EXPECT_EQ(*out->new_state, DevState::FAULT) << out->status;
   EXPECT_TRUE(out->hexapod_fault);
@@ -283,10 +287,8 @@ TEST(MoveSupervisor, AStalledLegFaultsOnTheLineAndLeavesThePlatformUnhomed) {
 TEST(MoveSupervisor, MissedStepsAreRecoveredByStopAndReplan) {
   Rig rig;
   ASSERT_TRUE(rig.move_to({0, 0, 3, 0, 0, 0}).ok());
-  rig.run_for(0.2);
   // 6000 microsteps are 30 um on leg 5: beyond the dynamic leg threshold of 22 um.
-  ASSERT_TRUE(rig.clock.drive.inject_fault("missed_steps", 4, 6000).ok());
-  const auto out = rig.run(20);
+  const auto out = rig.inject_and_run(0.2, "missed_steps", 4, 6000);
   ASSERT_TRUE(out.has_value());
   EXPECT_EQ(*out->new_state, DevState::ON) << out->status;
   EXPECT_EQ(rig.supervisor.counters().dynamic_recoveries, 1);
@@ -310,9 +312,7 @@ TEST(MoveSupervisor, APlannedPathIsNotRetriedAfterADynamicFailure) {
                                          config.legs.max_acceleration, planner, /*straight=*/true);
   ASSERT_TRUE(start.ok()) << start.error().desc;
   rig.state = DevState::MOVING;
-  rig.run_for(0.2);
-  ASSERT_TRUE(rig.clock.drive.inject_fault("missed_steps", 4, 6000).ok());
-  const auto out = rig.run(20);
+  const auto out = rig.inject_and_run(0.2, "missed_steps", 4, 6000);
   ASSERT_TRUE(out.has_value());
   EXPECT_EQ(*out->new_state, DevState::ALARM) << out->status;
   EXPECT_TRUE(contains(out->status, "not retried")) << out->status;
