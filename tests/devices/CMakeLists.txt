@@ -15,3 +15,8 @@ hexapod_add_test(galil_claim_tests
 hexapod_add_test(device_threading_tests
   SOURCES device_threading_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion ${CMAKE_DL_LIBS})
+
+# The move supervisor alone on the simulator drive turned by hand (issue 25): no device, no thread.
+hexapod_add_test(move_supervisor_tests
+  SOURCES move_supervisor_test.cpp
+  LIBS hexapod_devices hexapod_config hexapod_motion fmt::fmt)
