@@ -19,6 +19,11 @@ add_library(hexapod_devices
   src/galil_claim.cpp
   src/galil_record_stream.cpp
   src/galil_drive.cpp
+  src/galil_drive_link.cpp
+  src/galil_drive_records.cpp
+  src/galil_drive_motion.cpp
+  src/galil_drive_stop.cpp
+  src/galil_drive_triggers.cpp
   src/hexapod_device.cpp
   src/user_frame_ranges.cpp
   src/stop_code.cpp
