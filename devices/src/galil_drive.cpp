@@ -16,7 +16,6 @@ namespace hexapod::dev {
 using galil_detail::Clock;
 using galil_detail::kMaxSettle;
 using galil_detail::kStopExchangeTimeout;
-using galil_detail::kStopLockWait;
 using galil_detail::per_axis;
 using galil_detail::round_steps;
 
@@ -32,7 +31,9 @@ GalilDrive::GalilDrive(const config::HexapodConfig& config, GalilDriveSpec spec)
             if (!r.ok() && !link_.connected()) lost_ = true;
             return r;
           },
-          this_process_owner(), spec_.claim_stale_s) {}
+          this_process_owner(), spec_.claim_stale_s) {
+  note_description();
+}
 
 GalilDrive::~GalilDrive() {
   if (link_.connected()) claim_.release();
@@ -43,15 +44,21 @@ GalilDrive::~GalilDrive() {
 
 std::string GalilDrive::describe() const {
   // Not behind a reconnection or a command waiting out its timeout: the device asks it
-  // under its own mutex. Busy, the drive names itself without its link's state.
-  std::unique_lock lock(mutex_, std::defer_lock);
-  if (!lock.try_lock_for(kStopLockWait))
-    return fmt::format("Galil controller at {}:{} (busy with it just now)", spec_.host, spec_.port);
-  if (!link_.connected())
-    return fmt::format("Galil {} at {}:{} (not connected)", identity_.empty() ? "controller" : identity_, spec_.host, spec_.port);
-  return fmt::format("Galil {} at {}:{}, records {}", identity_.empty() ? "controller" : identity_, spec_.host, spec_.port,
-                     streaming_ ? fmt::format("streamed (DR) to UDP handle {}", stream_.handle())
-                                : std::string("polled (QR): no UDP handle"));
+  // under its own mutex. As of the drive's last exchange (note_description).
+  std::lock_guard lock(description_mutex_);
+  return description_;
+}
+
+void GalilDrive::note_description() {
+  const std::string name = identity_.empty() ? "controller" : identity_;
+  std::string text =
+      !link_.connected()
+          ? fmt::format("Galil {} at {}:{} (not connected)", name, spec_.host, spec_.port)
+          : fmt::format("Galil {} at {}:{}, records {}", name, spec_.host, spec_.port,
+                        streaming_ ? fmt::format("streamed (DR) to UDP handle {}", stream_.handle())
+                                   : std::string("polled (QR): no UDP handle"));
+  std::lock_guard lock(description_mutex_);
+  if (text != description_) description_ = std::move(text);
 }
 
 DriveResult GalilDrive::from(const GalilCommandResult& r, const std::string& what) const {
@@ -89,7 +96,8 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
   // wait: it runs under the device's lock, which a Stop needs.
   bool first = false;
   {
-    DriveLock lock(*this);
+    DriveLock lock(*this, ForCommand{});
+    if (!lock.owns_lock()) return reconnecting("Init");
     first = !configured_;
   }
   DriveResult r = configure_now();
@@ -106,7 +114,8 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
 }
 
 DriveResult GalilDrive::configure_now() {
-  DriveLock lock(*this);
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("Init");
   next_reconnect_ = {};
   const bool was_connected = link_.connected() && !settling_;
   // From now on every connection is set up (here on a live link, or by
@@ -138,8 +147,9 @@ DriveResult GalilDrive::send_setup() {
 }
 
 DriveResult GalilDrive::activate() {
-  DriveLock lock(*this);
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("motors on (SH)");
+  if (auto s = connected_for("motors on (SH)"); !s.ok()) return s;
   if (settling_)
     if (auto s = settle_leftover_motion(); !s.ok()) return s;
   const DriveResult r = send(std::string("SH ") + galil_setup::kAxes);
@@ -148,8 +158,9 @@ DriveResult GalilDrive::activate() {
 }
 
 DriveResult GalilDrive::deactivate() {
-  DriveLock lock(*this);
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("motors off (MO)");
+  if (auto s = connected_for("motors off (MO)"); !s.ok()) return s;
   sequencer_.end();
   disarm_triggers(true);
   motors_on_ = false;
@@ -171,8 +182,9 @@ std::chrono::milliseconds GalilDrive::command_timeout() const {
 bool GalilDrive::positions_known() const { return positions_known_.load(); }
 
 DriveResult GalilDrive::set_positions_known(bool known) {
-  DriveLock lock(*this);
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("the homed flag");
+  if (auto s = connected_for("the homed flag"); !s.ok()) return s;
   if (auto s = send(fmt::format("{}={}", galil_setup::kHomedVariable, known ? 1 : 0)); !s.ok()) return s;
   positions_known_ = known;
   return drive_ok();

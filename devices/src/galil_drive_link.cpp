@@ -13,6 +13,7 @@
 namespace hexapod::dev {
 
 using galil_detail::Clock;
+using galil_detail::FlagScope;
 using galil_detail::kMaxBackoff;
 using galil_detail::kMaxSettle;
 
@@ -66,6 +67,7 @@ DriveResult GalilDrive::ensure_connected(bool urgent) {
     return {DriveStatus::not_connected,
             fmt::format("link to {}:{} lost; reconnecting (next try in {} ms)", spec_.host, spec_.port,
                         std::chrono::duration_cast<std::chrono::milliseconds>(next_reconnect_ - t).count())};
+  const FlagScope attempt(reconnecting_);  // commands do not wait for it (DriveLock)
   // A failed attempt: the link closed, the next one after a longer back-off.
   auto retry_later = [&](DriveResult why) {
     link_.close();
@@ -92,6 +94,21 @@ DriveResult GalilDrive::ensure_connected(bool urgent) {
   if (was_lost) spdlog::warn("galil: link re-established with {}:{}; stopping what still runs on the controller",
                              spec_.host, spec_.port);
   return settle_leftover_motion();
+}
+
+DriveResult GalilDrive::connected_for(const char* what) {
+  if (link_.connected()) return drive_ok();
+  const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next_reconnect_ - Clock::now()).count();
+  return {DriveStatus::not_connected,
+          fmt::format("{} not sent: the link to {}:{} is down; the drive reconnects by itself ({})", what, spec_.host,
+                      spec_.port, wait > 0 ? fmt::format("next try in {} ms", wait) : std::string("trying now"))};
+}
+
+DriveResult GalilDrive::reconnecting(const char* what) const {
+  return {DriveStatus::not_connected,
+          fmt::format("{} not sent: the drive is reconnecting to {}:{} just now (the link was lost); send it again once "
+                      "the device has recovered",
+                      what, spec_.host, spec_.port)};
 }
 
 DriveResult GalilDrive::claim_controller() {

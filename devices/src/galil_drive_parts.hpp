@@ -60,12 +60,13 @@ std::string per_axis(const char* command, F value) {
   return s;
 }
 
-// Marks the exchanges of a Stop or Abort, which get the short timeout.
-struct StopScope {
-  explicit StopScope(std::atomic<bool>& flag) : flag_(flag), was_(flag.exchange(true)) {}
-  ~StopScope() { flag_ = was_; }
-  StopScope(const StopScope&) = delete;
-  StopScope& operator=(const StopScope&) = delete;
+// Raises a flag for a scope: the exchanges of a Stop or Abort (stopping_, which get
+// the short timeout), a connection attempt (reconnecting_, which commands do not wait for).
+struct FlagScope {
+  explicit FlagScope(std::atomic<bool>& flag) : flag_(flag), was_(flag.exchange(true)) {}
+  ~FlagScope() { flag_ = was_; }
+  FlagScope(const FlagScope&) = delete;
+  FlagScope& operator=(const FlagScope&) = delete;
   std::atomic<bool>& flag_;
   bool was_;
 };
@@ -79,9 +80,16 @@ class GalilDrive::DriveLock {
   explicit DriveLock(GalilDrive& drive) : drive_(drive), owned_(true) { drive_.mutex_.lock(); }
   DriveLock(GalilDrive& drive, std::chrono::milliseconds within)
       : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)) {}
+  // A command under the device's mutex: waits for an exchange in progress (one command
+  // timeout at most), not for a connection attempt (owns_lock() false then).
+  DriveLock(GalilDrive& drive, ForCommand) : drive_(drive), owned_(false) {
+    while (!(owned_ = drive_.mutex_.try_lock_for(std::chrono::milliseconds(2))))
+      if (drive_.reconnecting_.load()) return;
+  }
   ~DriveLock() {
     if (!owned_) return;
     drive_.honour_pending_stop();
+    drive_.note_description();
     drive_.mutex_.unlock();
   }
   DriveLock(const DriveLock&) = delete;

@@ -13,7 +13,7 @@
 namespace hexapod::dev {
 
 using galil_detail::Clock;
-using galil_detail::StopScope;
+using galil_detail::FlagScope;
 using galil_detail::kMaxSettle;
 using galil_detail::kStopExchangeTimeout;
 using galil_detail::kStopLockWait;
@@ -32,7 +32,7 @@ DriveResult GalilDrive::stop() {
 }
 
 DriveResult GalilDrive::stop_now() {
-  const StopScope scope(stopping_);
+  const FlagScope scope(stopping_);
   // A closed link is reconnected at once (no back-off): the reconnection stops what
   // runs on the controller, on its line.
   auto stop_by_reconnecting = [&] {
@@ -70,7 +70,7 @@ DriveResult GalilDrive::abort() {
 }
 
 DriveResult GalilDrive::abort_now() {
-  const StopScope scope(stopping_);
+  const FlagScope scope(stopping_);
   sequencer_.end();
   if (auto s = ensure_connected(/*urgent=*/true); !s.ok() && !link_.connected()) return s;
   // AB (without 1) also halts the programs; during a reconnection's settling it cuts

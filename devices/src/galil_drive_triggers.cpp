@@ -16,8 +16,9 @@ DriveResult GalilDrive::arm_triggers(const TriggerPlan& t) {
   if (t.times.size() > galil_trigger::kMaxTriggers)
     return {DriveStatus::rejected, fmt::format("{} trigger times: at most {} (the controller's array memory)",
                                                t.times.size(), galil_trigger::kMaxTriggers)};
-  DriveLock lock(*this);
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("arming the triggers");
+  if (auto s = connected_for("arming the triggers"); !s.ok()) return s;
   if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: arm the triggers before it"};
   disarm_triggers(true);
   fired_.clear();
@@ -103,12 +104,13 @@ void GalilDrive::disarm_triggers(bool halt_program) {
 }
 
 DriveResult GalilDrive::fired_triggers(std::vector<double>& edges) {
-  DriveLock lock(*this);
+  DriveLock lock(*this, ForCommand{});
+  if (!lock.owns_lock()) return reconnecting("reading the fired triggers");
   if (!triggers_ || !triggers_->started) {
     edges = fired_;
     return drive_ok();
   }
-  if (auto s = ensure_connected(); !s.ok()) return s;
+  if (auto s = connected_for("reading the fired triggers"); !s.ok()) return s;
   return upload_edges(edges);
 }
 

@@ -6,9 +6,12 @@
 #include <fmt/format.h>
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <sstream>
+#include <thread>
 
 #include "galil_sim_process.hpp"
 
@@ -239,6 +242,63 @@ TEST(GalilLink, ReadsOfAFrozenControllersDeviceDoNotWaitBehindTheDrivesReconnect
   rig.sim->process->signal(SIGCONT);
   // Before: up to the 1 s connection bound behind each attempt.
   EXPECT_LT(slowest, 0.5) << "a read waited " << slowest << " s";
+}
+
+// Issue 25: no drive call made under the device's mutex waits behind the worker's
+// reconnection to a frozen controller. Off is accepted in FAULT and reaches the drive
+// under that mutex; while it (or anything else) waited there for the drive's lock and
+// then made a connection attempt of its own, every read and a Stop's reply waited too.
+TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrACommandMeanwhile) {
+  LinkRig rig("galil_link_lock_order");
+  LineClient c = rig.daemon->client();
+  ASSERT_EQ(state_now(c), "ON");
+  const json listed = ask(c, {{"id", 75}, {"op", "list"}});
+  ASSERT_EQ(listed["devices"].size(), 1u) << listed.dump();
+  const std::vector<std::string> attributes = listed["devices"][0]["attributes"].get<std::vector<std::string>>();
+  ASSERT_GT(attributes.size(), 20u) << listed.dump();
+  rig.sim->process->signal(SIGSTOP);
+  // Detected within the 1 s record timeout; from then on the worker's reconnection
+  // attempts hold the drive's lock for the 1 s connection bound each.
+  std::string state = state_now(c);
+  for (int i = 0; i < 100 && state != "FAULT"; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    state = state_now(c);
+  }
+  ASSERT_EQ(state, "FAULT");
+  // A second client turns the motors off meanwhile, again and again (it may be refused:
+  // the link is down; it must not hold the device behind the network).
+  std::atomic<bool> done{false};
+  std::thread commander([&] {
+    LineClient other = rig.daemon->client();
+    while (!done.load()) {
+      (void)command(other, "Off");
+      std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    }
+  });
+  double slowest_read = 0, slowest_stop = 0;
+  std::string slowest_name;
+  const auto until = Clock::now() + std::chrono::seconds(5);
+  while (Clock::now() < until) {
+    for (const std::string& name : attributes) {
+      const auto asked = Clock::now();
+      const json r = ask(c, {{"id", 76}, {"op", "read"}, {"attrs", {name}}});
+      const double took = std::chrono::duration<double>(Clock::now() - asked).count();
+      EXPECT_TRUE(r.contains("values")) << name << ": " << r.dump();
+      if (took > slowest_read) slowest_read = took, slowest_name = name;
+    }
+    const auto asked = Clock::now();
+    (void)command(c, "Stop");  // answered (refused: the link is down), not necessarily ok
+    slowest_stop = std::max(slowest_stop, std::chrono::duration<double>(Clock::now() - asked).count());
+  }
+  done = true;
+  commander.join();
+  rig.sim->process->signal(SIGCONT);
+  std::printf("slowest read %.3f s (%s), slowest Stop %.3f s\n", slowest_read, slowest_name.c_str(), slowest_stop);
+  // Before: a read waited up to 2 s (Off waited for the drive's lock behind the worker's
+  // attempt, then made its own, under the device's mutex). Now a read waits at most for
+  // a Stop's own attempt (its exchanges bounded by 150 ms), and so does a Stop.
+  EXPECT_LT(slowest_read, 0.4) << "reading " << slowest_name << " took " << slowest_read << " s";
+  EXPECT_LT(slowest_stop, 0.4) << "a Stop took " << slowest_stop << " s";
 }
 
 }  // namespace

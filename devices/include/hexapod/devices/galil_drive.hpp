@@ -81,8 +81,17 @@ class GalilDrive final : public Drive {
   double time_of_sample(double controller_time);
   // Connects (at once when `urgent`: a Stop does not wait out the back-off) and
   // re-synchronises; a connection that found motion left on the controller is
-  // `settling_` until it stands.
+  // `settling_` until it stands. Made by read() (the worker), Init (configure) and a
+  // Stop or Abort only.
   DriveResult ensure_connected(bool urgent = false);
+  // A command's check of the link (`what`: the command): connected, or refused at once.
+  // It makes no connection attempt of its own: it runs under the device's mutex, and the
+  // worker's read() reconnects.
+  DriveResult connected_for(const char* what);
+  // A command's refusal when the drive's lock is held by a connection attempt (seconds
+  // against a controller that does not answer): it does not wait for it.
+  DriveResult reconnecting(const char* what) const;
+  void note_description();  // lock held: what describe() answers from now on
   // The motion left on the controller by a dropped link or a killed daemon, stopped as
   // the daemon's own Stop stops it: a cam by its master (the legs follow it down the
   // line), legs that run on their own each braked in one common time from the speeds
@@ -97,6 +106,7 @@ class GalilDrive final : public Drive {
   // timeout) gets the Stop as pending instead, sent before anything else once the
   // exchange ends (DriveLock's release).
   class DriveLock;
+  struct ForCommand {};  // DriveLock's tag: a command under the device's mutex
   void honour_pending_stop();  // lock held
   DriveResult stop_now();      // lock held
   DriveResult abort_now();     // lock held
@@ -121,6 +131,13 @@ class GalilDrive final : public Drive {
   const config::HexapodConfig& config_;
   GalilDriveSpec spec_;
   mutable std::timed_mutex mutex_;
+  // A connection attempt holds mutex_ (ensure_connected): a command gives up at once.
+  std::atomic<bool> reconnecting_{false};
+  // What describe() answers, as of the last release of mutex_: the device asks under its
+  // own mutex, which must not wait for this drive's lock. description_mutex_ is never
+  // held across anything else.
+  mutable std::mutex description_mutex_;
+  std::string description_;
   enum class PendingStop { none, stop, abort };
   std::atomic<PendingStop> pending_stop_{PendingStop::none};
   GalilConnection link_;
