@@ -116,6 +116,7 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
 DriveResult GalilDrive::configure_now() {
   DriveLock lock(*this, ForCommand{});
   if (!lock.owns_lock()) return reconnecting("Init");
+  honour_pending_stop();  // a Stop's reconnection first (the link down: Init reconnects anyway)
   next_reconnect_ = {};
   const bool was_connected = link_.connected() && !settling_;
   // From now on every connection is set up (here on a live link, or by

@@ -74,21 +74,28 @@ struct FlagScope {
 }  // namespace galil_detail
 
 // The drive's lock: a Stop or Abort left pending while it was held is sent before the
-// lock is given back, so no other command of this drive comes between.
+// lock is given back, so no other command of this drive comes between (send() refuses
+// every other meanwhile). On a link that is down, sending it means a connection attempt:
+// a command under the device's mutex leaves that to the next holder (the worker's
+// read(), a Stop), which sends it as it takes the lock.
 class GalilDrive::DriveLock {
  public:
-  explicit DriveLock(GalilDrive& drive) : drive_(drive), owned_(true) { drive_.mutex_.lock(); }
+  explicit DriveLock(GalilDrive& drive) : drive_(drive), owned_(true), for_command_(false) {
+    drive_.mutex_.lock();
+    drive_.honour_pending_stop();  // one a command left (the link down)
+  }
   DriveLock(GalilDrive& drive, std::chrono::milliseconds within)
-      : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)) {}
+      : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)), for_command_(false) {}
   // A command under the device's mutex: waits for an exchange in progress (one command
   // timeout at most), not for a connection attempt (owns_lock() false then).
-  DriveLock(GalilDrive& drive, ForCommand) : drive_(drive), owned_(false) {
+  DriveLock(GalilDrive& drive, ForCommand) : drive_(drive), owned_(false), for_command_(true) {
     while (!(owned_ = drive_.mutex_.try_lock_for(std::chrono::milliseconds(2))))
       if (drive_.reconnecting_.load()) return;
+    if (drive_.link_.connected()) drive_.honour_pending_stop();  // one a command left
   }
   ~DriveLock() {
     if (!owned_) return;
-    drive_.honour_pending_stop();
+    if (!for_command_ || drive_.link_.connected()) drive_.honour_pending_stop();
     drive_.note_description();
     drive_.mutex_.unlock();
   }
@@ -99,6 +106,7 @@ class GalilDrive::DriveLock {
  private:
   GalilDrive& drive_;
   bool owned_;
+  bool for_command_;  // taken by a command under the device's mutex
 };
 
 }  // namespace hexapod::dev

@@ -28,6 +28,8 @@ DriveResult GalilDrive::stop() {
     return {DriveStatus::ok, "stop pending: the controller has not answered the drive's last command yet; the Stop is "
                              "sent the moment it does, before anything else"};
   }
+  // One left pending goes with this one (an Abort instead: it outranks a Stop).
+  if (pending_stop_.exchange(PendingStop::none) == PendingStop::abort) return abort_now();
   return stop_now();
 }
 
@@ -66,6 +68,7 @@ DriveResult GalilDrive::abort() {
     return {DriveStatus::ok, "abort pending: the controller has not answered the drive's last command yet; the Abort is "
                              "sent the moment it does, before anything else"};
   }
+  pending_stop_.store(PendingStop::none);  // one left pending goes with this one
   return abort_now();
 }
 

@@ -295,9 +295,9 @@ TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrAComm
   rig.sim->process->signal(SIGCONT);
   std::printf("slowest read %.3f s (%s), slowest Stop %.3f s\n", slowest_read, slowest_name.c_str(), slowest_stop);
   // Before: a read waited up to 2 s (Off waited for the drive's lock behind the worker's
-  // attempt, then made its own, under the device's mutex). Now a read waits at most for
-  // a Stop's own attempt (its exchanges bounded by 150 ms), and so does a Stop.
-  EXPECT_LT(slowest_read, 0.4) << "reading " << slowest_name << " took " << slowest_read << " s";
+  // attempt, then made its own, under the device's mutex). A Stop makes a connection
+  // attempt of its own (its exchanges bounded by 150 ms): that, and no more.
+  EXPECT_LT(slowest_read, 0.2) << "reading " << slowest_name << " took " << slowest_read << " s";
   EXPECT_LT(slowest_stop, 0.4) << "a Stop took " << slowest_stop << " s";
 }
 
