@@ -97,7 +97,7 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
   bool first = false;
   {
     DriveLock lock(*this, ForCommand{});
-    if (!lock.owns_lock()) return reconnecting("Init");
+    if (!lock.owns_lock()) return not_sent_while_busy("Init");
     first = !configured_;
   }
   DriveResult r = configure_now();
@@ -115,7 +115,7 @@ DriveResult GalilDrive::configure(const config::HexapodConfig&) {
 
 DriveResult GalilDrive::configure_now() {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("Init");
+  if (!lock.owns_lock()) return not_sent_while_busy("Init");
   honour_pending_stop();  // a Stop's reconnection first (the link down: Init reconnects anyway)
   next_reconnect_ = {};
   const bool was_connected = link_.connected() && !settling_;
@@ -149,7 +149,7 @@ DriveResult GalilDrive::send_setup() {
 
 DriveResult GalilDrive::activate() {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("motors on (SH)");
+  if (!lock.owns_lock()) return not_sent_while_busy("motors on (SH)");
   if (auto s = connected_for("motors on (SH)"); !s.ok()) return s;
   if (settling_)
     if (auto s = settle_leftover_motion(); !s.ok()) return s;
@@ -160,7 +160,7 @@ DriveResult GalilDrive::activate() {
 
 DriveResult GalilDrive::deactivate() {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("motors off (MO)");
+  if (!lock.owns_lock()) return not_sent_while_busy("motors off (MO)");
   if (auto s = connected_for("motors off (MO)"); !s.ok()) return s;
   sequencer_.end();
   disarm_triggers(true);
@@ -184,7 +184,7 @@ bool GalilDrive::positions_known() const { return positions_known_.load(); }
 
 DriveResult GalilDrive::set_positions_known(bool known) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("the homed flag");
+  if (!lock.owns_lock()) return not_sent_while_busy("the homed flag");
   if (auto s = connected_for("the homed flag"); !s.ok()) return s;
   if (auto s = send(fmt::format("{}={}", galil_setup::kHomedVariable, known ? 1 : 0)); !s.ok()) return s;
   positions_known_ = known;

@@ -104,11 +104,16 @@ DriveResult GalilDrive::connected_for(const char* what) {
                       spec_.port, wait > 0 ? fmt::format("next try in {} ms", wait) : std::string("trying now"))};
 }
 
-DriveResult GalilDrive::reconnecting(const char* what) const {
-  return {DriveStatus::not_connected,
-          fmt::format("{} not sent: the drive is reconnecting to {}:{} just now (the link was lost); send it again once "
-                      "the device has recovered",
-                      what, spec_.host, spec_.port)};
+DriveResult GalilDrive::not_sent_while_busy(const char* what) const {
+  if (reconnecting_.load())
+    return {DriveStatus::not_connected,
+            fmt::format("{} not sent: the drive is reconnecting to {}:{} just now (the link was lost); send it again "
+                        "once the device has recovered",
+                        what, spec_.host, spec_.port)};
+  return {DriveStatus::timeout,
+          fmt::format("{} not sent: the controller at {}:{} has not answered the drive's exchange in progress for "
+                      "{} ms; send it again once the device is ready",
+                      what, spec_.host, spec_.port, galil_detail::kCommandLockPatience.count())};
 }
 
 DriveResult GalilDrive::claim_controller() {

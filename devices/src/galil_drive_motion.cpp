@@ -13,7 +13,7 @@ using galil_detail::round_steps;
 
 DriveResult GalilDrive::execute(const motion::MovePlan& plan) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("the move");
+  if (!lock.owns_lock()) return not_sent_while_busy("the move");
   if (auto s = connected_for("the move"); !s.ok()) return s;
   if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: stop it first"};
   if (plan.null_move()) return drive_ok();
@@ -30,7 +30,7 @@ DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, 
   LegReadings now;
   if (auto s = read(now); !s.ok()) return s;
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("the leg moves");
+  if (!lock.owns_lock()) return not_sent_while_busy("the leg moves");
   if (sequencer_.running() || now.any_moving()) return {DriveStatus::busy, "a motion is in progress: stop it first"};
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   std::array<bool, 6> axes{};
@@ -50,7 +50,7 @@ DriveResult GalilDrive::move_legs(const LegVector& target_deltas, double speed, 
 
 DriveResult GalilDrive::jog(const LegVector& speeds) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("the jog");
+  if (!lock.owns_lock()) return not_sent_while_busy("the jog");
   if (auto s = connected_for("the jog"); !s.ok()) return s;
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   const auto accel = round_steps(config_.legs.max_acceleration * steps_per_mm);
@@ -68,7 +68,7 @@ DriveResult GalilDrive::jog(const LegVector& speeds) {
 
 DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("the index search (FI)");
+  if (!lock.owns_lock()) return not_sent_while_busy("the index search (FI)");
   if (auto s = connected_for("the index search (FI)"); !s.ok()) return s;
   const double steps_per_mm = config_.legs.motor_steps_per_mm;
   for (int i = 0; i < 6; ++i) {
@@ -84,7 +84,7 @@ DriveResult GalilDrive::find_index(const std::array<bool, 6>& legs, double speed
 
 DriveResult GalilDrive::define_position(const LegVector& deltas) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("define position (DP, DE)");
+  if (!lock.owns_lock()) return not_sent_while_busy("define position (DP, DE)");
   if (auto s = connected_for("define position (DP, DE)"); !s.ok()) return s;
   for (int i = 0; i < 6; ++i) {
     if (auto s = send(fmt::format("DP{0}={1};DE{0}={2}", kLetters[i], round_steps(deltas[i] * config_.legs.motor_steps_per_mm),

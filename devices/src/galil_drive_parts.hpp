@@ -42,6 +42,15 @@ inline constexpr auto kMaxSettle = std::chrono::seconds(60);
 // command timeout on a controller that has stopped answering. One that does not answer
 // in time has its link closed, and the reconnection stops the motion when it answers.
 inline constexpr auto kStopExchangeTimeout = std::chrono::milliseconds(150);
+// How long a command under the device's mutex waits for the drive's lock held by one
+// holder (the worker's exchange): far more than an answering controller takes (well
+// under 10 ms), far less than an exchange waiting out its 1 s timeout on one that does
+// not. Beyond it the command is refused: the device's mutex (and the gate that orders
+// a motion start and a Stop) is not held behind a controller that does not answer.
+inline constexpr auto kCommandLockPatience = std::chrono::milliseconds(250);
+
+// steady_clock now, as held_since_ keeps it.
+inline std::int64_t now_ticks() { return Clock::now().time_since_epoch().count(); }
 
 inline std::int64_t round_steps(double v) { return static_cast<std::int64_t>(std::llround(v)); }
 
@@ -82,21 +91,32 @@ class GalilDrive::DriveLock {
  public:
   explicit DriveLock(GalilDrive& drive) : drive_(drive), owned_(true), for_command_(false) {
     drive_.mutex_.lock();
+    drive_.held_since_ = galil_detail::now_ticks();
     drive_.honour_pending_stop();  // one a command left (the link down)
   }
   DriveLock(GalilDrive& drive, std::chrono::milliseconds within)
-      : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)), for_command_(false) {}
-  // A command under the device's mutex: waits for an exchange in progress (one command
-  // timeout at most), not for a connection attempt (owns_lock() false then).
+      : drive_(drive), owned_(drive_.mutex_.try_lock_for(within)), for_command_(false) {
+    if (owned_) drive_.held_since_ = galil_detail::now_ticks();
+  }
+  // A command under the device's mutex: waits for an exchange in progress, not for a
+  // connection attempt nor for a holder that has had the lock for kCommandLockPatience
+  // (owns_lock() false then: GalilDrive::not_sent_while_busy says which).
   DriveLock(GalilDrive& drive, ForCommand) : drive_(drive), owned_(false), for_command_(true) {
-    while (!(owned_ = drive_.mutex_.try_lock_for(std::chrono::milliseconds(2))))
+    using namespace std::chrono;
+    const auto patience = duration_cast<Clock::duration>(galil_detail::kCommandLockPatience).count();
+    while (!(owned_ = drive_.mutex_.try_lock_for(milliseconds(2)))) {
       if (drive_.reconnecting_.load()) return;
+      const std::int64_t since = drive_.held_since_.load();
+      if (since != 0 && galil_detail::now_ticks() - since > patience) return;
+    }
+    drive_.held_since_ = galil_detail::now_ticks();
     if (drive_.link_.connected()) drive_.honour_pending_stop();  // one a command left
   }
   ~DriveLock() {
     if (!owned_) return;
     if (!for_command_ || drive_.link_.connected()) drive_.honour_pending_stop();
     drive_.note_description();
+    drive_.held_since_ = 0;
     drive_.mutex_.unlock();
   }
   DriveLock(const DriveLock&) = delete;
@@ -104,6 +124,7 @@ class GalilDrive::DriveLock {
   bool owns_lock() const { return owned_; }
 
  private:
+  using Clock = galil_detail::Clock;
   GalilDrive& drive_;
   bool owned_;
   bool for_command_;  // taken by a command under the device's mutex

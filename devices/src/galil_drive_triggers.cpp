@@ -17,7 +17,7 @@ DriveResult GalilDrive::arm_triggers(const TriggerPlan& t) {
     return {DriveStatus::rejected, fmt::format("{} trigger times: at most {} (the controller's array memory)",
                                                t.times.size(), galil_trigger::kMaxTriggers)};
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("arming the triggers");
+  if (!lock.owns_lock()) return not_sent_while_busy("arming the triggers");
   if (auto s = connected_for("arming the triggers"); !s.ok()) return s;
   if (sequencer_.running()) return {DriveStatus::busy, "a move is in progress: arm the triggers before it"};
   disarm_triggers(true);
@@ -105,7 +105,7 @@ void GalilDrive::disarm_triggers(bool halt_program) {
 
 DriveResult GalilDrive::fired_triggers(std::vector<double>& edges) {
   DriveLock lock(*this, ForCommand{});
-  if (!lock.owns_lock()) return reconnecting("reading the fired triggers");
+  if (!lock.owns_lock()) return not_sent_while_busy("reading the fired triggers");
   if (!triggers_ || !triggers_->started) {
     edges = fired_;
     return drive_ok();

@@ -301,5 +301,40 @@ TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrAComm
   EXPECT_LT(slowest_stop, 0.4) << "a Stop took " << slowest_stop << " s";
 }
 
+// Issue 25: a move sent as the controller froze waited under the device's mutex for the
+// drive's lock, which the worker held through an exchange waiting out its 1 s timeout
+// (the claim's heartbeat, every 0.25 s), and it held the gate that orders motion starts
+// and stops meanwhile: a Stop sent after it waited with it.
+TEST(GalilLink, AStopAfterAMoveToAControllerThatJustFrozeDoesNotWaitBehindTheMovesStart) {
+  LinkRig rig("galil_link_frozen_start");
+  LineClient c = rig.daemon->client();
+  ASSERT_EQ(state_now(c), "ON");
+  const auto before = rig.sim->truth();
+  ASSERT_TRUE(before.has_value());
+  rig.sim->process->signal(SIGSTOP);
+  // The worker's wait for a record ends after 1 s; its heartbeat then waits 1 s more
+  // with the drive's lock held, and the device is ON until that fails.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1250));
+  json move;
+  std::thread mover([&] {
+    LineClient m = rig.daemon->client();
+    move = command(m, "MoveTo", {{"z", 1}});
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const auto asked = Clock::now();
+  const json stop = command(c, "Stop");
+  const double stop_s = std::chrono::duration<double>(Clock::now() - asked).count();
+  mover.join();
+  rig.sim->process->signal(SIGCONT);
+  std::printf("Stop answered after %.3f s: %s; the move: %s\n", stop_s, stop.dump().c_str(), move.dump().c_str());
+  // Before: until the heartbeat's timeout, ~0.6 s.
+  EXPECT_LT(stop_s, 0.3) << "Stop answered after " << stop_s << " s: " << stop.dump();
+  // Nothing moves once the controller answers again: the Stop came after the move.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const auto after = rig.sim->truth();
+  ASSERT_TRUE(after.has_value());
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(after->legs[i], before->legs[i], 1e-4) << "leg " << i + 1 << " moved";
+}
+
 }  // namespace
 }  // namespace hexapod::test

@@ -89,8 +89,9 @@ class GalilDrive final : public Drive {
   // worker's read() reconnects.
   DriveResult connected_for(const char* what);
   // A command's refusal when the drive's lock is held by a connection attempt (seconds
-  // against a controller that does not answer): it does not wait for it.
-  DriveResult reconnecting(const char* what) const;
+  // against a controller that does not answer), or by an exchange the controller has not
+  // answered for long (DriveLock): it does not wait for them.
+  DriveResult not_sent_while_busy(const char* what) const;
   void note_description();  // lock held: what describe() answers from now on
   // The motion left on the controller by a dropped link or a killed daemon, stopped as
   // the daemon's own Stop stops it: a cam by its master (the legs follow it down the
@@ -133,6 +134,7 @@ class GalilDrive final : public Drive {
   mutable std::timed_mutex mutex_;
   // A connection attempt holds mutex_ (ensure_connected): a command gives up at once.
   std::atomic<bool> reconnecting_{false};
+  std::atomic<std::int64_t> held_since_{0};  // steady_clock ticks since mutex_ was taken; 0: free
   // What describe() answers, as of the last release of mutex_: the device asks under its
   // own mutex, which must not wait for this drive's lock. description_mutex_ is never
   // held across anything else.
