@@ -53,7 +53,8 @@ void apply(DeviceParts& d, const SupervisorOutcome& outcome) {
 
 // The reading failed: the link is lost (unless a fault or a recovery came first).
 void lose_link(DeviceParts& d, const DriveResult& r, std::uint64_t recoveries_at_read) {
-  if (d.status.in_fault() || recoveries_at_read != d.recoveries) return;
+  // An Init in progress (its drive calls without the mutex) judges the link itself.
+  if (d.status.in_fault() || recoveries_at_read != d.recoveries || d.status.state() == DevState::INIT) return;
   const std::string cause = std::string(to_string(r.status)) + ": " + r.message;
   if (d.fly.running()) d.fly.fail_on_lost_link(d, cause);
   d.supervisor.abandon();
@@ -77,7 +78,9 @@ void take_estimate(DeviceParts& d, const Estimate& e, std::uint64_t epoch_at_rea
   const Phase phase_before = d.supervisor.phase();
   // Nothing starts while a Stop is on its way (stop_now): the drive would refuse it.
   const bool stop_on_its_way = d.fence.stops_in_flight.load() > 0;
-  if (epoch_at_read == d.command_epoch && !stop_on_its_way) apply(d, d.supervisor.step(d.estimate(), d.status.state()));
+  const bool initialising = d.status.state() == DevState::INIT;
+  if (epoch_at_read == d.command_epoch && !stop_on_its_way && !initialising)
+    apply(d, d.supervisor.step(d.estimate(), d.status.state()));
   if (row && (publish || d.supervisor.phase() != phase_before)) d.recorder.ring().add(*row);
   if (!stop_on_its_way) d.fly.step(d);
 }
@@ -114,8 +117,11 @@ Result<Json> recover(DeviceParts& d, bool init) {
   DriveResult r = drive_ok();
   if (init) {
     d.status.set(DevState::INIT, "initialising the drive");
+    // INIT refuses every other command meanwhile; the worker goes on reading.
+    if (d.command_lock) d.command_lock->unlock();
     r = d.drive->configure(d.config);
     if (r.ok()) r = d.drive->activate();
+    if (d.command_lock) d.command_lock->lock();
   }
   d.status.leave_fault();
   if (!r.ok()) {
@@ -208,6 +214,11 @@ Result<Json> run_command(DeviceParts& d, const CommandSpec& spec, const Json& ar
       return Error{reason::kNotAllowed, spec.info.name + " not begun: a Stop sent before it is still being carried "
                                                          "out (the controller is slow to answer); send it again"};
   }
+  struct Held {  // the command's hold on the mutex, for one that lets go of it across a drive call
+    DeviceParts& d;
+    ~Held() { d.command_lock = nullptr; }
+  } held{d};
+  d.command_lock = &lock;
   return spec.run(argument);
 }
 

@@ -79,6 +79,10 @@ struct DeviceParts {
   // Counts Init and Reset: a drive failure read before one of them is not a fault of
   // the state it made (the worker's read may have begun before the controller recovered).
   std::uint64_t recoveries = 0;
+  // The running command's hold on `mutex` (run_command): a command whose drive calls
+  // may wait on the network (Init reconnects) lets go of it across them, so that reads,
+  // the worker and other front ends do not wait behind the controller.
+  std::unique_lock<std::mutex>* command_lock = nullptr;
   MoveSupervisor supervisor;
   MotionRecorder recorder;
   FlyScanRun fly;

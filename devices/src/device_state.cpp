@@ -45,10 +45,12 @@ std::optional<Error> DeviceState::refusal(Gate gate, const std::string& what) co
       return std::nullopt;
     case Gate::at_rest:
       if (moving()) return no("a move is in progress: Stop it first");
+      if (state_ == DevState::INIT) return no("device is initialising: wait until it is ON");
       return std::nullopt;
     case Gate::motors_on:
       if (moving()) return no("already on and moving");
       if (in_fault()) return no("device is in FAULT: " + status_ + ". Send Init");
+      if (state_ == DevState::INIT) return no("device is initialising: wait until it is ON");
       return std::nullopt;
     case Gate::motion:
       switch (state_) {

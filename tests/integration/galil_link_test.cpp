@@ -248,8 +248,10 @@ TEST(GalilLink, ReadsOfAFrozenControllersDeviceDoNotWaitBehindTheDrivesReconnect
 // reconnection to a frozen controller. Off is accepted in FAULT and reaches the drive
 // under that mutex; while it (or anything else) waited there for the drive's lock and
 // then made a connection attempt of its own, every read and a Stop's reply waited too.
-TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrACommandMeanwhile) {
-  LinkRig rig("galil_link_lock_order");
+// Reads of every attribute and Stops, timed for 5 s against a frozen controller while a
+// second client sends `meanwhile` again and again.
+void reads_and_stops_do_not_wait_behind(const char* meanwhile, const char* rig_name) {
+  LinkRig rig(rig_name);
   LineClient c = rig.daemon->client();
   ASSERT_EQ(state_now(c), "ON");
   const json listed = ask(c, {{"id", 75}, {"op", "list"}});
@@ -265,13 +267,13 @@ TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrAComm
     state = state_now(c);
   }
   ASSERT_EQ(state, "FAULT");
-  // A second client turns the motors off meanwhile, again and again (it may be refused:
+  // A second client sends the command meanwhile, again and again (it may be refused:
   // the link is down; it must not hold the device behind the network).
   std::atomic<bool> done{false};
   std::thread commander([&] {
     LineClient other = rig.daemon->client();
     while (!done.load()) {
-      (void)command(other, "Off");
+      (void)command(other, meanwhile);
       std::this_thread::sleep_for(std::chrono::milliseconds(30));
     }
   });
@@ -297,8 +299,19 @@ TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrAComm
   // Before: a read waited up to 2 s (Off waited for the drive's lock behind the worker's
   // attempt, then made its own, under the device's mutex). A Stop makes a connection
   // attempt of its own (its exchanges bounded by 150 ms): that, and no more.
-  EXPECT_LT(slowest_read, 0.2) << "reading " << slowest_name << " took " << slowest_read << " s";
-  EXPECT_LT(slowest_stop, 0.4) << "a Stop took " << slowest_stop << " s";
+  EXPECT_LT(slowest_read, 0.2) << "reading " << slowest_name << " took " << slowest_read << " s, " << meanwhile
+                                << " meanwhile";
+  EXPECT_LT(slowest_stop, 0.4) << "a Stop took " << slowest_stop << " s, " << meanwhile << " meanwhile";
+}
+
+TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrACommandMeanwhile) {
+  reads_and_stops_do_not_wait_behind("Off", "galil_link_lock_order");
+}
+
+// Init reconnects: its drive calls wait on the network by design, without the device's
+// mutex (before: every read waited 1.0 s behind Init's connection attempt).
+TEST(GalilLink, ReadsAndAStopDoNotWaitBehindAnInitReconnectingToAFrozenController) {
+  reads_and_stops_do_not_wait_behind("Init", "galil_link_init_unlocked");
 }
 
 // Issue 25: a move sent as the controller froze waited under the device's mutex for the
