@@ -1,6 +1,6 @@
 # The stepper plant, the DMC-4080 controller model (with its cam table and PVT buffers),
-# its command interpreter (with its expressions) and the galil-sim TCP server (with its
-# control port).
+# its command interpreter (with its expressions, handles and program threads; the
+# command set one file per family) and the galil-sim TCP server (with its control port).
 add_library(hexapod_sim
   src/plant.cpp
   src/cam_memory.cpp
@@ -8,7 +8,14 @@ add_library(hexapod_sim
   src/controller.cpp
   src/pacing.cpp
   src/galil_expression.cpp
-  src/galil_emulator.cpp)
+  src/galil_handles.cpp
+  src/galil_program.cpp
+  src/galil_emulator.cpp
+  src/galil_variables.cpp
+  src/galil_message.cpp
+  src/galil_axis_commands.cpp
+  src/galil_ecam_commands.cpp
+  src/galil_commands.cpp)
 target_include_directories(hexapod_sim PUBLIC include)
 target_link_libraries(hexapod_sim PUBLIC hexapod_config hexapod_kinematics hexapod_protocol_galil PRIVATE fmt::fmt)
 
