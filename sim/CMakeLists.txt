@@ -6,6 +6,8 @@ add_library(hexapod_sim
   src/cam_memory.cpp
   src/pvt_buffer.cpp
   src/controller.cpp
+  src/controller_motion.cpp
+  src/controller_cam.cpp
   src/pacing.cpp
   src/galil_expression.cpp
   src/galil_handles.cpp

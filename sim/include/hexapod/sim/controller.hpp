@@ -4,6 +4,10 @@
 // motor, no encoder) usable as an ECAM master (axes.hpp). The cam table's maths is
 // cam_memory.hpp, the PVT buffer's pvt_buffer.hpp.
 //
+// Its definitions: controller.cpp (construction, sensors, the servo sample, setup,
+// outputs, readback), controller_motion.cpp (profiles, searches, independent motion),
+// controller_cam.cpp (ECAM and PVT).
+//
 // This is the C++ face of the emulator: the DMC command interpreter (galil_emulator.hpp)
 // and the daemon's in-process simulator drive both call it. Every method answers a
 // Status carrying the error code a DMC-4080 would report (`TC1`); nothing throws.
@@ -324,6 +328,7 @@ class Controller {
   std::int64_t encoder(int axis) const;
   std::int64_t position_error(int axis) const;
   Status check_settable(int axis) const;
+  Status arm_search(int axis, Pending::Kind search);  // HM, FI, FE
   void update_profile(int axis);
   bool approach_target(AxisModel& m, double target, double speed);  // true on arrival
   void approach_velocity(AxisModel& m, double velocity);
