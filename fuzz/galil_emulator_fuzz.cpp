@@ -39,7 +39,7 @@ using hexapod::sim::GalilEmulator;
 
 constexpr std::size_t kRecordBytes = proto::galil_record_size(proto::kGalilRecordMaxAxes);
 constexpr std::int64_t kMaxSamplesPerInput = 16384;
-constexpr std::size_t kMaxPartialLine = 4096;          // sim/src/galil_emulator.cpp keeps this much of a line
+constexpr std::size_t kMaxPartialLine = 4096;          // GalilHandles::kMaxPartialLine: this much of a line is kept
 constexpr std::size_t kOutputBound = (1u << 20) + 8192;  // its per-handle queue bound plus one last message
 
 const hexapod::config::HexapodConfig& m3() {

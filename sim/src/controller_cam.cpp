@@ -357,10 +357,7 @@ Status Controller::pvt_clear(int axis) {
 Status Controller::pvt_begin(AxisMask axes) {
   for (int a = 0; a < kControllerAxes; ++a) {
     if (!has_axis(axes, a)) continue;
-    const AxisModel& m = axes_[idx(a)];
-    if (m.cam_engaged || m.engage_at) return fail(GalilError::ecam_axis_in_cam);
-    if (m.mode != MotionMode::idle) return fail(GalilError::begin_while_running);
-    if (m.motor_off) return fail(GalilError::begin_with_motor_off);
+    if (Status s = check_can_begin(a); !s.ok()) return s;
   }
   for (int a = 0; a < kControllerAxes; ++a) {
     if (!has_axis(axes, a)) continue;

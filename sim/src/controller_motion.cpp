@@ -313,14 +313,21 @@ int Controller::direction_of_next_motion(int axis) const {
   return 0;
 }
 
+Status Controller::check_can_begin(int axis) const {
+  // BG and BT alike: not a cam slave, not moving, motor on.
+  const AxisModel& m = axes_[idx(axis)];
+  if (m.cam_engaged || m.engage_at) return fail(GalilError::ecam_axis_in_cam);
+  if (m.mode != MotionMode::idle) return fail(GalilError::begin_while_running);
+  if (m.motor_off) return fail(GalilError::begin_with_motor_off);
+  return kOk;
+}
+
 Status Controller::begin(AxisMask axes) {
   // Every axis is checked before any starts: a refused BG moves nothing.
   for (int a = 0; a < kControllerAxes; ++a) {
     if (!has_axis(axes, a)) continue;
+    if (Status s = check_can_begin(a); !s.ok()) return s;
     const AxisModel& m = axes_[idx(a)];
-    if (m.cam_engaged || m.engage_at) return fail(GalilError::ecam_axis_in_cam);
-    if (m.mode != MotionMode::idle) return fail(GalilError::begin_while_running);
-    if (m.motor_off) return fail(GalilError::begin_with_motor_off);
     const int direction = direction_of_next_motion(a);
     if (direction > 0 && (m.settings.limit_disable & 1) == 0 && forward_limit_active(a)) {
       return fail(GalilError::begin_into_limit_switch);

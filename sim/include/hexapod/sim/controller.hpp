@@ -329,6 +329,7 @@ class Controller {
   std::int64_t position_error(int axis) const;
   Status check_settable(int axis) const;
   Status arm_search(int axis, Pending::Kind search);  // HM, FI, FE
+  Status check_can_begin(int axis) const;             // BG, BT
   void update_profile(int axis);
   bool approach_target(AxisModel& m, double target, double speed);  // true on arrival
   void approach_velocity(AxisModel& m, double velocity);
