@@ -117,17 +117,18 @@ GalilEmulator::Reply GalilEmulator::run_axis_list(std::string_view name, std::st
     }
     return Reply{};
   }
-  // Readback: A-H unless axes are named.
+  // Readback: A-H unless axes are named. The field is chosen once, not per axis.
+  using Field = std::int64_t (*)(const AxisStatus&);
+  Field field = nullptr;
+  if (name == "TP") field = [](const AxisStatus& s) { return s.encoder_counts; };
+  else if (name == "TD" || name == "RP") field = [](const AxisStatus& s) { return s.reference_steps; };
+  else if (name == "TE") field = [](const AxisStatus& s) { return s.position_error; };
+  else if (name == "TV") field = [](const AxisStatus& s) -> std::int64_t { return std::llround(s.tv); };
+  else if (name == "TS") field = [](const AxisStatus& s) -> std::int64_t { return s.ts_byte; };
+  else if (name == "SC") field = [](const AxisStatus& s) { return static_cast<std::int64_t>(s.stop_code); };
   std::vector<std::int64_t> values;
-  for (int a = 0; a < kControllerAxes; ++a) {
-    if (!has_axis(none ? kRealAxesMask : mask, a)) continue;
-    const AxisStatus s = c.axis(a);
-    if (name == "TP") values.push_back(s.encoder_counts);
-    else if (name == "TD" || name == "RP") values.push_back(s.reference_steps);
-    else if (name == "TE") values.push_back(s.position_error);
-    else if (name == "TV") values.push_back(std::llround(s.tv));
-    else if (name == "TS") values.push_back(s.ts_byte);
-    else if (name == "SC") values.push_back(static_cast<std::int64_t>(s.stop_code));
+  for (int a = 0; a < kControllerAxes && field; ++a) {
+    if (has_axis(none ? kRealAxesMask : mask, a)) values.push_back(field(c.axis(a)));
   }
   return Reply{true, protocol::galil_format_integers(values), false};
 }

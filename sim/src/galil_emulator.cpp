@@ -150,7 +150,7 @@ GalilEmulator::Handler GalilEmulator::find_handler(std::string_view name) {
       Entry{"RE", &GalilEmulator::run_program_only},
   };
   for (const Entry& entry : kHandlers) {
-    if (entry.name == name) return entry.handler;
+    if (is_mnemonic(name, entry.name)) return entry.handler;
   }
   return nullptr;
 }
