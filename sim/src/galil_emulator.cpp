@@ -116,11 +116,6 @@ GalilEmulator::Reply GalilEmulator::reject(protocol::GalilError error) {
   return Reply{false, {}, false};
 }
 
-GalilEmulator::Reply GalilEmulator::reject_code(int code) {
-  error_code_ = code;
-  return Reply{false, {}, false};
-}
-
 // ---- Commands ---------------------------------------------------------------------
 
 GalilEmulator::Handler GalilEmulator::find_handler(std::string_view name) {

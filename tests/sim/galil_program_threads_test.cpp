@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "hexapod/sim/galil_emulator.hpp"
 #include "hexapod/sim/galil_expression.hpp"
 #include "hexapod/sim/galil_program.hpp"
 #include "sim_test_support.hpp"
@@ -207,6 +208,30 @@ TEST_F(GalilProgramThreads, AJumpToAnUndefinedLabelSetsTcAndHaltsTheThread) {
   EXPECT_EQ(host_.error_code, protocol::galil_error_code(GalilError::undefined_label));
   EXPECT_EQ(host_.unsolicited, "?1 JP#NOWHERE\r\n");
   EXPECT_TRUE(host_.commands.empty());
+}
+
+}  // namespace
+}  // namespace hexapod::sim
+
+namespace hexapod::sim {
+namespace {
+
+// The whole emulator: a host's command is in no subroutine, so it has no ^a..^h. Before
+// the interpreter had a room of its own, the subroutine frame of a thread's last command
+// stayed current after it (and, after an EN, pointed at the popped frame): a host's
+// `MG ^a` while a thread waited in a subroutine answered that thread's argument.
+TEST(GalilProgramArguments, AHostsCaretArgumentIsRefusedWhileAThreadWaitsInASubroutine) {
+  GalilEmulator emulator(Controller(Plant(test::m3(), {}, {})));
+  const int handle = *emulator.open_handle();
+  ASSERT_EQ(emulator.receive(handle, "DL\r#A\rJS#S(5)\rEN\r#S\rx=^a\rWT 1000\rEN\r\\"), "::");
+  ASSERT_EQ(emulator.receive(handle, "XQ #A\r"), ":");
+  emulator.advance_samples(10);
+  ASSERT_TRUE(emulator.program_running()) << "waiting in #S";
+  EXPECT_EQ(emulator.variable("x"), 5.0) << "inside the subroutine ^a is its argument";
+  EXPECT_EQ(emulator.receive(handle, "MG ^a\r"), "?");
+  EXPECT_EQ(emulator.receive(handle, "^a=1\r"), "?");
+  for (int i = 0; i < 2048 && emulator.program_running(); ++i) emulator.advance_samples(1);
+  EXPECT_FALSE(emulator.program_running());
 }
 
 }  // namespace

@@ -113,7 +113,6 @@ class GalilEmulator : private GalilProgramHost {
   Reply execute_command(int handle, std::string_view command, bool from_program);
   static Handler find_handler(std::string_view name);
   Reply reject(protocol::GalilError error);
-  Reply reject_code(int code);
   std::string format_reply(const Reply& reply) const;
   void receive_download(GalilHandles::Input& input, char c, std::string& replies);
   // GalilProgramHost: what the program's threads reach.
