@@ -161,7 +161,14 @@ class SlowStartDrive final : public dev::Drive {
       : inner_(std::move(inner)), delay_(delay) {}
 
   std::string describe() const override { return "slow start: " + inner_->describe(); }
-  DriveResult configure(const config::HexapodConfig& config) override { return inner_->configure(config); }
+  DriveResult configure(const config::HexapodConfig& config) override {
+    // As GalilDrive's on Init against a frozen controller: one connection attempt.
+    if (slow_thread_ == std::this_thread::get_id()) {
+      configuring_slowly_ = true;
+      std::this_thread::sleep_for(delay_);
+    }
+    return inner_->configure(config);
+  }
   DriveResult activate() override { return inner_->activate(); }
   DriveResult deactivate() override { return inner_->deactivate(); }
   DriveResult read(dev::LegReadings& out) override { return inner_->read(out); }
@@ -198,6 +205,7 @@ class SlowStartDrive final : public dev::Drive {
 
   std::atomic<std::thread::id> slow_thread_{};
   std::atomic<bool> starting_slowly_{false};
+  std::atomic<bool> configuring_slowly_{false};
   std::atomic<Clock::rep> first_stop_at_{0};  // Clock ticks; 0: none yet
   std::atomic<Clock::rep> last_stop_at_{0};
   std::atomic<Clock::rep> executed_at_{0};  // the last execute() returned
@@ -270,6 +278,49 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
     EXPECT_NEAR(z_rest, z_before, 0.05) << "z moved on after the " << how;
     device->shutdown();
   }
+}
+
+TEST(DeviceThreading, InitLetsGoOfTheDeviceMutexWhileItsDriveReconnects) {
+  // Init held the device mutex through its drive calls: against a frozen controller
+  // every read of the device (Tango's, the worker's supervision) waited out Init's
+  // connection attempt (1 s). Now the device is INIT meanwhile, answering reads at once
+  // and refusing commands, and Init decides the state once its drive has answered.
+  dev::SimDriveSpec spec;
+  spec.start_homed = true;
+  auto slow = std::make_unique<SlowStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800));
+  SlowStartDrive& drive = *slow;
+  auto device = std::make_shared<dev::HexapodDevice>(m3(), std::move(slow), dev::HexapodDeviceOptions{});
+  ASSERT_TRUE(device->start().ok()) << device->status();
+  dev::Result<dev::Json> init = dev::Json(nullptr);
+  std::thread initialiser([&] {
+    drive.slow_thread_ = std::this_thread::get_id();
+    init = device->command("Init", nullptr);
+  });
+  const auto begun_by = Clock::now() + std::chrono::seconds(5);
+  while (!drive.configuring_slowly_ && Clock::now() < begun_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  ASSERT_TRUE(drive.configuring_slowly_) << "Init never configured the drive";
+  double slowest = 0;
+  std::string state_meanwhile;
+  for (int i = 0; i < 20; ++i) {
+    const auto asked = Clock::now();
+    const auto x = device->read("x");
+    const auto state = device->read("State");
+    slowest = std::max(slowest, std::chrono::duration<double>(Clock::now() - asked).count());
+    ASSERT_TRUE(x.ok() && state.ok());
+    if (i == 0) state_meanwhile = state.value().value.get<std::string>();
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const auto refused = device->command("MoveTo", dev::Json{{"z", 1.0}});
+  initialiser.join();
+  std::printf("reads during Init's drive calls took at most %.4f s; the state then: %s\n", slowest,
+              state_meanwhile.c_str());
+  EXPECT_LT(slowest, 0.2) << "a read waited behind Init's drive calls";
+  EXPECT_EQ(state_meanwhile, "INIT");
+  ASSERT_FALSE(refused.ok()) << "a move was accepted while Init was configuring the drive";
+  EXPECT_NE(refused.error().desc.find("initialising"), std::string::npos) << refused.error().desc;
+  EXPECT_TRUE(init.ok()) << init.error().desc;
+  EXPECT_EQ(device->state(), DevState::ON) << device->status();
+  device->shutdown();
 }
 
 }  // namespace

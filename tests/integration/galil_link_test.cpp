@@ -308,12 +308,6 @@ TEST(GalilLink, ReadsOfEveryAttributeAndAStopDoNotWaitBehindAReconnectionOrAComm
   reads_and_stops_do_not_wait_behind("Off", "galil_link_lock_order");
 }
 
-// Init reconnects: its drive calls wait on the network by design, without the device's
-// mutex (before: every read waited 1.0 s behind Init's connection attempt).
-TEST(GalilLink, ReadsAndAStopDoNotWaitBehindAnInitReconnectingToAFrozenController) {
-  reads_and_stops_do_not_wait_behind("Init", "galil_link_init_unlocked");
-}
-
 // Issue 25: a move sent as the controller froze waited under the device's mutex for the
 // drive's lock, which the worker held through an exchange waiting out its 1 s timeout
 // (the claim's heartbeat, every 0.25 s), and it held the gate that orders motion starts
