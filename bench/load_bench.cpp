@@ -33,9 +33,11 @@
 #include <unistd.h>
 #include <vector>
 
-#include "../tests/integration/process.hpp"
+#include "bench_support.hpp"
 
 using namespace hexapod::test;
+using hexapod::bench::first_line_of;
+using hexapod::bench::percentile_of;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
@@ -75,13 +77,6 @@ Memory daemon_memory(int pid) {
   return m;
 }
 
-std::string first_line_of(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);
-  return line;
-}
-
 // Bytes the kernel holds for one loopback connection, from /proc/net/tcp: the
 // sender's unacknowledged or unsent bytes (tx_queue) of the socket bound to
 // `local_port` talking to `remote_port`, and the receiver's unread bytes (rx_queue)
@@ -112,11 +107,6 @@ KernelBacklog kernel_backlog(int daemon_port, int hog_port) {
     if (port_of(local) == hog_port && port_of(remote) == daemon_port) backlog.hog_receive_queue = rx;
   }
   return backlog;
-}
-
-double percentile_of(std::vector<double>& sorted, double p) {
-  if (sorted.empty()) return 0;
-  return sorted[static_cast<std::size_t>(p * static_cast<double>(sorted.size() - 1))];
 }
 
 json ask_json(LineClient& c, const json& request, std::chrono::milliseconds timeout = std::chrono::milliseconds(5000)) {
@@ -246,14 +236,8 @@ PhaseResult run_phase(const LoadSettings& settings, bool with_hog) {
   const std::string dir = scratch_dir(with_hog ? "load_bench_with_hog" : "load_bench_without_hog");
   // The daemon of `make run`, but with room for every client of the bench on one
   // address: all of them connect from 127.0.0.1, beyond the default cap of 64.
-  json config = json::parse(std::ifstream(HEXAPOD_SOURCE_DIR "/config/hexapodd.json"));
-  config["devices"][0]["hexapod"] = HEXAPOD_SOURCE_DIR "/config/m3.json";
-  config["server"]["max_sessions_per_address"] = 256;
-  const std::string config_file = dir + "/hexapodd.json";
-  std::ofstream(config_file) << config.dump(2) << "\n";
-  ChildProcess daemon(HEXAPOD_BINARY_DIR "/server/hexapodd",
-                      {"--config", config_file, "--port", "0", "--state-dir", dir, "--log-level", "warn"},
-                      dir + "/hexapodd.log");
+  const auto daemon_process = hexapod::bench::start_hexapodd(dir, 256);
+  ChildProcess& daemon = *daemon_process;
   const auto port_found = listening_port(daemon, std::chrono::milliseconds(15000));
   if (!port_found) {
     result.failure = "hexapodd did not start; see " + dir + "/hexapodd.log";
