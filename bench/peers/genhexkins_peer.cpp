@@ -103,8 +103,17 @@ int forward(const Geometry& g, const double joints[kStruts], Pose& pose, int* it
       inverse_jacobian[i][4] = moment.y;
       inverse_jacobian[i][5] = moment.z;
     }
+    // genhexkins stops on the sum of the errors before the step it then takes anyway,
+    // one step more than needed; here, as hexapod::kin::forward, on the largest error
+    // at the estimate, before stepping (the sum stays the divergence guard above).
     conv_err = 0.0;
-    for (int i = 0; i < kStruts; ++i) conv_err += std::fabs(length_error[i]);
+    double largest_error = 0.0;
+    for (int i = 0; i < kStruts; ++i) {
+      conv_err += std::fabs(length_error[i]);
+      largest_error = std::fmax(largest_error, std::fabs(length_error[i]));
+    }
+    if (iterations) *iterations = iteration;
+    if (largest_error <= g.conv_criterion) return ok;
     double step[kStruts];
     for (int i = 0; i < kStruts; ++i) step[i] = length_error[i];
     if (!lu_solve(inverse_jacobian, step)) return no_convergence;
@@ -114,8 +123,6 @@ int forward(const Geometry& g, const double joints[kStruts], Pose& pose, int* it
     pose.a -= step[3];
     pose.b -= step[4];
     pose.c -= step[5];
-    if (iterations) *iterations = iteration + 1;
-    if (conv_err <= g.conv_criterion) return ok;  // genhexkins checks the errors before the step it took
   }
 }
 

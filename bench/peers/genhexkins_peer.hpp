@@ -10,9 +10,13 @@
 //   at the estimate, builds the inverse Jacobian (row i: the strut's unit vector u_i,
 //   then (R b_i) x u_i), solves it against the strut length errors by LU with partial
 //   pivoting and subtracts the step from x, y, z and from roll, pitch, yaw (genhexkins
-//   treats the angular-velocity step as an RPY step). It stops when the sum of the
-//   |length errors| before a step is within the convergence criterion, gives up past
-//   the iteration limit or when that sum exceeds the largest error.
+//   treats the angular-velocity step as an RPY step). It gives up past the iteration
+//   limit or when the sum of the |length errors| exceeds the largest error.
+//
+// Compared alike with hexapod::kin::forward: it stops when the largest |length error|
+// at the estimate is within the criterion, before a step (genhexkins stops on their
+// sum, tested before the step it then takes: one step more), and it is compiled with
+// the library's -fno-math-errno (bench/kinematics.cmake).
 //
 // Geometry lives in a value here (genhexkins keeps it in file statics), with
 // genhexkins' meaning: base joints in the base frame, platform joints in the platform
@@ -46,7 +50,7 @@ struct Pose {
 struct Geometry {
   std::array<Cartesian, kStruts> base;      // mm, base frame ("a" in genhexkins)
   std::array<Cartesian, kStruts> platform;  // mm, platform frame ("b" in genhexkins)
-  double conv_criterion = 1e-9;             // mm, sum of |strut length errors| (genhexkins' default)
+  double conv_criterion = 1e-9;             // mm, largest |strut length error| (genhexkins' default value, on the sum)
   int iter_limit = 120;                     // genhexkins' default
   double max_error = 500;                   // mm, sum of |strut length errors| taken as divergence
 };
