@@ -44,20 +44,32 @@ OrderedJson names_of(const std::vector<dev::CommandInfo>& infos) {
   return names;
 }
 
+// A read's reply from `read_one(attr)` of each of `attrs`, in order: the first failure
+// is the reply; nothing as soon as `read_one` gives nothing.
+template <class ReadOne>
+std::optional<Reply> values_reply(const Request& request, const std::vector<std::string>& attrs, ReadOne&& read_one) {
+  Reply reply = protocol::ok_reply(request);
+  OrderedJson values = OrderedJson::object();
+  for (const auto& attr : attrs) {
+    std::optional<dev::Result<dev::AttributeReading>> reading = read_one(attr);
+    if (!reading) return std::nullopt;
+    if (!*reading) return protocol::error_reply(request, reading->error());
+    values[attr] = reading_json(reading->value());
+  }
+  reply.body["values"] = std::move(values);
+  return reply;
+}
+
 Reply read(const Request& request, dev::Device& device) {
   std::vector<std::string> attrs = request.attrs;
   std::vector<dev::AttributeInfo> infos;
   if (attrs.empty() || request.form == protocol::Form::Text) infos = device.attribute_infos();
   if (attrs.empty())
     for (const auto& info : infos) attrs.push_back(info.name);
-  Reply reply = protocol::ok_reply(request);
-  OrderedJson values = OrderedJson::object();
-  for (const auto& attr : attrs) {
-    auto reading = device.read(attr);
-    if (!reading) return protocol::error_reply(request, reading.error());
-    values[attr] = reading_json(reading.value());
-  }
-  reply.body["values"] = std::move(values);
+  Reply reply = *values_reply(request, attrs, [&device](const std::string& attr) {
+    return std::optional<dev::Result<dev::AttributeReading>>(device.read(attr));
+  });
+  if (reply.error) return reply;
   if (request.form == protocol::Form::Text) {
     reply.text_meta = Json::object();
     for (const auto& info : infos) reply.text_meta[info.name] = {{"unit", info.unit}, {"format", info.format}};
@@ -188,6 +200,16 @@ Reply internal_error_reply(const Request& request, const std::exception* cause) 
 
 Reply Dispatcher::dispatch(const Request& request) const {
   return answer_guarded(request, [&] { return answer(request); });
+}
+
+std::optional<Reply> Dispatcher::answer_at_once(const Request& request) const {
+  // A text read also needs the attributes' formats, and a read of every attribute
+  // their names: both ask the device for its attribute infos, which may wait.
+  if (request.op != Op::Read || request.form != protocol::Form::Json || request.attrs.empty()) return std::nullopt;
+  auto found = registry_.find(request.device);
+  if (!found) return std::nullopt;  // the lane names what is unknown, as before
+  dev::Device& device = *found.value();
+  return values_reply(request, request.attrs, [&device](const std::string& attr) { return device.read_at_once(attr); });
 }
 
 Reply Dispatcher::answer(const Request& request, std::optional<std::uint64_t> stops_when_sent) const {

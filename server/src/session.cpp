@@ -299,6 +299,11 @@ void Session::execute(Request request) {
   if (request.device.empty() && request.op != Op::List) request.device = selected_device_;
   switch (protocol::op_info(request.op).runs_on) {
     case protocol::RunsOn::DeviceThread:
+      // A read the device answers without waiting skips the lane's two thread hops.
+      if (auto reply = answer_guarded(request, [&] { return context_.dispatcher.answer_at_once(request); })) {
+        finish(request, *reply);
+        return;
+      }
       run_on_device_lane(std::move(request));
       return;
     case protocol::RunsOn::IoThread:

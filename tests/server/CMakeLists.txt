@@ -1,7 +1,7 @@
 # The server over real loopback sockets, against a fake device.
 hexapod_add_test(server_tests
   SOURCES server_test.cpp events_test.cpp limits_test.cpp dispatcher_test.cpp access_test.cpp wait_test.cpp
-    instance_lock_test.cpp http_test.cpp
+    instance_lock_test.cpp http_test.cpp read_at_once_test.cpp
   LIBS hexapod_server spdlog::spdlog
   TIMEOUT 120)
 

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -94,6 +95,16 @@ class Device {
   virtual std::vector<CommandInfo> command_infos() const = 0;
 
   virtual Result<AttributeReading> read(const std::string& attribute) = 0;
+  // The same read, answered at once on the caller's thread when the device can tell
+  // without waiting: nothing when it cannot (its lock is held by a command, the value
+  // needs a drive that may be slow to answer), and the caller then asks read() where
+  // waiting is allowed (a device lane). An io thread calls it for every JSON read, so a
+  // device that answers must never block here: no lock it waits for, no drive call.
+  // The default never answers, and every read runs on the device's lane.
+  virtual std::optional<Result<AttributeReading>> read_at_once(const std::string& attribute) {
+    (void)attribute;
+    return std::nullopt;
+  }
   virtual Status write(const std::string& attribute, const Json& value) = 0;
   // `argument` is null for commands without input.
   virtual Result<Json> command(const std::string& command, const Json& argument) = 0;

@@ -27,6 +27,12 @@ class Dispatcher {
   protocol::Reply answer(const protocol::Request& request,
                          std::optional<std::uint64_t> stops_when_sent = std::nullopt) const;
 
+  // The reply to a JSON read of named attributes when every one of them can be read
+  // at once (dev::Device::read_at_once): never blocks, so the io thread may call it.
+  // Nothing for any other request, or when one attribute cannot be read at once: then
+  // answer() it on the device's lane.
+  std::optional<protocol::Reply> answer_at_once(const protocol::Request& request) const;
+
  private:
   const dev::Registry& registry_;
 };
