@@ -9,6 +9,8 @@
 // - the reply is one line of valid JSON that echoes the request's id and says
 //   ok exactly when decoding succeeded;
 // - decode_line (the server's entry point) agrees with decode_json on JSON lines;
+// - decode_json (with its shortcut for the common requests) agrees with
+//   decode_json_parsed (nlohmann's parser on every line);
 // - a line nested deeper than kMaxJsonDepth is refused (deeper ones overflowed the
 //   stack in nlohmann's recursive copy and dump).
 #include <cmath>
@@ -43,6 +45,14 @@ void check_request(const Request& r) {
 
 void check_line(std::string_view line) {
   const Decoded decoded = hexapod::protocol::decode_json(line);
+  // decode_json's shortcut for the common requests decides as the parser does.
+  const Decoded general = hexapod::protocol::decode_json_parsed(line);
+  FUZZ_CHECK(decoded.ok() == general.ok() && decoded.request.op == general.request.op &&
+                 decoded.request.verb == general.request.verb && decoded.request.device == general.request.device &&
+                 decoded.request.attrs == general.request.attrs && decoded.request.id == general.request.id &&
+                 decoded.request.id.dump() == general.request.id.dump() &&
+                 (decoded.ok() || (decoded.error->reason == general.error->reason && decoded.error->desc == general.error->desc)),
+             "decode_json and decode_json_parsed disagree");
   if (hexapod::protocol::json_nesting_exceeds(line))
     FUZZ_CHECK(!decoded.ok(), "a line nested deeper than kMaxJsonDepth was accepted");
   if (decoded.ok()) {

@@ -1,5 +1,6 @@
 #include "hexapod/protocol/json_codec.hpp"
 #include "bad_request.hpp"
+#include "json_request_shortcut.hpp"
 
 #include <cmath>
 #include <fmt/format.h>
@@ -213,6 +214,11 @@ bool json_nesting_exceeds(std::string_view text, int max_depth) {
 }
 
 Decoded decode_json(std::string_view line) {
+  if (auto shortcut = decode_json_shortcut(line)) return std::move(*shortcut);
+  return decode_json_parsed(line);
+}
+
+Decoded decode_json_parsed(std::string_view line) {
   Decoded decoded;
   Request& request = decoded.request;
   request.form = Form::Json;
@@ -253,7 +259,50 @@ Decoded decode_json(std::string_view line) {
   return decoded;
 }
 
+namespace {
+
+// Appends `value` as dump_json writes it, without a string of its own.
+template <class AnyJson>
+void append_json(std::string& out, const AnyJson& value) {
+  nlohmann::detail::serializer<AnyJson> writer(nlohmann::detail::output_adapter<char>(out), ' ',
+                                              AnyJson::error_handler_t::replace);
+  writer.dump(value, false, false, 0);
+}
+
+// A key that dumps as itself between quotes: printable ASCII, no '"' nor '\\'.
+bool plain_key(std::string_view key) {
+  for (const char c : key)
+    if (c < 0x20 || c > 0x7e || c == '"' || c == '\\') return false;
+  return true;
+}
+
+// A success whose body's fields follow "id" and "ok" as they are, one after the other.
+bool writes_field_by_field(const Reply& reply) {
+  if (reply.error || !reply.body.is_object()) return false;
+  for (const auto& [key, value] : reply.body.items())
+    if (key == "id" || key == "ok" || !plain_key(key)) return false;
+  return true;
+}
+
+}  // namespace
+
 std::string encode_json_reply(const Reply& reply) {
+  if (writes_field_by_field(reply)) {
+    // The bytes dump_json writes for the object {"id", "ok", the body's fields...},
+    // written field by field instead of building that object first.
+    std::string out = "{\"id\":";
+    out.reserve(128);
+    append_json(out, reply.id);
+    out += ",\"ok\":true";
+    for (const auto& [key, value] : reply.body.items()) {
+      out += ",\"";
+      out += key;
+      out += "\":";
+      append_json(out, value);
+    }
+    out += '}';
+    return out;
+  }
   OrderedJson out = OrderedJson::object();
   out["id"] = OrderedJson(reply.id);
   out["ok"] = !reply.error.has_value();

@@ -25,6 +25,10 @@ bool json_nesting_exceeds(std::string_view text, int max_depth = kMaxJsonDepth);
 // fields of the wrong type give a BAD_REQUEST error whose desc names the field.
 // Unknown fields are ignored so that clients may send newer requests.
 Decoded decode_json(std::string_view line);
+// decode_json without its shortcut for the commonest requests (a flat read, ping,
+// state...): nlohmann's parser on every line. decode_json gives what this gives for
+// every line (fuzz/json_request_fuzz.cpp and tests/protocol check).
+Decoded decode_json_parsed(std::string_view line);
 
 // A wait's timeout (s) must be finite, > 0 and at most kMaxWaitTimeout: the
 // INVALID_VALUE error naming the value and the range, or nothing. Both forms use it.
