@@ -261,13 +261,18 @@ Decoded decode_json_parsed(std::string_view line) {
 
 namespace {
 
-// Appends `value` as dump_json writes it, without a string of its own.
+// Writes values to the end of `out` as dump_json writes them, without a string of
+// their own; `out` may be appended to between them (the writer keeps nothing back).
 template <class AnyJson>
-void append_json(std::string& out, const AnyJson& value) {
-  nlohmann::detail::serializer<AnyJson> writer(nlohmann::detail::output_adapter<char>(out), ' ',
-                                              AnyJson::error_handler_t::replace);
-  writer.dump(value, false, false, 0);
-}
+class JsonAppender {
+ public:
+  explicit JsonAppender(std::string& out)
+      : writer_(nlohmann::detail::output_adapter<char>(out), ' ', AnyJson::error_handler_t::replace) {}
+  void append(const AnyJson& value) { writer_.dump(value, false, false, 0); }
+
+ private:
+  nlohmann::detail::serializer<AnyJson> writer_;
+};
 
 // A key that dumps as itself between quotes: printable ASCII, no '"' nor '\\'.
 bool plain_key(std::string_view key) {
@@ -290,15 +295,17 @@ std::string encode_json_reply(const Reply& reply) {
   if (writes_field_by_field(reply)) {
     // The bytes dump_json writes for the object {"id", "ok", the body's fields...},
     // written field by field instead of building that object first.
-    std::string out = "{\"id\":";
-    out.reserve(128);
-    append_json(out, reply.id);
+    std::string out;
+    out.reserve(160);
+    out += "{\"id\":";
+    JsonAppender<Json>(out).append(reply.id);
     out += ",\"ok\":true";
+    JsonAppender<OrderedJson> body(out);
     for (const auto& [key, value] : reply.body.items()) {
       out += ",\"";
       out += key;
       out += "\":";
-      append_json(out, value);
+      body.append(value);
     }
     out += '}';
     return out;

@@ -183,13 +183,17 @@ dev::Status check_bind(const std::string& bind_address, const AccessOptions& opt
 }
 
 RequestNeeds needs_of(const Request& request, const dev::Registry& registry) {
+  return needs_of(request, request.device, registry);
+}
+
+RequestNeeds needs_of(const Request& request, const std::string& device_name, const dev::Registry& registry) {
   RequestNeeds needs;
   needs.role = protocol::op_info(request.op).role;
   // Only a write and a command reach into a device: what a lock reserves, and what the
   // command's CommandInfo asks for beyond its op's row.
   if (request.op != Op::Write && request.op != Op::Command) return needs;
   needs.lock = request.op == Op::Write;
-  auto device = registry.find(request.device);
+  auto device = registry.find(device_name);
   if (!device) return needs;  // the dispatcher names what is unknown
   needs.device = device.value()->name();
   if (request.op != Op::Command) return needs;

@@ -25,11 +25,17 @@ bool all_finite(const Json& value) {
   return true;
 }
 
+// {"value", "w_value", "quality", "time"}, its four fields put in place one by one
+// (an initializer list would build each pair as an array first: a read's hot path).
 OrderedJson reading_json(const dev::AttributeReading& reading) {
-  return OrderedJson{{"value", OrderedJson(reading.value)},
-                     {"w_value", OrderedJson(reading.w_value)},
-                     {"quality", dev::to_string(reading.quality)},
-                     {"time", reading.time}};
+  OrderedJson out(OrderedJson::value_t::object);
+  auto& fields = *out.get_ptr<OrderedJson::object_t*>();
+  fields.reserve(4);
+  fields.emplace_back("value", OrderedJson(reading.value));
+  fields.emplace_back("w_value", OrderedJson(reading.w_value));
+  fields.emplace_back("quality", dev::to_string(reading.quality));
+  fields.emplace_back("time", reading.time);
+  return out;
 }
 
 OrderedJson names_of(const std::vector<dev::AttributeInfo>& infos) {

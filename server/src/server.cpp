@@ -61,8 +61,15 @@ struct Server::Impl {
     sessions.erase(it);
   }
 
+  // Where a connection's handlers run. One io thread runs every handler in turn, so a
+  // strand per connection would only add its queue and its lock to each of them.
+  asio::any_io_executor connection_executor() {
+    if (options.io_threads <= 1) return io.get_executor();
+    return asio::make_strand(io);
+  }
+
   void accept_next() {
-    pending_socket = tcp::socket(asio::make_strand(io));
+    pending_socket = tcp::socket(connection_executor());
     acceptor.async_accept(pending_socket, [this](const boost::system::error_code& ec) { on_accept(ec); });
   }
 

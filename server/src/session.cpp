@@ -466,9 +466,8 @@ std::string Session::who() const {
 }
 
 std::optional<dev::Error> Session::authorize(const Request& request) const {
-  Request resolved = request;
-  if (resolved.device.empty()) resolved.device = selected_device_;
-  const RequestNeeds needs = needs_of(resolved, context_.registry);
+  const RequestNeeds needs =
+      needs_of(request, request.device.empty() ? selected_device_ : request.device, context_.registry);
   if (!reserved_because_.empty() && !needs.stops && !protocol::op_info(request.op).in_reserved_slot) {
     return dev::Error{reason::kNotAllowed,
                       fmt::format("{}: this connection has one of the reserved slots, where only Stop, Abort, state and "

@@ -5,7 +5,8 @@
 // a transport only moves bytes, so the panel's WebSocket and the TCP port are served by
 // the same code.
 //
-// Threading: called on the transport's executor (a strand) only.
+// Threading: called on the transport's executor (a strand, or the io_context's own
+// executor when one thread runs it) only.
 #include <boost/asio/any_io_executor.hpp>
 #include <boost/asio/buffer.hpp>
 #include <boost/asio/ip/address.hpp>
@@ -43,7 +44,8 @@ class Transport {
   virtual void close() = 0;
 };
 
-// A TCP connection of the JSON-lines and text-console port. `socket`'s executor must be a strand.
+// A TCP connection of the JSON-lines and text-console port. `socket`'s executor must be a
+// strand, or the io_context's own when one thread runs it (ServerOptions::io_threads).
 std::shared_ptr<Transport> make_tcp_transport(boost::asio::ip::tcp::socket socket, int send_buffer);
 
 }  // namespace hexapod::server

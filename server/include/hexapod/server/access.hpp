@@ -117,6 +117,9 @@ struct RequestNeeds {
   std::string device;          // the device's full name; empty when it names none or an unknown one
 };
 RequestNeeds needs_of(const protocol::Request& request, const dev::Registry& registry);
+// The same for `request` as if it named `device` (a session's selected device for a
+// request that names none), without a copy of the request.
+RequestNeeds needs_of(const protocol::Request& request, const std::string& device, const dev::Registry& registry);
 
 // needs_of, one field at a time. The least role is the op's row in protocol::kOps (none
 // for ping, help, quit and login; observer to read and ask; operator to write and lock),
