@@ -22,6 +22,15 @@ struct AttributeSpec {
   // saving nothing.
   std::string persisted_as{};
   std::function<Status(const Json& saved)> restore{};
+  // `read` asks nothing but the device's memory (no drive call, nothing it may wait
+  // for besides the device's lock): the device may answer it on an io thread at once
+  // (Device::read_at_once). A row that asks the drive (its description) stays false.
+  bool at_once = false;
+
+  AttributeSpec& answers_at_once() {
+    at_once = true;
+    return *this;
+  }
 
   AttributeSpec& persist(std::string key, std::function<Status(const Json&)> restore_saved) {
     persisted_as = std::move(key);
