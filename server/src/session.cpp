@@ -299,6 +299,11 @@ void Session::execute(Request request) {
   if (request.device.empty() && request.op != Op::List) request.device = selected_device_;
   switch (protocol::op_info(request.op).runs_on) {
     case protocol::RunsOn::DeviceThread:
+      // A read the device answers without waiting skips the lane's two thread hops.
+      if (auto reply = answer_guarded(request, [&] { return context_.dispatcher.answer_at_once(request); })) {
+        finish(request, *reply);
+        return;
+      }
       run_on_device_lane(std::move(request));
       return;
     case protocol::RunsOn::IoThread:
@@ -461,9 +466,8 @@ std::string Session::who() const {
 }
 
 std::optional<dev::Error> Session::authorize(const Request& request) const {
-  Request resolved = request;
-  if (resolved.device.empty()) resolved.device = selected_device_;
-  const RequestNeeds needs = needs_of(resolved, context_.registry);
+  const RequestNeeds needs =
+      needs_of(request, request.device.empty() ? selected_device_ : request.device, context_.registry);
   if (!reserved_because_.empty() && !needs.stops && !protocol::op_info(request.op).in_reserved_slot) {
     return dev::Error{reason::kNotAllowed,
                       fmt::format("{}: this connection has one of the reserved slots, where only Stop, Abort, state and "
