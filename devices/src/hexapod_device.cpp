@@ -110,6 +110,17 @@ Result<AttributeReading> HexapodDevice::read(const std::string& attribute) {
   return spec->read();
 }
 
+std::optional<Result<AttributeReading>> HexapodDevice::read_at_once(const std::string& attribute) {
+  Impl& d = *impl_;
+  const AttributeSpec* spec = d.schema.attribute(attribute);
+  if (!spec) return read(attribute);  // the unknown attribute's error, no lock taken
+  if (!spec->at_once) return std::nullopt;
+  // Only the device mutex can make such a row wait: taken if free, else the lane waits.
+  std::unique_lock lock(d.mutex, std::try_to_lock);
+  if (!lock.owns_lock()) return std::nullopt;
+  return spec->read();
+}
+
 Status HexapodDevice::write(const std::string& attribute, const Json& value) {
   return write_fenced(attribute, value, impl_->fence.stops_sent.load());
 }

@@ -36,7 +36,7 @@ void declare_axes(DeviceParts& d) {
           out.quality = axis_quality(d, a);
           return out;
         },
-        [&d, a](const Json& value) { return ok_if(run_named(d, "MoveTo", Json{{std::string(kin::kAxisNames[a]), value}})); });
+        [&d, a](const Json& value) { return ok_if(run_named(d, "MoveTo", Json{{std::string(kin::kAxisNames[a]), value}})); }).answers_at_once();
   }
   d.schema.add_attribute(
       info("position", "double[6]", "mm,deg", "x, y, z (mm), theta, phi, psi (deg); write to move all six"),
@@ -51,22 +51,22 @@ void declare_axes(DeviceParts& d) {
         if (!value.is_array())
           return Error{reason::kInvalidValue, "position takes 6 numbers (x, y, z mm, theta, phi, psi deg)"};
         return ok_if(run_named(d, "MoveTo", value));
-      });
+      }).answers_at_once();
 }
 
 void declare_legs(DeviceParts& d) {
   // Leg readings are relative to wherever the encoders were at power-up until homed.
   d.schema.add_attribute(info("leg_lengths", "double[6]", "mm", "absolute leg lengths from the encoders"), [&d] {
     return legs_reading(d, d.readout.legs(d.estimate().legs.encoder + d.config.geometry.length_at_zero));
-  });
+  }).answers_at_once();
   d.schema.add_attribute(info("leg_deltas", "double[6]", "mm", "leg length minus the length at zero, from the encoders"),
-                         [&d] { return legs_reading(d, d.readout.legs(d.estimate().legs.encoder)); });
+                         [&d] { return legs_reading(d, d.readout.legs(d.estimate().legs.encoder)); }).answers_at_once();
   d.schema.add_attribute(info("leg_errors", "double[6]", "um", "encoder minus reference leg position"), [&d] {
     // In um on a 1 nm grid: far below an encoder count (50 nm), no float noise.
     LegVector errors = d.supervisor.leg_errors(d.estimate(), d.place.pose(), d.place.pivot()) * 1e3;
     for (int i = 0; i < 6; ++i) errors[i] = on_grid(errors[i], 1e3);
     return legs_reading(d, legs_json(errors));
-  });
+  }).answers_at_once();
 }
 
 // The frames (frames.hpp, docs/frames.md): written at rest, the platform stays where
@@ -80,7 +80,7 @@ void declare_frames(DeviceParts& d) {
         const kin::Vec3 c = d.place.pivot();
         return Json{c.x(), c.y(), c.z()};
       }),
-      [&d](const Json& value) { return ok_if(run_named(d, "SetPivot", value)); });
+      [&d](const Json& value) { return ok_if(run_named(d, "SetPivot", value)); }).answers_at_once();
   for (const bool user : {true, false}) {
     const std::string name = user ? "user_frame" : "object_frame";
     AttributeInfo frame = info(name, "double[6]", "mm,deg",
@@ -90,6 +90,7 @@ void declare_frames(DeviceParts& d) {
     d.schema
         .add_attribute(frame, setting_of(d, [&d, user] { return frame_json(user ? d.place.frames().user : d.place.frames().object); }),
                        locked(d, [&d, user](const Json& value) { return write_frame(d, user, value); }))
+        .answers_at_once()
         .persist(name, [&d, user, name](const Json& saved) -> Status {
           auto pose = frame_from(name, saved);
           if (!pose) return pose.error();
@@ -105,7 +106,7 @@ void declare_frames(DeviceParts& d) {
         if (d.latest.valid()) out.value = d.readout.machine_pose(d.place, d.estimate().pose);
         out.quality = quality_of_estimate(d);
         return out;
-      });
+      }).answers_at_once();
 }
 
 void declare_limits(DeviceParts& d) {
@@ -115,6 +116,7 @@ void declare_limits(DeviceParts& d) {
                           "(mm, deg); {} for none"),
                      setting_of(d, [&d] { return d.settings.user_limits.json(); }),
                      locked(d, [&d](const Json& value) { return write_user_limits(d, value); }))
+        .answers_at_once()
       .persist("user_limits", [&d](const Json& saved) -> Status {
         // Taken even when the platform is outside them: moves may bring it back in.
         auto limits = UserLimits::from_json(saved);
@@ -127,6 +129,7 @@ void declare_limits(DeviceParts& d) {
                           "stored positions: name -> {pose (user frame), user_frame, object_frame, time}; "
                           "SavePosition, GotoPosition, DeletePosition"),
                      value_of(d, [&d] { return d.positions.json(); }))
+        .answers_at_once()
       .persist("positions", [&d](const Json& saved) -> Status {
         auto positions = StoredPositions::from_json(saved);
         if (!positions) return positions.error();
@@ -142,6 +145,7 @@ void declare_limits(DeviceParts& d) {
     d.schema
         .add_attribute(limit, setting_of(d, [&d, is_speed] { return is_speed ? d.settings.speed : d.settings.acceleration; }),
                        locked(d, [&d, is_speed](const Json& value) { return write_leg_limit(d, is_speed, value); }))
+        .answers_at_once()
         .persist(is_speed ? "velocity_mm_s" : "acceleration_mm_s2", [&d, is_speed, range](const Json& saved) -> Status {
           const auto n = leg_limit_value(saved, range);
           if (!n) return n.error();
@@ -153,6 +157,7 @@ void declare_limits(DeviceParts& d) {
       .add_attribute(info("thresholds", "json", "",
                           "the supervisor's static (end of move) and dynamic (during a move) thresholds"),
                      value_of(d, [&d] { return d.supervisor.thresholds_json(); }))
+        .answers_at_once()
       .persist("thresholds", [&d](const Json& saved) -> Status {
         try {
           d.supervisor.restore_thresholds(saved);

@@ -50,9 +50,9 @@ void declare_state_rows(DeviceParts& d) {
     out.value = d.homed();
     if (d.latest.stale) out.quality = Quality::INVALID;  // the controller's flag cannot be read now
     return out;
-  });
-  schema.add_attribute(info("State", "state", "", "device state"), value_of(d, [&d] { return to_string(d.status.state()); }));
-  schema.add_attribute(info("Status", "string", "", "device status text"), value_of(d, [&d] { return d.status.status(); }));
+  }).answers_at_once();
+  schema.add_attribute(info("State", "state", "", "device state"), value_of(d, [&d] { return to_string(d.status.state()); })).answers_at_once();
+  schema.add_attribute(info("Status", "string", "", "device status text"), value_of(d, [&d] { return d.status.status(); })).answers_at_once();
   schema.add_attribute(
       info("limit_switches", "string[6]", "", "per leg: 'none', or 'reverse' or 'forward' when that switch is active"),
       [&d] {
@@ -64,32 +64,32 @@ void declare_state_rows(DeviceParts& d) {
         out.value = s;
         if (d.latest.stale) out.quality = Quality::INVALID;
         return out;
-      });
+      }).answers_at_once();
   schema.add_attribute(info("estimate_rate", "double", "Hz", "achieved rate of the forward-kinematics worker"),
-                       value_of(d, [&d] { return d.latest.stats.rate_hz; }));
+                       value_of(d, [&d] { return d.latest.stats.rate_hz; })).answers_at_once();
   schema.add_attribute(
       info("fk_solve_time", "double", "us", "last forward-kinematics solve time (mean and max in diagnostics)"),
-      value_of(d, [&d] { return d.latest.stats.last_solve_seconds * 1e6; }));
+      value_of(d, [&d] { return d.latest.stats.last_solve_seconds * 1e6; })).answers_at_once();
   schema.add_attribute(info("diagnostics", "json", "", "estimator, supervisor and drive statistics"),
                        value_of(d, [&d] { return diagnostics(d); }));
   schema.add_attribute(info("move", "json", "", "the active or last move: plan, phase, corrections"),
-                       value_of(d, [&d] { return d.supervisor.move_json(); }));
+                       value_of(d, [&d] { return d.supervisor.move_json(); })).answers_at_once();
   schema.add_attribute(
       info("geometry", "json", "",
            "the hexapod as configured, to draw it: base_joints_mm (base frame), plate_joints_mm (platform frame), "
            "home_height_mm, and per leg length_at_zero_mm, stroke_min_mm, stroke_max_mm and the limit switches' deltas"),
-      value_of(d, [&d] { return geometry(d); }));
+      value_of(d, [&d] { return geometry(d); })).answers_at_once();
   schema.add_attribute(info("faults", "json", "", "the last faults, oldest first: [{time, cause, kind: link|hexapod}]"),
-                       value_of(d, [&d] { return d.status.faults_json(); }));
+                       value_of(d, [&d] { return d.status.faults_json(); })).answers_at_once();
   // The data recorder (PI's DRC/DRR?) and fly scans (docs/fly-scans.md).
   schema.add_attribute(
       info("recorder", "json", "",
            "the data recorder: on, rows, capacity, seconds, oldest and newest row time (s, drive clock)"),
-      value_of(d, [&d] { return d.recorder.status_json(d.fly.running()); }));
+      value_of(d, [&d] { return d.recorder.status_json(d.fly.running()); })).answers_at_once();
   schema.add_attribute(info("fly_scan", "json", "",
                             "the running or last fly scan: state, run-up, and per trigger its time (s from the first "
                             "trigger) and the axes then"),
-                       value_of(d, [&d] { return d.fly.result(); }));
+                       value_of(d, [&d] { return d.fly.result(); })).answers_at_once();
 }
 
 }  // namespace hexapod::dev

@@ -47,6 +47,8 @@ class HexapodDevice final : public Device {
   std::vector<AttributeInfo> attribute_infos() const override;
   std::vector<CommandInfo> command_infos() const override;
   Result<AttributeReading> read(const std::string& attribute) override;
+  // A row that reads the device's memory alone, answered if the device mutex is free.
+  std::optional<Result<AttributeReading>> read_at_once(const std::string& attribute) override;
   Status write(const std::string& attribute, const Json& value) override;
   Result<Json> command(const std::string& command, const Json& argument) override;
   void stop_sent() override;
