@@ -44,6 +44,8 @@ endif()
 
 enable_testing()
 include(cmake/HexapodTesting.cmake)
+include(cmake/HexapodPrecompiledHeaders.cmake)
+include(cmake/HexapodAsio.cmake)
 
 # Libraries depend downward only: kinematics <- config <- motion <- devices <- server;
 # sim and protocol sit beside them (docs/architecture.md). Every module is part of the
@@ -62,3 +64,5 @@ if(HEXAPOD_BUILD_BENCH AND NOT HEXAPOD_SANITIZE)
 endif()
 # Install rules, the systemd units and the Debian package (packaging/CMakeLists.txt).
 add_subdirectory(packaging)
+# Every target's precompiled header, once all targets exist (cmake/HexapodPrecompiledHeaders.cmake).
+hexapod_precompile_headers()

@@ -22,7 +22,7 @@ add_library(hexapod_server
   src/websocket_transport.cpp)
 target_include_directories(hexapod_server PUBLIC include)
 target_link_libraries(hexapod_server
-  PUBLIC hexapod_protocol hexapod_devices Boost::boost Threads::Threads
+  PUBLIC hexapod_protocol hexapod_devices hexapod_asio Boost::boost Threads::Threads
   PRIVATE fmt::fmt spdlog::spdlog OpenSSL::Crypto)
 target_compile_definitions(hexapod_server PUBLIC BOOST_ASIO_NO_DEPRECATED)
 # The panel's files, embedded (docs/panel.md).

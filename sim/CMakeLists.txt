@@ -13,7 +13,7 @@ target_include_directories(hexapod_sim PUBLIC include)
 target_link_libraries(hexapod_sim PUBLIC hexapod_config hexapod_kinematics hexapod_protocol_galil PRIVATE fmt::fmt)
 
 add_library(hexapod_galil_server src/galil_server.cpp src/galil_control.cpp)
-target_link_libraries(hexapod_galil_server PUBLIC hexapod_sim Boost::headers Threads::Threads PRIVATE fmt::fmt)
+target_link_libraries(hexapod_galil_server PUBLIC hexapod_sim hexapod_asio Boost::headers Threads::Threads PRIVATE fmt::fmt)
 
 add_executable(galil-sim src/galil_sim_main.cpp)
 target_link_libraries(galil-sim PRIVATE hexapod_galil_server CLI11::CLI11 fmt::fmt)
