@@ -235,6 +235,13 @@ struct Server::Impl {
     // refer to are destroyed.
     lanes.join();
     if (event_pool) event_pool->join();
+    // Handlers the io threads left queued (a periodic subscription's first tick, posted
+    // from the event pool as the server stopped) hold the hub's channels, whose strands
+    // are the event pool's: they run now (the hub is stopped: they do nothing) and are
+    // gone before the pool, not destroyed with the io_context after it (a use after free
+    // the sanitizer build saw once in Lifecycle.StopClosesEveryClientAndWaitReturns).
+    io.restart();
+    io.poll();
   }
 
   struct Entry {
