@@ -44,6 +44,8 @@ add_library(hexapod_devices
   src/set_point.cpp
   src/reachability.cpp
   src/motion_commands.cpp
+  src/axis_moves.cpp
+  src/published_limits.cpp
   src/motion_recorder.cpp
   src/fly_scan_run.cpp
   src/estimate_worker.cpp

@@ -53,6 +53,10 @@ Json AttributeInfo::to_json() const {
   put_optional(j, "min_alarm", min_alarm);
   put_optional(j, "max_alarm", max_alarm);
   put_optional(j, "abs_change", abs_change);
+  if (machine_min_value || machine_max_value) {
+    put_optional(j, "machine_min_value", machine_min_value);
+    put_optional(j, "machine_max_value", machine_max_value);
+  }
   j["persisted"] = persisted;
   return j;
 }

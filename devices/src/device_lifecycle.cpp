@@ -57,6 +57,7 @@ void lose_link(DeviceParts& d, const DriveResult& r, std::uint64_t recoveries_at
   if (d.status.in_fault() || recoveries_at_read != d.recoveries || d.status.state() == DevState::INIT) return;
   const std::string cause = std::string(to_string(r.status)) + ": " + r.message;
   if (d.fly.running()) d.fly.fail_on_lost_link(d, cause);
+  cancel_pending(d);
   d.supervisor.abandon();
   d.status.raise_fault("drive: " + cause + ". The device recovers by itself once the controller answers again (or send Init)",
                        /*link=*/true);
@@ -79,8 +80,10 @@ void take_estimate(DeviceParts& d, const Estimate& e, std::uint64_t epoch_at_rea
   // Nothing starts while a Stop is on its way (stop_now): the drive would refuse it.
   const bool stop_on_its_way = d.fence.stops_in_flight.load() > 0;
   const bool initialising = d.status.state() == DevState::INIT;
-  if (epoch_at_read == d.command_epoch && !stop_on_its_way && !initialising)
+  if (epoch_at_read == d.command_epoch && !stop_on_its_way && !initialising) {
     apply(d, d.supervisor.step(d.estimate(), d.status.state()));
+    start_due_move(d);  // a merge window that has closed
+  }
   if (row && (publish || d.supervisor.phase() != phase_before)) d.recorder.ring().add(*row);
   if (!stop_on_its_way) d.fly.step(d);
 }
@@ -112,6 +115,7 @@ void bring_down(DeviceParts& d) {
 
 Result<Json> recover(DeviceParts& d, bool init) {
   if (auto refusal = d.status.refusal(Gate::at_rest)) return *refusal;
+  cancel_pending(d);
   d.supervisor.abandon();
   ++d.recoveries;
   DriveResult r = drive_ok();
@@ -147,6 +151,7 @@ Result<Json> motors_on(DeviceParts& d) {
 
 Result<Json> motors_off(DeviceParts& d) {
   if (auto refusal = d.status.refusal(Gate::at_rest)) return *refusal;
+  cancel_pending(d);
   const DriveResult r = d.drive->deactivate();
   if (!r.ok()) return Error{reason::kDriveError, "motors off failed: " + r.message};
   d.status.set(DevState::OFF, "motors off: send On to move again");
@@ -175,6 +180,8 @@ Result<Json> stop_now(DeviceParts& d, bool abort) {
   } landed{d};
   ++d.command_epoch;
   const bool was_moving = d.status.moving();
+  // A merge window's move never starts now; a deferred target is dropped with it.
+  const bool before_start = cancel_pending(d) && d.supervisor.phase() == Phase::idle && was_moving;
   d.supervisor.request_stop(abort);
   d.fly.interrupt(abort ? "Abort" : "Stop");
   if (!r.ok()) {
@@ -183,6 +190,10 @@ Result<Json> stop_now(DeviceParts& d, bool abort) {
     d.status.raise_fault(failed, r.status == DriveStatus::not_connected || r.status == DriveStatus::timeout);
     const std::string& status = d.status.status();
     return Error{reason::kDriveError, failed + (status != failed ? " (device FAULT since: " + status + ")" : "")};
+  }
+  if (before_start) {
+    d.status.set(d.idle_state(), std::string(abort ? "aborted" : "stopped") + " before the move began: nothing moved");
+    return Json(d.status.status());
   }
   if (was_moving)
     d.status.set(DevState::MOVING, abort ? "aborting: all legs stopping now" : "stopping: all legs decelerating together");
@@ -193,7 +204,8 @@ Result<Json> stop_now(DeviceParts& d, bool abort) {
 }
 
 Result<Json> run_command(DeviceParts& d, const CommandSpec& spec, const Json& argument,
-                         std::unique_lock<std::mutex>& lock, std::uint64_t stops_when_sent) {
+                         std::unique_lock<std::mutex>& lock, std::uint64_t stops_when_sent,
+                         const std::function<Result<Json>(const Json&)>& body) {
   ++d.command_epoch;
   const bool plans = spec.info.moves && !spec.info.stops && !spec.info.recovers;
   const auto stop_sent_since = [&] { return d.fence.stops_sent.load() != stops_when_sent; };
@@ -219,16 +231,17 @@ Result<Json> run_command(DeviceParts& d, const CommandSpec& spec, const Json& ar
     ~Held() { d.command_lock = nullptr; }
   } held{d};
   d.command_lock = &lock;
-  return spec.run(argument);
+  return body ? body(argument) : spec.run(argument);
 }
 
 ScopedWriteFence::ScopedWriteFence(std::uint64_t stops_when_sent) { t_write_fence = stops_when_sent; }
 ScopedWriteFence::~ScopedWriteFence() { t_write_fence.reset(); }
 
-Result<Json> run_named(DeviceParts& d, const std::string& command, const Json& argument) {
+Result<Json> run_named(DeviceParts& d, const std::string& command, const Json& argument,
+                       const std::function<Result<Json>(const Json&)>& body) {
   const std::uint64_t fence = t_write_fence.value_or(d.fence.stops_sent.load());
   std::unique_lock lock(d.mutex);
-  return run_command(d, *d.schema.command(command), argument, lock, fence);
+  return run_command(d, *d.schema.command(command), argument, lock, fence, body);
 }
 
 void watch_motion(DeviceParts& d) {
@@ -267,6 +280,7 @@ void cycle(DeviceParts& d, bool publish) {
     // Else unless solved about the pivot before a frame change: the next cycle solves about the new one.
     else if (frames_at_solve == d.place.frames_epoch()) take_estimate(d, *e, epoch_at_read, recoveries_at_read, publish);
     changed = d.status.state() != state_before || d.status.status() != status_before;
+    if (r.ok() && d.limits.refresh(d)) changed = true;  // front ends publish the new limits
     watch_motion(d);
   }
   d.estimate_after_recovery.notify_all();

@@ -4,6 +4,7 @@
 // (read the drive, solve, supervise, publish). Called with the device mutex held,
 // unless a function says otherwise.
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <string>
 
@@ -32,12 +33,16 @@ Result<Json> stop_now(DeviceParts& d, bool abort);
 // given just after Init or Reset or while a Stop is being carried out, waits for the
 // first reading after it; `stops_when_sent` (the stop fence when it was sent) refuses
 // it once a Stop or Abort was sent after it.
+// `body`, when given, runs in place of the row's handler under the same rules.
 Result<Json> run_command(DeviceParts& d, const CommandSpec& spec, const Json& argument,
-                         std::unique_lock<std::mutex>& lock, std::uint64_t stops_when_sent);
+                         std::unique_lock<std::mutex>& lock, std::uint64_t stops_when_sent,
+                         const std::function<Result<Json>(const Json&)>& body = {});
 
 // A command by name, as a write that moves runs one: the device mutex taken here, the
-// stop fence the write's (ScopedWriteFence) or now's.
-Result<Json> run_named(DeviceParts& d, const std::string& command, const Json& argument);
+// stop fence the write's (ScopedWriteFence) or now's. `body` as run_command takes it
+// (an axis write: MoveTo's rules, with the merge window).
+Result<Json> run_named(DeviceParts& d, const std::string& command, const Json& argument,
+                       const std::function<Result<Json>(const Json&)>& body = {});
 // The stop fence of the write being served on this thread (HexapodDevice::write_fenced):
 // the move a write makes runs through run_named on the same thread, within the call.
 class ScopedWriteFence {

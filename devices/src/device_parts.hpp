@@ -12,6 +12,8 @@
 //   motion_recorder   the data recorder's ring and its rows
 //   fly_scan_run      a fly scan: approach, line, result
 //   motion_commands   moves: MoveTo, Trajectory, Home, CheckMove, ...
+//   axis_moves        per-axis writes: merge window, defer, retargets, moving axes
+//   published_limits  each axis' reachable interval, as the front ends publish it
 //   device_settings   frames, limits, stored positions, the properties file
 //   device_lifecycle  start, Init/Reset, On/Off, Stop/Abort, the worker's cycle
 //   hexapod_schema    the attributes and commands, one row each
@@ -21,6 +23,7 @@
 #include <memory>
 #include <mutex>
 
+#include "axis_moves.hpp"
 #include "device_readings.hpp"
 #include "device_state.hpp"
 #include "estimate_worker.hpp"
@@ -33,6 +36,7 @@
 #include "hexapod/devices/stored_positions.hpp"
 #include "hexapod/devices/user_limits.hpp"
 #include "motion_recorder.hpp"
+#include "published_limits.hpp"
 #include "reachability.hpp"
 #include "set_point.hpp"
 #include "update_notifier.hpp"
@@ -72,6 +76,8 @@ struct DeviceParts {
   SetPoint place;
   MotionSettings settings;
   StoredPositions positions;
+  AxisMoves moves;
+  PublishedLimits limits;
   LatestEstimate latest;
   // Counts commands given to the drive; a reading taken before the latest command
   // must not be judged against it (it would show the legs not yet moving).

@@ -63,7 +63,8 @@ AxisBands bands(const DeviceParts& d, int a) { return d.readout.bands(a, d.super
 
 Quality axis_quality(const DeviceParts& d, int a) {
   if (!d.latest.valid() || positions_unknown(d)) return Quality::INVALID;
-  if (d.status.moving()) return Quality::CHANGING;
+  // Only the axes the present path changes: a per-axis client sees the others at rest.
+  if (axis_moving(d, a)) return Quality::CHANGING;
   const auto b = bands(d, a);
   const double internal = d.estimate().pose.vector()[a];
   const auto& limits = d.settings.user_limits;
@@ -73,6 +74,8 @@ Quality axis_quality(const DeviceParts& d, int a) {
   if (internal > b.max_warning || internal < b.min_warning) return Quality::WARNING;
   return Quality::VALID;
 }
+
+bool axis_moving(const DeviceParts& d, int a) { return d.status.moving() && d.moves.axis_moving(a); }
 
 Quality position_quality(const DeviceParts& d) {
   auto severity = [](Quality q) {

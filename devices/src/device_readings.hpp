@@ -52,6 +52,8 @@ Quality quality_of_estimate(const DeviceParts& d);
 // ALARM outside the user limits (user frame) by more than the static threshold, as a
 // pose at a limit ends anywhere within that threshold of it.
 Quality axis_quality(const DeviceParts& d, int a);
+// Whether axis a (0..5) changes along the present path (the `moving` reading).
+bool axis_moving(const DeviceParts& d, int a);
 // `position`'s quality: the worst of its axes'.
 Quality position_quality(const DeviceParts& d);
 AttributeReading legs_reading(const DeviceParts& d, Json value);

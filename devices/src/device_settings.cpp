@@ -84,6 +84,10 @@ void restore_properties(DeviceParts& d) {
 
 Status change_frames(DeviceParts& d, const kin::Frames& next, const std::string& what) {
   if (auto refusal = d.status.refusal(Gate::configure, what)) return *refusal;
+  // The pending target was written in the present frames: it would mean another place.
+  if (d.moves.pending())
+    return Error{reason::kNotAllowed, what + " cannot change while a deferred target is pending: write defer false "
+                                             "to move there, or Stop to drop it"};
   const kin::Vec3 to = next.pivot();
   const Pose set_there = kin::pose_about(kin::platform_in_machine(d.place.pose(), d.place.pivot()), to);
   const kin::PoseCheck check = kin::check_pose(d.config.geometry, d.config.workspace, set_there, to);

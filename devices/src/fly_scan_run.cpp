@@ -194,6 +194,7 @@ void FlyScanRun::start_line(DeviceParts& d) {
   // still has a row before the first trigger to interpolate from.
   d.recorder.ring().add(make_row(d, 0, d.estimate().pose));
   d.place.set(*d.supervisor.target());
+  d.moves.all_moving();  // the approach, the run-up and the line: any axis may change
   d.status.set(DevState::MOVING, progress(d, f, 0));
 }
 

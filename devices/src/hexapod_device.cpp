@@ -86,15 +86,14 @@ bool HexapodDevice::add_update_observer(std::function<void()> observer) {
 }
 
 // The axes' ranges and bands are the user frame's (declared in the machine's): they
-// follow the frames (user_frame_ranges.hpp).
+// follow the frames (user_frame_ranges.hpp); their min_value and max_value follow the
+// pose as well.
 std::vector<AttributeInfo> HexapodDevice::attribute_infos() const {
   std::vector<AttributeInfo> infos = impl_->schema.attribute_infos();
-  kin::Frames frames;
-  {
-    std::lock_guard lock(impl_->mutex);
-    frames = impl_->place.frames();
-  }
-  ranges_in_user_frame(infos, frames);
+  std::lock_guard lock(impl_->mutex);
+  ranges_in_user_frame(infos, impl_->place.frames());
+  impl_->limits.refresh(*impl_);  // after a frame or limit change just written: now
+  impl_->limits.apply(infos);     // the reachable intervals from the set point (published_limits.hpp)
   return infos;
 }
 

@@ -5,6 +5,7 @@
 #include "device_lifecycle.hpp"
 #include "device_parts.hpp"
 #include "device_settings.hpp"
+#include "axis_moves.hpp"
 #include "motion_commands.hpp"
 
 namespace hexapod::dev {
@@ -32,18 +33,23 @@ void declare_axes(DeviceParts& d) {
         [&d, a] {
           AttributeReading out = reading(d);
           out.value = d.latest.valid() ? Json(d.readout.axis(a, d.place.axes_of(d.estimate().pose).vector()[a])) : Json();
-          out.w_value = d.readout.axis(a, d.place.axes_of(d.place.pose()).vector()[a]);
+          out.w_value = d.readout.axis(a, d.place.axes_of(written_target(d)).vector()[a]);
           out.quality = axis_quality(d, a);
           return out;
         },
-        [&d, a](const Json& value) { return ok_if(run_named(d, "MoveTo", Json{{std::string(kin::kAxisNames[a]), value}})); }).answers_at_once();
+        [&d, a](const Json& value) {
+          // MoveTo's rules, and the merge window: a per-axis client's writes of other axes join.
+          return ok_if(run_named(d, "MoveTo", Json{{std::string(kin::kAxisNames[a]), value}}, [&d](const Json& arg) {
+            return move_axes(d, arg, /*relative=*/false, AxisWrite::merged);
+          }));
+        }).answers_at_once();
   }
   d.schema.add_attribute(
       info("position", "double[6]", "mm,deg", "x, y, z (mm), theta, phi, psi (deg); write to move all six"),
       [&d] {
         AttributeReading out = reading(d);
         out.value = d.latest.valid() ? d.readout.pose(d.place, d.estimate().pose) : Json(nullptr);
-        out.w_value = d.readout.pose(d.place, d.place.pose());
+        out.w_value = d.readout.pose(d.place, written_target(d));
         out.quality = position_quality(d);
         return out;
       },
@@ -52,6 +58,26 @@ void declare_axes(DeviceParts& d) {
           return Error{reason::kInvalidValue, "position takes 6 numbers (x, y, z mm, theta, phi, psi deg)"};
         return ok_if(run_named(d, "MoveTo", value));
       }).answers_at_once();
+}
+
+// Per-axis clients (axis_moves.hpp): which axes move, deferred moves.
+void declare_axis_motion(DeviceParts& d) {
+  d.schema.add_attribute(info("moving", "bool[6]", "",
+                              "per axis (x, y, z, theta, phi, psi): whether it changes along the present path"),
+                         value_of(d, [&d] {
+                           Json out = Json::array();
+                           for (int a = 0; a < 6; ++a) out.push_back(axis_moving(d, a));
+                           return out;
+                         })).answers_at_once();
+  d.schema.add_attribute(
+      info("defer", "bool", "",
+           "deferred moves: while true, axis writes only set the pending target; writing false moves there"),
+      setting_of(d, [&d] { return d.moves.deferring(); }),
+      [&d](const Json& value) { return ok_if(run_named(d, "Defer", value)); }).answers_at_once();
+  d.schema.add_attribute(info("pending_target", "double[6]", "mm,deg",
+                              "the target axis writes have set that no move runs to yet (defer, merge window); "
+                              "the set point when none"),
+                         value_of(d, [&d] { return d.readout.pose(d.place, written_target(d)); })).answers_at_once();
 }
 
 void declare_legs(DeviceParts& d) {
@@ -172,6 +198,7 @@ void declare_limits(DeviceParts& d) {
 
 void declare_hexapod_schema(DeviceParts& d) {
   declare_axes(d);
+  declare_axis_motion(d);
   declare_legs(d);
   declare_frames(d);
   declare_limits(d);

@@ -1,3 +1,4 @@
+#include "axis_moves.hpp"
 #include "device_lifecycle.hpp"
 #include "device_settings.hpp"
 #include "hexapod_schema.hpp"
@@ -34,6 +35,16 @@ void declare_move_commands(DeviceParts& d) {
                       .description = "relative move from the set position", .moves = true,
                       .arg = ArgType::AxisValues, .result = ResultType::Object, .verb = "mvr"},
                      [&d](const Json& argument) { return move_axes(d, argument, /*relative=*/true); });
+  schema.add_command({.name = "Defer", .in_type = "bool", .out_type = "string",
+                      .description = "true: axis writes only set the pending target; false: move there (one move)",
+                      .moves = true, .arg = ArgType::Object, .verb = "defer"},
+                     [&d](const Json& argument) -> Result<Json> {
+                       if (!argument.is_boolean())
+                         return Error{reason::kInvalidValue, "Defer takes true or false, got " + argument.dump()};
+                       if (auto written = write_defer(d, argument.get<bool>()); !written) return written.error();
+                       return Json(argument.get<bool>() ? "deferring: axis writes set the pending target"
+                                                        : "defer off: " + d.status.status());
+                     });
   schema.add_command({.name = "CheckMove", .in_type = "{axis: value} or double[6] (mm, deg)",
                       .out_type = "{reachable, reasons}", .description = "whether a pose is reachable; moves nothing",
                       .arg = ArgType::AxisValues, .result = ResultType::Reasons, .verb = "check"},

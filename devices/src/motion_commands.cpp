@@ -6,25 +6,28 @@
 #include <cmath>
 
 #include "device_parts.hpp"
+#include "axis_moves.hpp"
 #include "hexapod/kinematics/forward.hpp"
 #include "plan_adapter.hpp"
 
 namespace hexapod::dev {
 
-namespace {
-
 // The supervisor's "moving to (pose) in T" names the platform about the pivot; a
 // person reads the axes: the same sentence with the target in the user frame.
 std::string in_user_frame(const SetPoint& place, const std::string& description, const Pose& target) {
-  const std::string lead = "moving to (";
-  const auto end = description.find(") in ");
-  if (description.rfind(lead, 0) != 0 || end == std::string::npos) return description;
+  const auto open = description.find("to (");
+  const auto end = description.find(") in ", open == std::string::npos ? 0 : open);
+  if (open == std::string::npos || end == std::string::npos) return description;
   const PoseVector v = place.axes_of(target).vector();
   auto clean = [](double x, int decimals) { return std::abs(x) < 0.5 * std::pow(10.0, -decimals) ? 0.0 : x; };
-  return fmt::format("moving to ({:.4f}, {:.4f}, {:.4f} mm, {:.6f}, {:.6f}, {:.6f} deg){}", clean(v[0], 4),
-                     clean(v[1], 4), clean(v[2], 4), clean(kin::rad_to_deg(v[3]), 6), clean(kin::rad_to_deg(v[4]), 6),
-                     clean(kin::rad_to_deg(v[5]), 6), description.substr(end + 1));
+  return description.substr(0, open) +
+         fmt::format("to ({:.4f}, {:.4f}, {:.4f} mm, {:.6f}, {:.6f}, {:.6f} deg)", clean(v[0], 4), clean(v[1], 4),
+                     clean(v[2], 4), clean(kin::rad_to_deg(v[3]), 6), clean(kin::rad_to_deg(v[4]), 6),
+                     clean(kin::rad_to_deg(v[5]), 6)) +
+         description.substr(end + 1);
 }
+
+namespace {
 
 // The axes whose requested change is below what the axis resolves: such a move runs
 // (the closed loop still brings the platform inside the static thresholds) but the
@@ -81,33 +84,35 @@ std::optional<Error> motion_refusal(const DeviceParts& d, bool allow_unhomed) {
   return std::nullopt;
 }
 
-Result<Json> move_to(DeviceParts& d, const Pose& target) {
-  if (auto refusal = motion_refusal(d)) return *refusal;
-  const TargetCheck checked = check_target(d.reach(), target);
-  if (!checked.check.reachable) return with_reach(d.reach(), out_of_range(checked.check), target);
-  const std::string below = below_resolution(d, target);
-  auto started = d.supervisor.start_move(d.estimate(), target, d.place.pivot(), d.settings.speed, d.settings.acceleration);
-  if (!started) return started.error();
-  d.place.set(target);
-  const std::string description = in_user_frame(d.place, started.value().description, target);
-  d.status.set(DevState::MOVING, description);
-  Json reply = started.value().to_json();
-  reply["message"] = description;
+Json move_reply(const DeviceParts& d, const MoveStart& start, const Pose& target) {
+  Json reply = start.to_json();
+  reply["message"] = in_user_frame(d.place, start.description, target);
   reply["target"] = d.readout.pose(d.place, target);
   reply["machine_target"] = d.readout.machine_pose(d.place, target);
+  const std::string below = below_resolution(d, target);
   if (!below.empty()) {
     reply["warning"] = below;
     reply["message"] = reply["message"].get<std::string>() + "; warning: " + below;
-    spdlog::warn("{}: {}", d.options.name, below);
   }
   return reply;
 }
 
-Result<Json> move_axes(DeviceParts& d, const Json& argument, bool relative) {
+Result<Json> start_move_now(DeviceParts& d, const Pose& target) {
+  const TargetCheck checked = check_target(d.reach(), target);
+  if (!checked.check.reachable) return with_reach(d.reach(), out_of_range(checked.check), target);
+  auto started = d.supervisor.start_move(d.estimate(), target, d.place.pivot(), d.settings.speed, d.settings.acceleration);
+  if (!started) return started.error();
+  Json reply = move_reply(d, started.value(), target);  // before the set point moves: it names the change
+  d.moves.set_moving(changed_axes(d, d.place.pose(), target));
+  d.place.set(target);
+  d.status.set(DevState::MOVING, in_user_frame(d.place, started.value().description, target));
+  if (reply.contains("warning")) spdlog::warn("{}: {}", d.options.name, reply["warning"].get<std::string>());
+  return reply;
+}
+
+Result<Json> move_to(DeviceParts& d, const Pose& target) {
   if (auto refusal = motion_refusal(d)) return *refusal;
-  auto request = axis_request(argument, relative, d.config.workspace);
-  if (!request) return request.error();
-  return move_to(d, d.place.target_of(request.value(), d.place.pose()));
+  return start_move_now(d, target);
 }
 
 Result<Json> check_move(const DeviceParts& d, const Json& argument) {
@@ -195,6 +200,14 @@ Result<Json> start_trajectory(DeviceParts& d, const Json& argument) {
   auto started =
       d.supervisor.start_path(d.estimate(), d.place.pivot(), speed, acceleration, planner, /*straight=*/false, vias);
   if (!started) return started.error();
+  std::array<bool, 6> changing{};
+  Pose before = d.place.pose();
+  for (const Pose& point : points) {
+    const auto changed = changed_axes(d, before, point);
+    for (int a = 0; a < 6; ++a) changing[a] = changing[a] || changed[a];
+    before = point;
+  }
+  d.moves.set_moving(changing);
   d.place.set(points.back());
   const std::string text = fmt::format("trajectory through {} points in {:.3f} s", points.size(), dry.value()->duration_s);
   d.status.set(DevState::MOVING, text);
@@ -212,6 +225,7 @@ Result<Json> start_homing(DeviceParts& d) {
   auto started = d.supervisor.start_homing(d.estimate(), d.place.pivot(), d.settings.speed, d.settings.acceleration);
   if (!started) return started.error();
   d.place.set(kin::Pose{});  // homing ends at the home pose
+  d.moves.all_moving();       // the legs go to their switches: every axis changes
   d.status.set(DevState::MOVING, started.value());
   return Json(started.value());
 }

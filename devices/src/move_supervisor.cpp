@@ -25,6 +25,7 @@ const char* to_string(Phase p) {
     case Phase::recovering: return "recovering";
     case Phase::settling: return "settling";
     case Phase::stopping: return "stopping";
+    case Phase::retargeting: return "retargeting";
     case Phase::homing: return "homing";
   }
   return "idle";
@@ -108,6 +109,8 @@ SupervisorOutcome MoveSupervisor::step_at_rest(const Estimate& e, DevState state
     out.hexapod_fault = true;
     return out;
   }
+  // MOVING with no move: a merge window (axis_moves.hpp), whose move checked the switches.
+  if (state == DevState::MOVING) return {};
   if (auto alarm = switches::alarm_at_rest(e.legs, state, drive_.positions_known()))
     return SupervisorOutcome::transition(alarm->first, std::move(alarm->second));
   return {};
@@ -121,6 +124,10 @@ SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {
   if (phase_ == Phase::stopping) {
     if (e.legs.any_moving()) return {};
     return step_stopping();
+  }
+  if (phase_ == Phase::retargeting) {
+    if (e.legs.any_moving()) return {};
+    return step_retargeted(e);
   }
   if (phase_ != Phase::recovering) {
     const auto directions = active_->plan ? plan::directions(*active_->plan) : std::array<int, 6>{};
@@ -207,6 +214,17 @@ SupervisorOutcome MoveSupervisor::on_violation(const Estimate& e, const std::str
                 true);
   spdlog::warn("{}: {}: all legs stopped at once to re-plan (try {})", options_.name, a.violation, a.recoveries);
   phase_ = Phase::recovering;
+  return {};
+}
+
+SupervisorOutcome MoveSupervisor::step_retargeted(const Estimate& e) {
+  // At rest on the old line: the new line starts here.
+  auto relaunched = launch(e, active_->target);
+  if (!relaunched)
+    return finish(DevState::ALARM,
+                  "retargeting: stopped on the way, but the new target cannot be planned from where the platform "
+                  "stopped: " + relaunched.error().desc + ". The platform is at rest there; move it from there",
+                  true);
   return {};
 }
 

@@ -75,6 +75,7 @@ Json MoveSupervisor::move_json() const {
          {"target", kin::pose_to_mm_deg(a.target)},
          {"corrections", a.corrections},
          {"recoveries", a.recoveries},
+         {"retargets", a.retargets},
          {"max_dynamic_error_resolutions", a.max_dynamic_error},
          {"final_error_resolutions", a.final_error},
          {"max_leg_error_um", a.max_leg_error * 1e3}};
@@ -103,6 +104,7 @@ Json MoveSupervisor::diagnostics() const {
               {"limit_hits", counters_.limit_hits},
               {"faults", counters_.faults},
               {"homings", counters_.homings},
+              {"retargets", counters_.retargets},
               {"supervision_rate_hz", supervision_rate_hz()},
               {"thresholds", thresholds_json()}};
 }

@@ -42,6 +42,19 @@ kin::Pose MoveSupervisor::plan_start(const Estimate& now) const {
   return kin::Pose::from_vector(from);
 }
 
+Result<MoveStart> MoveSupervisor::preview(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
+                                           double speed, double acceleration) const {
+  auto p =
+      plan::make(config_, supervised_plan_request(backlash_, now, plan_start(now), target, pivot, speed, acceleration));
+  if (!p) return p.error();
+  if (auto refusal = switches::refusal(now.legs, plan::directions(*p.value()))) return Error{reason::kOutOfRange, *refusal};
+  MoveStart start;
+  start.plan = plan::to_json(*p.value());
+  start.description =
+      fmt::format("moving to {} in {}", checks::pose_text(target), clock_.duration_text(plan::duration(*p.value())));
+  return start;
+}
+
 Result<double> MoveSupervisor::feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot,
                                            double speed, double acceleration) const {
   auto p =
@@ -95,6 +108,40 @@ Result<MoveStart> MoveSupervisor::start_move(const Estimate& now, const kin::Pos
   return counted(launch(now, target));
 }
 
+bool MoveSupervisor::retargetable() const {
+  if (!active_ || active_->prepared || active_->homing) return false;
+  return phase_ == Phase::executing || phase_ == Phase::settling || phase_ == Phase::recovering ||
+         phase_ == Phase::retargeting;
+}
+
+Result<MoveStart> MoveSupervisor::retarget(const Estimate& now, const kin::Pose& target) {
+  if (!retargetable()) return Error{reason::kNotAllowed, fmt::format("no straight move to retarget ({})", to_string(phase_))};
+  SupervisedMove& a = *active_;
+  // Checked whole before anything changes: the plan the move will run once the legs
+  // stand, from about here (the braking ends within a few um of the present pose).
+  const kin::Pose from = plan_start(now);
+  auto p = plan::make(config_, supervised_plan_request(backlash_, now, from, target, a.pivot, a.speed, a.acceleration));
+  if (!p) return p.error();
+  // Executing or correcting: brake. Recovering or retargeting: the legs are stopping already.
+  if (phase_ == Phase::executing || phase_ == Phase::settling) {
+    const DriveResult r = drive_.stop();
+    if (!r.ok()) return Error{reason::kDriveError, "the legs could not be stopped for the new target: " + r.message};
+  }
+  a.target = target;
+  a.line_known = false;  // the new line starts where the legs come to rest
+  a.corrections = 0;
+  a.settle_start = std::numeric_limits<double>::quiet_NaN();
+  phase_ = Phase::retargeting;
+  ++a.retargets;
+  ++counters_.retargets;
+  MoveStart start;
+  start.plan = plan::to_json(*p.value());
+  start.description = fmt::format("retargeting: braking along the present line, then on from rest to {} in {}",
+                                  checks::pose_text(target), clock_.duration_text(plan::duration(*p.value())));
+  spdlog::info("{}: {}", options_.name, start.description);
+  return start;
+}
+
 motion::PlanRequest MoveSupervisor::path_request(const Estimate& now, const kin::Vec3& pivot, double speed,
                                                  double acceleration) const {
   const kin::Pose from = plan_start(now);
@@ -139,7 +186,9 @@ std::optional<kin::Pose> MoveSupervisor::target() const {
 }
 
 std::optional<double> MoveSupervisor::running_plan_time(const Estimate& e) const {
-  if (!active_ || !active_->plan || (phase_ != Phase::executing && phase_ != Phase::stopping)) return std::nullopt;
+  if (!active_ || !active_->plan ||
+      (phase_ != Phase::executing && phase_ != Phase::stopping && phase_ != Phase::retargeting))
+    return std::nullopt;
   return plan_clock(e);
 }
 

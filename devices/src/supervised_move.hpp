@@ -24,6 +24,7 @@ struct SupervisedMove {
   double settle_start = std::numeric_limits<double>::quiet_NaN();  // drive time when settling began
   int corrections = 0;
   int recoveries = 0;
+  int retargets = 0;  // new targets given while it ran
   bool stop_is_abort = false;
   // The straight line the user asked for: every retry must start on it (within the
   // dynamic thresholds), or the platform is not where any plan expects it.

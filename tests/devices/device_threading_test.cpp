@@ -247,7 +247,7 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
     dev::Result<dev::Json> moved = dev::Json(nullptr);
     std::thread mover([&] {
       drive.slow_thread_ = std::this_thread::get_id();
-      moved = device->command("MoveTo", dev::Json{{"z", 2.0}});
+      moved = device->command("MoveTo", dev::Json::array({0, 0, 2.0, 0, 0, 0}));  // a whole pose starts at once
     });
     const auto started_by = Clock::now() + std::chrono::seconds(5);
     while (!drive.starting_slowly_ && Clock::now() < started_by)

@@ -1,6 +1,8 @@
-// The axes' ranges and bands that the device reports (AttributeInfo, the JSON port's
-// info, Tango's min_value/max_value) follow the frames: in the user frame where an axis
-// follows one machine axis, none where it does not (issue 24, item 10). Checked against
+// The axes' static ranges and bands that the device reports (AttributeInfo's
+// machine_min_value/machine_max_value and bands, the JSON port's info) follow the frames:
+// in the user frame where an axis follows one machine axis, none where it does not
+// (issue 24, item 10). Their min_value/max_value are what is reachable from the set
+// point (issue 26), inside the static range where there is one. Checked against
 // what CheckMove accepts: just inside a reported bound no axis range is broken, just
 // outside the machine's axis range is.
 #include <gtest/gtest.h>
@@ -40,9 +42,11 @@ std::vector<std::string> range_reasons(SimDevice& sim, const std::string& axis, 
 
 void expect_range(SimDevice& sim, const std::string& axis, double min, double max) {
   const AttributeInfo info = info_of(sim, axis);
-  ASSERT_TRUE(info.min_value && info.max_value) << axis << " has no range";
-  EXPECT_DOUBLE_EQ(*info.min_value, min) << axis;
-  EXPECT_DOUBLE_EQ(*info.max_value, max) << axis;
+  ASSERT_TRUE(info.machine_min_value && info.machine_max_value) << axis << " has no range";
+  EXPECT_DOUBLE_EQ(*info.machine_min_value, min) << axis;
+  EXPECT_DOUBLE_EQ(*info.machine_max_value, max) << axis;
+  ASSERT_TRUE(info.min_value && info.max_value) << axis << " has no reachable interval";
+  EXPECT_TRUE(min <= *info.min_value && *info.max_value <= max) << axis << ": the reach lies inside the range";
   ASSERT_TRUE(info.min_warning && info.max_warning && info.min_alarm && info.max_alarm) << axis;
   EXPECT_TRUE(*info.min_alarm < min && min < *info.min_warning && *info.max_warning < max && max < *info.max_alarm)
       << axis;
@@ -55,9 +59,10 @@ void expect_range(SimDevice& sim, const std::string& axis, double min, double ma
 
 void expect_no_range(SimDevice& sim, const std::string& axis) {
   const AttributeInfo info = info_of(sim, axis);
-  EXPECT_FALSE(info.min_value || info.max_value || info.min_warning || info.max_warning || info.min_alarm ||
-               info.max_alarm)
+  EXPECT_FALSE(info.machine_min_value || info.machine_max_value || info.min_warning || info.max_warning ||
+               info.min_alarm || info.max_alarm)
       << axis << " should have no range of its own";
+  EXPECT_TRUE(info.min_value && info.max_value) << axis << ": what is reachable from the set point is known still";
 }
 
 TEST(FrameRanges, TheMachinesInTheMachineFrame) {

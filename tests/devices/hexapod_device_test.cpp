@@ -110,24 +110,30 @@ TEST(HexapodDevice, BadInputIsRefusedWithTheReasonAndChangesNothing) {
   EXPECT_EQ(sim.device->read("position").value().w_value, before);
 }
 
-TEST(HexapodDevice, WritesAndMovesAreRefusedWhileMovingButStopIsAccepted) {
+TEST(HexapodDevice, SettingsAreRefusedWhileMovingAxisWritesRetargetAndStopIsAccepted) {
   SimDevice sim(5.0);
   ASSERT_TRUE(sim.device->write("z", 2.0).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // past the merge window: the move runs
+  // Another axis during the move: the move's new target (issue 26), not a refusal.
   auto w = sim.device->write("x", 0.1);
-  ASSERT_FALSE(w.ok());
-  EXPECT_EQ(w.error().reason, reason::kNotAllowed);
+  ASSERT_TRUE(w.ok()) << w.error().desc;
+  EXPECT_NE(sim.device->status().find("retargeting"), std::string::npos) << sim.device->status();
   EXPECT_EQ(sim.device->write("velocity", 0.5).error().reason, reason::kNotAllowed);
+  EXPECT_EQ(sim.device->command("Home", nullptr).error().reason, reason::kNotAllowed);
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   ASSERT_TRUE(sim.device->command("Stop", nullptr).ok());
   ASSERT_EQ(sim.wait_idle(), DevState::ON) << sim.device->status();
   const double z = sim.read_number("z");
   EXPECT_GT(z, 0.01);
   EXPECT_LT(z, 1.9);
-  // The platform stopped on the straight line: x, y and the angles stayed put.
-  EXPECT_NEAR(sim.read_number("x"), 0.0, 2e-3);
+  // The platform stopped on its way to the new target: x partly there, the angles put.
+  const double x = sim.read_number("x");
+  EXPECT_GT(x, -2e-3);
+  EXPECT_LT(x, 0.1);
   EXPECT_NEAR(sim.read_number("theta"), 0.0, 1e-4);
   // After a stop the set point is where the platform stands.
   EXPECT_NEAR(sim.device->read("z").value().w_value.get<double>(), z, 2e-3);
+  EXPECT_NEAR(sim.device->read("x").value().w_value.get<double>(), x, 2e-3);
 }
 
 TEST(HexapodDevice, AbortStopsAtOnce) {

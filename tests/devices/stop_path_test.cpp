@@ -87,11 +87,12 @@ TEST(StopPath, AStopReachesTheDriveWhileAnotherCommandHoldsTheDevice) {
     ASSERT_TRUE(device->start().ok()) << device->status();
     const double z_before = true_z(*device);
 
-    // MoveTo holds the device while it asks the slow drive whether it is homed.
+    // MoveTo holds the device while it asks the slow drive whether it is homed. A whole
+    // pose: it starts at once on the caller's thread (a partial one waits for companions).
     dev::Result<dev::Json> moved = dev::Json(nullptr);
     std::thread mover([&] {
       drive.slow_thread_ = std::this_thread::get_id();
-      moved = device->command("MoveTo", dev::Json{{"z", 0.5}});
+      moved = device->command("MoveTo", dev::Json::array({0, 0, 0.5, 0, 0, 0}));
     });
     const auto asked_by = Clock::now() + std::chrono::seconds(5);
     while (!drive.answering_slowly_ && Clock::now() < asked_by) std::this_thread::sleep_for(std::chrono::milliseconds(1));

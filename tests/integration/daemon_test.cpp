@@ -50,7 +50,8 @@ TEST(Daemon, MoveToStopMidMoveAndRefusedWritesWhileMoving) {
   LineClient c = d.client();
   json r = ask(c, {{"id", 4}, {"op", "command"}, {"name", "MoveTo"}, {"arg", {{"z", 3.0}, {"x", 1.0}}}});
   ASSERT_TRUE(r["ok"].get<bool>()) << r.dump();
-  r = ask(c, {{"id", 5}, {"op", "write"}, {"attr", "y"}, {"value", 0.1}});
+  // A setting cannot change during a move (an axis write would retarget it: issue 26).
+  r = ask(c, {{"id", 5}, {"op", "write"}, {"attr", "velocity"}, {"value", 0.1}});
   ASSERT_FALSE(r["ok"].get<bool>());
   EXPECT_EQ(r["error"]["reason"], "NOT_ALLOWED");
   std::this_thread::sleep_for(std::chrono::milliseconds(200));

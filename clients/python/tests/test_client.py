@@ -152,13 +152,17 @@ class ClientTest(unittest.TestCase):
         # The device is unchanged after all of that.
         self.assertEqual(self.client.state(), "ON")
 
-    def test_a_move_while_moving_is_not_allowed(self):
+    def test_a_move_while_moving_retargets_it_and_home_is_not_allowed(self):
         self.client.move_to(wait=True, timeout=WAIT, z=0)
         self.client.move_to(z=3.0)
         try:
+            reply = self.client.move_to(z=0.5)
+            self.assertIn("retargeting", reply["message"])
             with self.assertRaises(HexapodError) as busy:
-                self.client.move_to(z=0.5)
+                self.client.command("Home")
             self.assertEqual(busy.exception.reason, "NOT_ALLOWED")
+            self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
+            self.assertAlmostEqual(self.client.read_value("z"), 0.5, delta=2e-3)
         finally:
             self.client.stop()
             self.client.wait_until_idle(WAIT)

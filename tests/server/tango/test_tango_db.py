@@ -174,7 +174,9 @@ def test_ranges_follow_the_frames_and_a_read_never_fails_on_a_write_limit(daemon
         psi = m1.read_attribute("psi")
         assert psi.value == pytest.approx(-30, abs=1e-4) and psi.w_value == pytest.approx(-30, abs=1e-4)
         c = m1.get_attribute_config("psi")
-        assert (float(c.min_value), float(c.max_value)) == (-32, -28)
+        reach = json.loads(m1.command_inout("Reach", ""))["psi"]  # what is reachable: inside the range (issue 26)
+        assert (float(c.min_value), float(c.max_value)) == pytest.approx(tuple(reach), abs=1e-6)
+        assert -32 <= float(c.min_value) < float(c.max_value) <= -28
         stored = tango.Database().get_device_attribute_property("sim/hexapod/m1", ["psi"])["psi"]
         assert "min_value" not in stored and "max_value" not in stored, stored
         z_set = m1.read_attribute("z").w_value

@@ -7,6 +7,7 @@ min_value/max_value on every read of a READ_WRITE attribute, and a set point out
 made the read, read_attributes and every change event fail. Without a database the
 admin device's heartbeat channel was named differently from where the heartbeat is
 published, and every subscription timed out 12 s after it began."""
+import json
 import threading
 import time
 
@@ -23,6 +24,12 @@ NOT_SPECIFIED = "Not specified"
 
 def reason_of(excinfo):
     return excinfo.value.args[0].reason
+
+
+def reach(proxy, axis):
+    """The axis' reachable interval from the set point (the device's Reach): what Tango's
+    min_value/max_value publish (issue 26)."""
+    return tuple(json.loads(proxy.command_inout("Reach", ""))[axis])
 
 
 def limits(proxy, axis):
@@ -95,12 +102,17 @@ def test_every_axis_reads_in_a_rotated_user_frame(proxy, frames):
     readings = proxy.read_attributes(list(AXES))
     assert all(not r.has_failed and r.value is not None for r in readings), readings
     # psi's range follows the frame (yaw about z turns only psi: a box); x and y mix
-    # machine x and y (no box), so Tango has no range of its own for them; z is as before.
+    # machine x and y (no box), so Tango has no bands of their own for them; z is as
+    # before. min_value/max_value are what is reachable from the set point, inside.
     lo, hi, min_alarm, max_alarm, min_warning, max_warning = limits(proxy, "psi")
-    assert (float(lo), float(hi)) == (-32, -28)
+    assert (float(lo), float(hi)) == pytest.approx(reach(proxy, "psi"), abs=1e-6)
+    assert -32 <= float(lo) < float(hi) <= -28
     assert float(min_alarm) < -32 < float(min_warning) < float(max_warning) < -28 < float(max_alarm)
-    assert limits(proxy, "x") == (NOT_SPECIFIED,) * 6 and limits(proxy, "y") == (NOT_SPECIFIED,) * 6
-    assert (float(limits(proxy, "z")[0]), float(limits(proxy, "z")[1])) == (-40, 40)
+    for axis in ("x", "y"):
+        assert limits(proxy, axis)[2:] == (NOT_SPECIFIED,) * 4
+        assert tuple(float(v) for v in limits(proxy, axis)[:2]) == pytest.approx(reach(proxy, axis), abs=1e-6)
+    z_lo, z_hi = (float(v) for v in limits(proxy, "z")[:2])
+    assert (z_lo, z_hi) == pytest.approx(reach(proxy, "z"), abs=1e-6) and -40 <= z_lo < z_hi <= 40
 
     events = Events(proxy, "psi")
     try:
@@ -113,16 +125,18 @@ def test_every_axis_reads_in_a_rotated_user_frame(proxy, frames):
     with pytest.raises(tango.DevFailed) as e:  # outside the user frame's range: Tango refuses
         proxy.write_attribute("psi", -27.0)
     assert reason_of(e) == "API_WAttrOutsideLimit"
-    with pytest.raises(tango.DevFailed) as e:  # x has no Tango range here: the daemon refuses
+    with pytest.raises(tango.DevFailed) as e:  # beyond x's reach: Tango or the daemon refuses
         proxy.write_attribute("x", 50.0)
-    assert reason_of(e) == "OUT_OF_RANGE"
+    assert reason_of(e) in ("API_WAttrOutsideLimit", "OUT_OF_RANGE")
     assert proxy.state() == ON
 
     # Back in the machine frame the machine's ranges and bands come back, alarms too.
     proxy.write_attribute("user_frame", [0, 0, 0, 0, 0, 0])
     proxy.read_attribute("x")
     x = limits(proxy, "x")
-    assert [float(v) for v in x] == [-10, 10, pytest.approx(-10.001), pytest.approx(10.001), -9, 9]
+    assert [float(v) for v in x[2:]] == [pytest.approx(-10.001), pytest.approx(10.001), -9, 9]
+    assert (float(x[0]), float(x[1])) == pytest.approx(reach(proxy, "x"), abs=1e-6)
+    assert -10 <= float(x[0]) < float(x[1]) <= 10
 
 
 def test_z_reads_in_a_shifted_object_frame(proxy, frames):
@@ -134,7 +148,8 @@ def test_z_reads_in_a_shifted_object_frame(proxy, frames):
     readings = proxy.read_attributes(list(AXES))
     assert all(not r.has_failed and r.value is not None for r in readings), readings
     lo, hi, min_alarm, max_alarm, min_warning, max_warning = limits(proxy, "z")
-    assert (float(lo), float(hi), float(min_warning), float(max_warning)) == (5, 85, 9, 81)
+    assert (float(min_warning), float(max_warning)) == (9, 81)
+    assert (float(lo), float(hi)) == pytest.approx(reach(proxy, "z"), abs=1e-6) and 5 <= float(lo) < float(hi) <= 85
     assert float(min_alarm) < 5 and float(max_alarm) > 85
 
     events = Events(proxy, "z")

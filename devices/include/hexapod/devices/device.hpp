@@ -32,8 +32,10 @@ struct AttributeInfo {
   std::string unit;                  // "mm", "deg", "" ...
   std::string format;                // printf-style, "%.6f"
   std::string description;
-  std::optional<double> min_value;   // writable range
+  std::optional<double> min_value;   // writable range (a hexapod axis: what is reachable from the set point)
   std::optional<double> max_value;
+  std::optional<double> machine_min_value;  // a hexapod axis: the static machine range, whatever the pose
+  std::optional<double> machine_max_value;
   std::optional<double> min_warning, max_warning;
   std::optional<double> min_alarm, max_alarm;
   std::optional<double> abs_change;  // the smallest change worth a change event (Tango's abs_change)

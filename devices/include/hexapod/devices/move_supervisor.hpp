@@ -79,6 +79,7 @@ enum class Phase {
   recovering,  // a dynamic check failed: all legs stopping, then re-plan
   settling,    // the plan ended: correcting into the static thresholds
   stopping,    // Stop or Abort requested: waiting for the legs to stand still
+  retargeting, // a new target: the legs brake along the present line, then re-plan from rest
   homing,      // the homing sequence has control (its steps: homing_sequence.hpp)
 };
 const char* to_string(Phase phase);
@@ -93,6 +94,7 @@ struct SupervisorCounters {
   long limit_hits = 0;
   long faults = 0;
   long homings = 0;
+  long retargets = 0;          // moves given a new target while they ran
 };
 
 class MoveSupervisor {
@@ -118,6 +120,14 @@ class MoveSupervisor {
   // The move's target is the plan's end.
   Result<MoveStart> start_path(const Estimate& now, const kin::Vec3& pivot, double speed, double acceleration,
                                const PathPlanner& planner, bool straight, std::vector<double> via_times = {});
+  // A straight move in progress (start_move's: not a path, not a homing) given a new
+  // target: checked whole first (the target's plan from the present pose, as start_move
+  // plans it); then the legs brake along the present line, as Stop brakes them (a running
+  // cam table cannot be changed in flight), and the move goes on from rest to `target`
+  // under the same closed loop. Refused, the move runs on unchanged.
+  Result<MoveStart> retarget(const Estimate& now, const kin::Pose& target);
+  // Whether retarget() can take the active move: a straight move, not being stopped.
+  bool retargetable() const;
   // Where the active move ends (about its pivot), when one is active.
   std::optional<kin::Pose> target() const;
   // What start_move and start_path plan with for a move from `now`: the same backlash
@@ -175,6 +185,9 @@ class MoveSupervisor {
   // the planned duration (s), or every reason it cannot.
   Result<double> feasibility(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot, double speed,
                              double acceleration) const;
+  // The plan start_move would start for `target` from `now`, described, without starting it.
+  Result<MoveStart> preview(const Estimate& now, const kin::Pose& target, const kin::Vec3& pivot, double speed,
+                            double acceleration) const;
 
  private:
   SupervisorOutcome step_at_rest(const Estimate& e, DevState state);
@@ -187,6 +200,7 @@ class MoveSupervisor {
   // platform left its line): stop every leg, then fail, end or re-plan.
   SupervisorOutcome on_violation(const Estimate& e, const std::string& what, int worst_leg, bool off_line);
   SupervisorOutcome step_recovering(const Estimate& e);
+  SupervisorOutcome step_retargeted(const Estimate& e);  // the legs stand after a retarget's braking
   SupervisorOutcome step_settling(const Estimate& e);
   // Time into the running plan (s): the drive's own account when it gives one.
   double plan_clock(const Estimate& e) const;
