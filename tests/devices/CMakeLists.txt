@@ -18,5 +18,5 @@ hexapod_add_test(device_threading_tests
 
 # The move supervisor alone on the simulator drive turned by hand (issue 25): no device, no thread.
 hexapod_add_test(move_supervisor_tests
-  SOURCES move_supervisor_test.cpp
+  SOURCES move_supervisor_test.cpp move_supervisor_retarget_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion fmt::fmt)
