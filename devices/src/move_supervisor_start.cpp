@@ -110,8 +110,9 @@ Result<MoveStart> MoveSupervisor::start_move(const Estimate& now, const kin::Pos
 
 bool MoveSupervisor::retargetable() const {
   if (!active_ || active_->prepared || active_->homing) return false;
-  return phase_ == Phase::executing || phase_ == Phase::settling || phase_ == Phase::recovering ||
-         phase_ == Phase::retargeting;
+  // Not while recovering: its retry first checks that the platform is still on the line
+  // (a leg that does not follow its motor): a new target would skip that check.
+  return phase_ == Phase::executing || phase_ == Phase::settling || phase_ == Phase::retargeting;
 }
 
 Result<MoveStart> MoveSupervisor::retarget(const Estimate& now, const kin::Pose& target) {
@@ -122,7 +123,7 @@ Result<MoveStart> MoveSupervisor::retarget(const Estimate& now, const kin::Pose&
   const kin::Pose from = plan_start(now);
   auto p = plan::make(config_, supervised_plan_request(backlash_, now, from, target, a.pivot, a.speed, a.acceleration));
   if (!p) return p.error();
-  // Executing or correcting: brake. Recovering or retargeting: the legs are stopping already.
+  // Executing or correcting: brake. Retargeting: the legs are braking already.
   if (phase_ == Phase::executing || phase_ == Phase::settling) {
     const DriveResult r = drive_.stop();
     if (!r.ok()) return Error{reason::kDriveError, "the legs could not be stopped for the new target: " + r.message};

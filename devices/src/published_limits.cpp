@@ -1,18 +1,14 @@
 #include "published_limits.hpp"
 
-#include <fmt/format.h>
-
 #include "device_parts.hpp"
 
 namespace hexapod::dev {
 
 bool PublishedLimits::refresh(const DeviceParts& d) {
   if (d.status.moving() || !d.place.known()) return false;
-  const PoseVector set = d.place.pose().vector();
-  std::string key = fmt::format("{}|{}|", d.place.frames_epoch(), d.settings.user_limits.json().dump());
-  for (int a = 0; a < 6; ++a) key += fmt::format("{:.17g},", set[a]);
-  if (key == key_) return false;
-  key_ = std::move(key);
+  Basis now{d.place.pose().vector(), d.place.frames_epoch(), d.settings.user_limits.json()};
+  if (now == basis_) return false;
+  basis_ = std::move(now);
   const Json reach = reach_intervals(d.reach());  // {} when the set point itself is not reachable
   std::array<Interval, 6> next{};
   for (int a = 0; a < 6; ++a) {

@@ -6,6 +6,8 @@
 // others. Recomputed at rest when the set point, the frames or the user limits changed;
 // during a move the limits of its start stay published. Under the device mutex.
 #include <array>
+#include <cmath>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <utility>
@@ -29,7 +31,14 @@ class PublishedLimits {
   void apply(std::vector<AttributeInfo>& infos) const;
 
  private:
-  std::string key_;  // what they were computed from
+  // What they were computed from: compared each worker cycle, so compared cheaply.
+  struct Basis {
+    kin::PoseVector set_point = kin::PoseVector::Constant(std::nan(""));  // about the pivot, mm and rad
+    std::uint64_t frames_epoch = 0;
+    Json user_limits;
+    bool operator==(const Basis&) const = default;
+  };
+  Basis basis_;
   std::array<Interval, 6> intervals_{};
 };
 

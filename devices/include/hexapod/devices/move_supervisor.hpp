@@ -126,7 +126,8 @@ class MoveSupervisor {
   // cam table cannot be changed in flight), and the move goes on from rest to `target`
   // under the same closed loop. Refused, the move runs on unchanged.
   Result<MoveStart> retarget(const Estimate& now, const kin::Pose& target);
-  // Whether retarget() can take the active move: a straight move, not being stopped.
+  // Whether retarget() can take the active move: a straight move, not being stopped and
+  // not recovering from a dynamic threshold (its retry checks the line first).
   bool retargetable() const;
   // Where the active move ends (about its pivot), when one is active.
   std::optional<kin::Pose> target() const;
