@@ -524,7 +524,8 @@ std::string format_info(const OrderedJson& body) {
     for (const auto& info : body["attributes"]) {
       out += fmt::format("  {} {} {}", info.value("name", ""), info.value("type", ""), info.value("writable", false) ? "rw" : "ro");
       if (!info.value("unit", std::string{}).empty()) out += " " + info.value("unit", "");
-      for (const char* key : {"min_value", "max_value", "min_warning", "max_warning", "min_alarm", "max_alarm"})
+      for (const char* key : {"min_value", "max_value", "min_warning", "max_warning", "min_alarm", "max_alarm",
+                              "machine_min_value", "machine_max_value"})
         out += optional_number(info, key);
       if (!info.value("description", std::string{}).empty()) out += "  # " + info.value("description", "");
       out += "\n";
