@@ -12,14 +12,13 @@
 #include <future>
 #include <thread>
 
-#include "device_test_support.hpp"
+#include "slow_drive.hpp"
 
 namespace hexapod::test {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 using dev::DevState;
-using dev::DriveResult;
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -151,82 +150,6 @@ TEST(DeviceThreading, AReplacedListenerIsNoLongerRunningWhenTheReplacementReturn
   sim.device->shutdown();
 }
 
-// The simulator behind a controller that keeps a motion start waiting (GalilDrive's
-// execute waits for its lock while the worker's read of a frozen controller, or a
-// reconnection, holds it): execute() from the mover's thread sleeps `delay` first, then
-// starts the plan. stop() and abort() note when they came.
-class SlowStartDrive final : public dev::Drive {
- public:
-  SlowStartDrive(std::unique_ptr<dev::SimDrive> inner, std::chrono::milliseconds delay)
-      : inner_(std::move(inner)), delay_(delay) {}
-
-  std::string describe() const override { return "slow start: " + inner_->describe(); }
-  DriveResult configure(const config::HexapodConfig& config) override {
-    // As GalilDrive's on Init against a frozen controller: one connection attempt.
-    if (slow_thread_ == std::this_thread::get_id()) {
-      configuring_slowly_ = true;
-      std::this_thread::sleep_for(delay_);
-    }
-    return inner_->configure(config);
-  }
-  DriveResult activate() override { return inner_->activate(); }
-  DriveResult deactivate() override { return inner_->deactivate(); }
-  DriveResult read(dev::LegReadings& out) override { return inner_->read(out); }
-  DriveResult execute(const motion::MovePlan& plan) override {
-    if (slow_thread_ == std::this_thread::get_id()) {
-      starting_slowly_ = true;
-      std::this_thread::sleep_for(delay_);
-    }
-    const DriveResult r = inner_->execute(plan);
-    executed_at_ = Clock::now().time_since_epoch().count();
-    return r;
-  }
-  DriveResult move_legs(const dev::LegVector& deltas, double speed, double acceleration) override {
-    return inner_->move_legs(deltas, speed, acceleration);
-  }
-  DriveResult jog(const dev::LegVector& speeds) override { return inner_->jog(speeds); }
-  DriveResult find_index(const std::array<bool, 6>& legs, double speed) override {
-    return inner_->find_index(legs, speed);
-  }
-  DriveResult define_position(const dev::LegVector& deltas) override { return inner_->define_position(deltas); }
-  DriveResult stop() override {
-    note_stop();
-    return inner_->stop();
-  }
-  DriveResult abort() override {
-    note_stop();
-    return inner_->abort();
-  }
-  void declare_rows(dev::DeviceSchema& schema, const dev::DriveRowContext& device) override {
-    inner_->declare_rows(schema, device);
-  }
-  bool positions_known() const override { return inner_->positions_known(); }
-  DriveResult set_positions_known(bool known) override { return inner_->set_positions_known(known); }
-
-  std::atomic<std::thread::id> slow_thread_{};
-  std::atomic<bool> starting_slowly_{false};
-  std::atomic<bool> configuring_slowly_{false};
-  std::atomic<Clock::rep> first_stop_at_{0};  // Clock ticks; 0: none yet
-  std::atomic<Clock::rep> last_stop_at_{0};
-  std::atomic<Clock::rep> executed_at_{0};  // the last execute() returned
-
- private:
-  void note_stop() {
-    Clock::rep none = 0;
-    const Clock::rep now = Clock::now().time_since_epoch().count();
-    first_stop_at_.compare_exchange_strong(none, now);
-    last_stop_at_ = now;
-  }
-  std::unique_ptr<dev::SimDrive> inner_;
-  std::chrono::milliseconds delay_;
-};
-
-double true_z(dev::HexapodDevice& device) {
-  const auto r = device.read("sim_true_position");
-  EXPECT_TRUE(r.ok());
-  return r.ok() ? r.value().value[2].get<double>() : std::nan("");
-}
-
 TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
   // The device's drive wrapper (StopFirstDrive) held its gate across a motion start's
   // drive call, and a Stop took the same gate: a Stop queued behind a start that waited
@@ -238,8 +161,9 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
     spec.start_homed = true;
     spec.time_scale = 1;
     auto slow =
-        std::make_unique<SlowStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800));
-    SlowStartDrive& drive = *slow;
+        std::make_unique<SlowDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800),
+                                  SlowDrive::Slow{.execute = true, .configure = true});
+    SlowDrive& drive = *slow;
     auto device = std::make_shared<dev::HexapodDevice>(m3(), std::move(slow), dev::HexapodDeviceOptions{});
     ASSERT_TRUE(device->start().ok()) << device->status();
     const double z_before = true_z(*device);
@@ -247,7 +171,7 @@ TEST(DeviceThreading, AStopReachesTheDriveWhileAMotionStartIsHeldInsideIt) {
     dev::Result<dev::Json> moved = dev::Json(nullptr);
     std::thread mover([&] {
       drive.slow_thread_ = std::this_thread::get_id();
-      moved = device->command("MoveTo", dev::Json::array({0, 0, 2.0, 0, 0, 0}));  // a whole pose starts at once
+      moved = device->command("MoveTo", dev::Json{{"z", 2.0}});
     });
     const auto started_by = Clock::now() + std::chrono::seconds(5);
     while (!drive.starting_slowly_ && Clock::now() < started_by)
@@ -287,8 +211,9 @@ TEST(DeviceThreading, InitLetsGoOfTheDeviceMutexWhileItsDriveReconnects) {
   // and refusing commands, and Init decides the state once its drive has answered.
   dev::SimDriveSpec spec;
   spec.start_homed = true;
-  auto slow = std::make_unique<SlowStartDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800));
-  SlowStartDrive& drive = *slow;
+  auto slow = std::make_unique<SlowDrive>(std::make_unique<dev::SimDrive>(m3(), spec), std::chrono::milliseconds(800),
+                                  SlowDrive::Slow{.execute = true, .configure = true});
+  SlowDrive& drive = *slow;
   auto device = std::make_shared<dev::HexapodDevice>(m3(), std::move(slow), dev::HexapodDeviceOptions{});
   ASSERT_TRUE(device->start().ok()) << device->status();
   dev::Result<dev::Json> init = dev::Json(nullptr);
