@@ -385,6 +385,10 @@ class Scanner {
       const bool refusal = started.error().reason != client_reason::kConnection && started.error().reason != client_reason::kTimeout;
       return {refusal ? MoveOutcome::refused : MoveOutcome::failed, started.error().reason + ": " + started.error().desc};
     }
+    // The platform is at the point already (the daemon moved nothing): the point is reached.
+    const Json& reply = started.value();
+    if (reply.is_object() && reply.value("moved", true) == false)
+      return {MoveOutcome::done, reply.value("message", std::string("nothing to move"))};
     return wait_move();
   }
 

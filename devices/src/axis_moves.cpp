@@ -42,13 +42,18 @@ Result<MoveStart> checked_plan(const DeviceParts& d, const Pose& target) {
 
 // The set point is `target` already and the platform stands there: within each axis'
 // static threshold, all a move to it could bring (on the M3, the axis resolution).
-std::optional<std::string> nothing_to_move(const DeviceParts& d, const Pose& target) {
+// `as_read`: the set point equal as a client reads it, on the readings' grid (a tenth of
+// the resolution), so that writing back the value read moves nothing; else (a relative
+// request, which asks for a change however small) equal to a millionth of it.
+std::optional<std::string> nothing_to_move(const DeviceParts& d, const Pose& target, bool as_read) {
   const PoseVector set = d.place.axes_of(d.place.pose()).vector(), to = d.place.axes_of(target).vector(),
                    at = d.place.axes_of(d.estimate().pose).vector();
   const PoseVector& within = d.supervisor.static_thresholds().pose;
-  for (int a = 0; a < 6; ++a)
-    if (std::abs(to[a] - set[a]) > 1e-6 * d.config.axes[a].resolution || std::abs(at[a] - to[a]) > within[a])
-      return std::nullopt;
+  for (int a = 0; a < 6; ++a) {
+    const bool same = as_read ? d.readout.axis(a, to[a]) == d.readout.axis(a, set[a])
+                              : std::abs(to[a] - set[a]) <= 1e-6 * d.config.axes[a].resolution;
+    if (!same || std::abs(at[a] - to[a]) > within[a]) return std::nullopt;
+  }
   return "nothing to move: the platform is at " + d.readout.pose(d.place, target).dump() +
          " already (within the static thresholds)";
 }
@@ -128,7 +133,7 @@ Result<Json> defer_target(DeviceParts& d, const Pose& target) {
 Result<Json> go_now(DeviceParts& d, const Pose& target) {
   if (d.status.moving() && d.supervisor.retargetable()) return retarget(d, target);
   if (auto refusal = motion_refusal(d)) return *refusal;
-  if (auto nothing = nothing_to_move(d, target)) return Json{{"message", *nothing}, {"moved", false}};
+  if (auto nothing = nothing_to_move(d, target, /*as_read=*/true)) return Json{{"message", *nothing}, {"moved", false}};
   return start_move_now(d, target);
 }
 
@@ -142,7 +147,8 @@ Result<Json> move_axes(DeviceParts& d, const Json& argument, bool relative, Axis
   if (d.moves.pending()) return merge(d, target, /*joining=*/true);
   if (d.status.moving() && d.supervisor.retargetable()) return retarget(d, target);
   if (auto refusal = motion_refusal(d)) return *refusal;
-  if (auto nothing = nothing_to_move(d, target)) return Json{{"message", *nothing}, {"moved", false}};
+  if (auto nothing = nothing_to_move(d, target, /*as_read=*/!relative))
+    return Json{{"message", *nothing}, {"moved", false}};
   // A whole pose has no companions to wait for.
   if (how == AxisWrite::at_once || names_every_axis(request.value())) return start_move_now(d, target);
   return merge(d, target, /*joining=*/false);

@@ -147,8 +147,7 @@ void declare_recorder_commands(DeviceParts& d) {
                       "end, with run-up and run-down; returns at once, progress in Status, result in fly_scan",
        .moves = true, .arg = ArgType::Object, .result = ResultType::Object},
       [&d](const Json& argument) -> Result<Json> {
-        if (auto refusal = motion_refusal(d)) return *refusal;
-        auto args = fly_scan_args(argument, d.config.workspace);
+        auto args = fly_scan_args(argument, d.config.workspace);  // FlyScanRun::start judges the state
         if (!args) return args.error();
         return d.fly.start(d, args.value());
       });

@@ -16,7 +16,7 @@ namespace hexapod::dev {
 // person reads the axes: the same sentence with the target in the user frame.
 std::string in_user_frame(const SetPoint& place, const std::string& description, const Pose& target) {
   const auto open = description.find("to (");
-  const auto end = description.find(") in ", open == std::string::npos ? 0 : open);
+  const auto end = description.find(')', open == std::string::npos ? 0 : open);
   if (open == std::string::npos || end == std::string::npos) return description;
   const PoseVector v = place.axes_of(target).vector();
   auto clean = [](double x, int decimals) { return std::abs(x) < 0.5 * std::pow(10.0, -decimals) ? 0.0 : x; };

@@ -44,7 +44,10 @@ MoveSupervisor::~MoveSupervisor() = default;
 void MoveSupervisor::request_stop(bool abort) {
   if (phase_ == Phase::idle) return;
   ++(abort ? counters_.aborts : counters_.stops);
-  if (active_) active_->stop_is_abort = abort;
+  if (active_) {
+    active_->stop_is_abort = abort;
+    active_->braked_plan_time = std::numeric_limits<double>::quiet_NaN();
+  }
   if (active_ && active_->homing) active_->homing->end();
   phase_ = Phase::stopping;
 }
@@ -89,6 +92,8 @@ std::optional<std::string> MoveSupervisor::standing_fault(const Estimate& e) con
 
 SupervisorOutcome MoveSupervisor::step(const Estimate& e, DevState state) {
   clock_.note(e.legs.time, e.wall_time);
+  if (active_ && e.legs.plan_time && (phase_ == Phase::stopping || phase_ == Phase::retargeting))
+    active_->braked_plan_time = *e.legs.plan_time;
   if (phase_ == Phase::idle) return step_at_rest(e, state);
   SupervisorOutcome out = phase_ == Phase::homing ? step_homing(e) : step_motion(e);
   // A homing being stopped shows the Stop's status (the device's), not a homing step.
@@ -117,7 +122,12 @@ SupervisorOutcome MoveSupervisor::step_at_rest(const Estimate& e, DevState state
 }
 
 double MoveSupervisor::plan_clock(const Estimate& e) const {
-  return e.legs.plan_time ? *e.legs.plan_time : e.legs.time - active_->start_time;
+  if (e.legs.plan_time) return *e.legs.plan_time;
+  // Braked to rest, a Galil drive's sequence has ended and gives no plan time: the
+  // braking's end stands, not the time since the plan started, which runs on past it.
+  const bool braking = phase_ == Phase::stopping || phase_ == Phase::retargeting;
+  if (braking && !std::isnan(active_->braked_plan_time)) return active_->braked_plan_time;
+  return e.legs.time - active_->start_time;
 }
 
 SupervisorOutcome MoveSupervisor::step_motion(const Estimate& e) {

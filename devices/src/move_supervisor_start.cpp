@@ -132,13 +132,15 @@ Result<MoveStart> MoveSupervisor::retarget(const Estimate& now, const kin::Pose&
   a.line_known = false;  // the new line starts where the legs come to rest
   a.corrections = 0;
   a.settle_start = std::numeric_limits<double>::quiet_NaN();
+  a.braked_plan_time = std::numeric_limits<double>::quiet_NaN();
   phase_ = Phase::retargeting;
   ++a.retargets;
   ++counters_.retargets;
   MoveStart start;
   start.plan = plan::to_json(*p.value());
-  start.description = fmt::format("retargeting: braking along the present line, then on from rest to {} in {}",
-                                  checks::pose_text(target), clock_.duration_text(plan::duration(*p.value())));
+  // No duration: the new line starts where the braking ends, which the plan above does not know.
+  start.description =
+      fmt::format("retargeting: braking along the present line, then on from rest to {}", checks::pose_text(target));
   spdlog::info("{}: {}", options_.name, start.description);
   return start;
 }

@@ -22,6 +22,9 @@ struct SupervisedMove {
   double command_time = std::numeric_limits<double>::quiet_NaN();  // drive time when the move was commanded
   double start_time = std::numeric_limits<double>::quiet_NaN();    // drive time when the present plan started
   double settle_start = std::numeric_limits<double>::quiet_NaN();  // drive time when settling began
+  // The plan time the drive last gave while a Stop or a retarget braked the plan: where
+  // the braking ended, once the drive's sequence has ended with the legs and says no more.
+  double braked_plan_time = std::numeric_limits<double>::quiet_NaN();
   int corrections = 0;
   int recoveries = 0;
   int retargets = 0;  // new targets given while it ran
