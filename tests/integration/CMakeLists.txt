@@ -129,3 +129,14 @@ if(TARGET hexapodd AND TARGET galil-sim)
     LABELS integration)
   add_dependencies(stop_lane_tests hexapodd galil-sim)
 endif()
+
+# Per-axis motor clients (issue 26): grouped writes, retargets, defer, per-axis
+# qualities, writes that change nothing, limits that follow the pose; on the built-in
+# simulator and on galil-sim, judged by the plant's truth and the recorder.
+if(TARGET hexapodd AND TARGET galil-sim)
+  hexapod_add_test(per_axis_writes_tests
+    SOURCES per_axis_writes_test.cpp
+    LIBS hexapod_test_process nlohmann_json::nlohmann_json
+    LABELS integration)
+  add_dependencies(per_axis_writes_tests hexapodd galil-sim)
+endif()
