@@ -20,3 +20,9 @@ hexapod_add_test(device_threading_tests
 hexapod_add_test(move_supervisor_tests
   SOURCES move_supervisor_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion fmt::fmt)
+
+# Per-axis motor clients in process (issue 26): attribute_infos() limits that follow the
+# pose, two writers 2 ms apart making one move.
+hexapod_add_test(per_axis_device_tests
+  SOURCES per_axis_writes_test.cpp
+  LIBS hexapod_devices hexapod_config hexapod_motion)

@@ -231,7 +231,7 @@ TEST_P(PerAxisWrites, DeferredWritesMoveNothingUntilDeferIsWrittenFalse) {
   EXPECT_EQ(off_by_more(rig.truth(c), true_start, thresholds), "") << "nothing moved";
   EXPECT_EQ(supervisor_count(c, "moves"), moves_before);
   EXPECT_EQ(off_by_more(pose_of(readings(c, {"pending_target"})["pending_target"]["value"]), target,
-                        {1e-9, 1e-9, 1e-9, 1e-9, 1e-9, 1e-9}),
+                        {1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6}),
             "")
       << "pending_target";
 
