@@ -108,7 +108,8 @@ TEST_P(PerAxisWrites, TwoWritesTwoMillisecondsApartAreOneStraightMove) {
 
   const auto sent_x = Clock::now();
   ASSERT_TRUE(c.send_line(json{{"id", 1}, {"op", "write"}, {"attr", "x"}, {"value", 0.3}}.dump()));
-  std::this_thread::sleep_until(sent_x + milliseconds(2));
+  while (Clock::now() < sent_x + milliseconds(2)) {
+  }  // a spin: a sleep may overshoot by a millisecond or more on a busy machine
   ASSERT_TRUE(other.send_line(json{{"id", 2}, {"op", "write"}, {"attr", "y"}, {"value", 0.2}}.dump()));
   const double gap_ms = std::chrono::duration<double, std::milli>(Clock::now() - sent_x).count();
   const auto x_reply = c.read_line(milliseconds(5000));
