@@ -117,6 +117,10 @@ inline Pose6 thresholds_of(LineClient& c, const std::string& which) {
   return out;
 }
 inline Pose6 static_thresholds(LineClient& c) { return thresholds_of(c, "static"); }
+// The dynamic leg threshold (mm): how far a leg may lag or lead its reference in a move.
+inline double dynamic_leg_threshold(LineClient& c) {
+  return readings(c, {"thresholds"})["thresholds"]["value"]["dynamic"]["leg_um"].get<double>() * 1e-3;
+}
 inline Pose6 dynamic_thresholds(LineClient& c) { return thresholds_of(c, "dynamic"); }
 
 // The legs' acceleration limit (mm/s^2), the device attribute `acceleration`.
@@ -256,6 +260,23 @@ inline PeakAcceleration peak_leg_acceleration(const std::vector<RecordedRow>& ro
       if (!(std::abs(acc) <= out.value)) out.value = std::abs(acc), out.leg = k, out.time = r1.time;
     }
   }
+  return out;
+}
+
+struct WorstLegError {
+  double value = 0;  // mm, |encoder - reference|
+  int leg = -1;
+  std::size_t row = 0;
+};
+
+// The largest leg error (encoder minus the plan's reference) in the rows.
+inline WorstLegError worst_leg_error(const std::vector<RecordedRow>& rows) {
+  WorstLegError out;
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    for (int k = 0; k < 6; ++k) {
+      const double e = std::abs(rows[i].legs[k] - rows[i].reference[k]);
+      if (!(e <= out.value)) out.value = e, out.leg = k, out.row = i;
+    }
   return out;
 }
 

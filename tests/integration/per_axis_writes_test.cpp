@@ -36,25 +36,35 @@ std::vector<RecordedRow> stop_recording(LineClient& c) {
   return recorded_rows(c);
 }
 
-// The legs' acceleration over a recorded move, within the configured limit: the commanded
-// legs (the plan's reference: encoder minus leg error) over 20 ms on each side, where a
-// velocity step of 0.01 mm/s reads 0.5 mm/s^2 beyond the curve, and the encoders over 40 ms,
-// coarse enough for their 0.1 um counts and the simulated backlash taken up at a reversal
-// (a plain 2 mm z move reads 2.1 on the simulator, 2.4 on galil-sim, for a limit of 2),
-// yet a velocity step of 0.2 mm/s still reads 5 mm/s^2 there.
-void expect_leg_accelerations_within(const std::vector<RecordedRow>& rows, double limit, const char* drive) {
+// The legs over a recorded move: the commanded legs (the plan's reference: encoder minus
+// leg error) and the encoders accelerate within the configured limit, and no leg is ever
+// further from its reference than the dynamic leg threshold (the supervisor's own bound).
+// Second differences over 50 ms on each side for the reference, 40 ms for the encoders
+// (coarse enough for their 0.1 um counts and the backlash taken up at a reversal: a plain
+// 2 mm z move reads 2.1 on the simulator, 2.4 on galil-sim, for a limit of 2). A velocity
+// step dv reads about dv / span: 0.05 mm/s (of up to 0.9 mm/s) is caught on the
+// reference, 0.2 mm/s on the encoders. A sub-micrometre step of the reference as the new
+// line starts from where the legs came to rest (0.9 um on the simulator) reads 0.4 mm/s^2.
+void expect_legs_within_limits(const std::vector<RecordedRow>& rows, double limit, double leg_threshold,
+                               const char* drive) {
   ASSERT_GT(rows.size(), 200u) << "the recorder holds too few rows";
-  const PeakAcceleration commanded = peak_leg_acceleration(rows, 0.02, /*reference=*/true);
-  EXPECT_LE(commanded.value, 1.1 * limit + 0.1)
+  const PeakAcceleration commanded = peak_leg_acceleration(rows, 0.05, /*reference=*/true);
+  EXPECT_LE(commanded.value, 1.25 * limit + 0.1)
       << "commanded leg " << commanded.leg + 1 << " accelerates at " << commanded.value << " mm/s^2 at t = "
       << commanded.time << " s (limit " << limit << " mm/s^2)";
   const PeakAcceleration measured = peak_leg_acceleration(rows, 0.04, /*reference=*/false);
   EXPECT_LE(measured.value, 2.5 * limit)
       << "leg " << measured.leg + 1 << " (encoder) accelerates at " << measured.value << " mm/s^2 at t = "
       << measured.time << " s (limit " << limit << " mm/s^2)";
+  const WorstLegError error = worst_leg_error(rows);
+  EXPECT_LE(error.value, leg_threshold)
+      << "leg " << error.leg + 1 << " is " << error.value * 1e3 << " um from its reference at t = "
+      << rows[error.row].time << " s (row " << error.row << " of " << rows.size() << "; encoder "
+      << rows[error.row].legs[error.leg] << " mm, reference " << rows[error.row].reference[error.leg]
+      << " mm); the dynamic threshold is " << leg_threshold * 1e3 << " um";
   std::printf("[ measured ] %s: peak leg acceleration commanded %.3f mm/s^2 (leg %d), encoders %.3f mm/s^2 (leg %d); "
-              "limit %.3f\n",
-              drive, commanded.value, commanded.leg + 1, measured.value, measured.leg + 1, limit);
+              "limit %.3f; worst leg error %.2f um\n",
+              drive, commanded.value, commanded.leg + 1, measured.value, measured.leg + 1, limit, error.value * 1e3);
 }
 
 // Every recorded row on the straight line from `from` to `to`: the plan's reference
@@ -149,7 +159,7 @@ TEST_P(PerAxisWrites, RetargetingTheMovingAxisAtMidMove) {
 
   expect_at_rest_on(rig, c, with(start, kZ, start[kZ] + 1.0), thresholds);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
-  expect_leg_accelerations_within(stop_recording(c), limit, to_string(GetParam()));
+  expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
 }
 
 TEST_P(PerAxisWrites, RetargetingAnotherAxisDuringAZMove) {
@@ -173,7 +183,7 @@ TEST_P(PerAxisWrites, RetargetingAnotherAxisDuringAZMove) {
 
   expect_at_rest_on(rig, c, with(with(start, kZ, start[kZ] + 2.0), kX, 0.5), thresholds);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
-  expect_leg_accelerations_within(stop_recording(c), limit, to_string(GetParam()));
+  expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
 }
 
 TEST_P(PerAxisWrites, ARefusedRetargetLeavesTheRunningMoveUnchanged) {
@@ -300,39 +310,63 @@ TEST_P(PerAxisWrites, OnlyTheMovingAxisReadsChangingAndItsDoneFollowsItsValue) {
   EXPECT_EQ(off_by_more(rig.truth(c), with(start, kZ, start[kZ] + 1.0), thresholds), "");
 }
 
+// Writes that change nothing: nothing moves, no move is counted, the state stays ON, and
+// the reply says so. `target` is where the platform stands (its set point), as a client
+// writes it.
+void expect_nothing_moves(PerAxisRig& rig, LineClient& c, const Pose6& target, const Pose6& thresholds) {
+  const Pose6 true_before = rig.truth(c);
+  const int moves_before = supervisor_count(c, "moves");
+  ASSERT_TRUE(write(c, "z", target[kZ]).value("ok", false));
+  EXPECT_EQ(state_of(c), "ON") << "after writing z its set point " << target[kZ] << ": " << status_of(c);
+  const json same = command(c, "MoveTo", {{"z", target[kZ]}});
+  ASSERT_TRUE(same.value("ok", false)) << same.dump();
+  EXPECT_TRUE(starts_with(message_of(same), "nothing to move")) << same.dump().substr(0, 600);
+  EXPECT_EQ(same["result"].value("moved", true), false) << same.dump().substr(0, 600);
+  const json all_six = command(c, "MoveTo", json(target));
+  ASSERT_TRUE(all_six.value("ok", false)) << all_six.dump();
+  EXPECT_EQ(all_six["result"].value("moved", true), false) << all_six.dump().substr(0, 600);
+  EXPECT_EQ(state_of(c), "ON") << status_of(c);
+  sleep_s(0.2);
+  EXPECT_EQ(supervisor_count(c, "moves"), moves_before) << "no move counted";
+  EXPECT_EQ(off_by_more(rig.truth(c), true_before, thresholds), "") << "nothing moved";
+}
+
 TEST_P(PerAxisWrites, AWriteThatChangesNothingMovesNothing) {
   PerAxisRig rig("per_axis_same_value", GetParam());
   LineClient c = rig.client();
   ASSERT_EQ(state_of(c), "ON") << status_of(c);
   const Pose6 thresholds = static_thresholds(c);
-  const Pose6 start = set_point(c);
-  const Pose6 true_start = rig.truth(c);
-  const int moves_before = supervisor_count(c, "moves");
-
-  ASSERT_TRUE(write(c, "z", start[kZ]).value("ok", false));
-  EXPECT_EQ(state_of(c), "ON") << status_of(c);
-  const json same = command(c, "MoveTo", {{"z", start[kZ]}});
-  ASSERT_TRUE(same.value("ok", false)) << same.dump();
-  EXPECT_TRUE(starts_with(message_of(same), "nothing to move")) << same.dump();
-  EXPECT_EQ(same["result"].value("moved", true), false) << same.dump();
-  const json all_six = command(c, "MoveTo", json(start));
-  ASSERT_TRUE(all_six.value("ok", false)) << all_six.dump();
-  EXPECT_EQ(all_six["result"].value("moved", true), false) << all_six.dump();
-  EXPECT_EQ(state_of(c), "ON") << status_of(c);
-  sleep_s(0.2);
-  EXPECT_EQ(supervisor_count(c, "moves"), moves_before) << "no move counted";
-  EXPECT_EQ(off_by_more(rig.truth(c), true_start, thresholds), "") << "nothing moved";
+  // After a move to typed values the set point is what a client reads and writes back.
+  const Pose6 typed = {0.0, 0.0, 1.0, 0.0, 0.0, 0.0};
+  ASSERT_TRUE(command(c, "MoveTo", json(typed)).value("ok", false));
+  expect_at_rest_on(rig, c, typed, thresholds);
+  {
+    SCOPED_TRACE("at a set point of typed values");
+    expect_nothing_moves(rig, c, typed, thresholds);
+  }
 
   // During a move, the target it already has: a no-op, not a retarget.
+  const int moves_before = supervisor_count(c, "moves");
   const int retargets_before = supervisor_count(c, "retargets");
-  ASSERT_GT(start_z_move(c, start[kZ] + 1.0), 0.1);
+  ASSERT_GT(start_z_move(c, 2.0), 0.1);
   sleep_s(0.2);
-  const json again = command(c, "MoveTo", {{"z", start[kZ] + 1.0}});
+  const json again = command(c, "MoveTo", {{"z", 2.0}});
   ASSERT_TRUE(again.value("ok", false)) << again.dump();
   EXPECT_NE(message_of(again).find("already the target"), std::string::npos) << again.dump();
-  expect_at_rest_on(rig, c, with(start, kZ, start[kZ] + 1.0), thresholds);
+  EXPECT_EQ(again["result"].value("moved", true), false) << again.dump();
+  expect_at_rest_on(rig, c, with(typed, kZ, 2.0), thresholds);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before);
   EXPECT_EQ(supervisor_count(c, "moves"), moves_before + 1);
+}
+
+TEST_P(PerAxisWrites, AWriteOfTheSetPointAsReadMovesNothing) {
+  // At start-up the set point is the measured pose, off the readings' grid (0.1 um, 1e-6
+  // deg): a client reads it rounded and writes it back, a change far below the axes'
+  // resolution (1 um, 0.5 urad) that nothing can move by.
+  PerAxisRig rig("per_axis_same_read", GetParam());
+  LineClient c = rig.client();
+  ASSERT_EQ(state_of(c), "ON") << status_of(c);
+  expect_nothing_moves(rig, c, set_point(c), static_thresholds(c));
 }
 
 // An axis' AttributeInfo from `info`.
