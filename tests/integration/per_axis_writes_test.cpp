@@ -105,35 +105,51 @@ double start_z_move(LineClient& c, double z) {
   return result.value("starts_in_s", 0.0) + 0.5 * result.value("duration_s", 0.0);
 }
 
+// x written, then y from another client 2 ms later (measured after the second send); the
+// gap in ms, or a negative number when a reply was an error.
+double write_x_then_y(LineClient& x_motor, LineClient& y_motor, double x, double y) {
+  const auto sent_x = Clock::now();
+  EXPECT_TRUE(x_motor.send_line(json{{"id", 1}, {"op", "write"}, {"attr", "x"}, {"value", x}}.dump()));
+  while (Clock::now() < sent_x + milliseconds(2)) {
+  }  // a spin: a sleep may overshoot by a millisecond or more on a busy machine
+  EXPECT_TRUE(y_motor.send_line(json{{"id", 2}, {"op", "write"}, {"attr", "y"}, {"value", y}}.dump()));
+  const double gap_ms = std::chrono::duration<double, std::milli>(Clock::now() - sent_x).count();
+  const auto x_reply = x_motor.read_line(milliseconds(5000));
+  const auto y_reply = y_motor.read_line(milliseconds(5000));
+  const bool ok = x_reply && y_reply && json::parse(*x_reply).value("ok", false) && json::parse(*y_reply).value("ok", false);
+  EXPECT_TRUE(ok) << x_reply.value_or("no reply to x") << " " << y_reply.value_or("no reply to y") << " (y sent "
+                  << gap_ms << " ms after x)";
+  return ok ? gap_ms : -1;
+}
+
 TEST_P(PerAxisWrites, TwoWritesTwoMillisecondsApartAreOneStraightMove) {
   PerAxisRig rig("per_axis_merge", GetParam());
   LineClient c = rig.client();
   LineClient other = rig.client();  // y's motor: a client of its own
   ASSERT_EQ(state_of(c), "ON") << status_of(c);
   const Pose6 thresholds = static_thresholds(c);
-  const Pose6 start = set_point(c);
-  const int moves_before = supervisor_count(c, "moves");
-  const int retargets_before = supervisor_count(c, "retargets");
-  start_recording(c);
-
-  const auto sent_x = Clock::now();
-  ASSERT_TRUE(c.send_line(json{{"id", 1}, {"op", "write"}, {"attr", "x"}, {"value", 0.3}}.dump()));
-  while (Clock::now() < sent_x + milliseconds(2)) {
-  }  // a spin: a sleep may overshoot by a millisecond or more on a busy machine
-  ASSERT_TRUE(other.send_line(json{{"id", 2}, {"op", "write"}, {"attr", "y"}, {"value", 0.2}}.dump()));
-  const double gap_ms = std::chrono::duration<double, std::milli>(Clock::now() - sent_x).count();
-  const auto x_reply = c.read_line(milliseconds(5000));
-  const auto y_reply = other.read_line(milliseconds(5000));
-  ASSERT_TRUE(x_reply && y_reply);
-  EXPECT_TRUE(json::parse(*x_reply).value("ok", false)) << *x_reply;
-  EXPECT_TRUE(json::parse(*y_reply).value("ok", false)) << *y_reply << " (sent " << gap_ms << " ms after x)";
-  EXPECT_LT(gap_ms, 4.0) << "the two writes were not 2 ms apart";
-
-  Pose6 target = with(with(start, kX, 0.3), kY, 0.2);
-  expect_at_rest_on(rig, c, target, thresholds);
-  EXPECT_EQ(supervisor_count(c, "moves"), moves_before + 1) << "two writes 2 ms apart are one move";
-  EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before) << "y joined x's move: no retarget";
-  expect_on_the_line(stop_recording(c), start, target, thresholds, dynamic_thresholds(c), to_string(GetParam()));
+  // On a loaded machine the test itself may be descheduled between the two sends: a try
+  // whose writes were not 2 to 4 ms apart proves nothing and is made again, to a new
+  // target (at most 8 tries).
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    const Pose6 start = set_point(c);
+    const Pose6 target = with(with(start, kX, 0.3 + 0.1 * attempt), kY, 0.2 + 0.1 * attempt);
+    const int moves_before = supervisor_count(c, "moves");
+    const int retargets_before = supervisor_count(c, "retargets");
+    start_recording(c);
+    const double gap_ms = write_x_then_y(c, other, target[kX], target[kY]);
+    ASSERT_GE(gap_ms, 0);
+    expect_at_rest_on(rig, c, target, thresholds);
+    if (gap_ms > 4.0) {
+      std::printf("[ retry    ] y was sent %.2f ms after x, not 2: again\n", gap_ms);
+      continue;
+    }
+    EXPECT_EQ(supervisor_count(c, "moves"), moves_before + 1) << "two writes 2 ms apart are one move";
+    EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before) << "y joined x's move: no retarget";
+    expect_on_the_line(stop_recording(c), start, target, thresholds, dynamic_thresholds(c), to_string(GetParam()));
+    return;
+  }
+  FAIL() << "in 8 tries the test never sent y within 4 ms of x: the machine is too loaded to judge";
 }
 
 TEST_P(PerAxisWrites, RetargetingTheMovingAxisAtMidMove) {
