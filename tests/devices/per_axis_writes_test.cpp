@@ -6,6 +6,7 @@
 // side of the same behaviour is tests/integration/per_axis_writes_test.cpp.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -130,30 +131,49 @@ TEST(PerAxisLimits, AttributeInfosAreEachAxisReachAfterMovesUserLimitsAndPivots)
 TEST(PerAxisWritesInProcess, TwoWritersTwoMillisecondsApartMakeOneMove) {
   Rig rig(m3(), 1.0);  // real time: 2 ms is 2 ms on the drive's clock too
   ASSERT_EQ(rig.device->state(), DevState::ON) << rig.device->status();
-  const Json start = rig.set_point();
-  const int moves = rig.supervisor_count("moves");
-  const int retargets = rig.supervisor_count("retargets");
-
-  dev::Status x_written = dev::Done{}, y_written = dev::Done{};
-  const auto t0 = Clock::now();
-  std::thread x_motor([&] { x_written = rig.device->write("x", 0.3); });
-  std::thread y_motor([&] {
-    std::this_thread::sleep_until(t0 + std::chrono::milliseconds(2));
-    y_written = rig.device->write("y", 0.2);
-  });
-  x_motor.join();
-  y_motor.join();
-  ASSERT_TRUE(x_written.ok()) << x_written.error().desc;
-  ASSERT_TRUE(y_written.ok()) << y_written.error().desc;
-  ASSERT_EQ(rig.wait_idle(), DevState::ON) << rig.device->status();
-  EXPECT_EQ(rig.supervisor_count("moves"), moves + 1) << "one move";
-  EXPECT_EQ(rig.supervisor_count("retargets"), retargets) << "y joined x's move: no retarget";
-  const Json truth = rig.value("sim_true_position");
-  std::array<double, 6> target = start.get<std::array<double, 6>>();
-  target[0] = 0.3;
-  target[1] = 0.2;
   const std::array<double, 6> tolerance = {1e-3, 1e-3, 1e-3, 5.73e-5, 2.87e-5, 2.87e-5};  // static thresholds
-  for (int a = 0; a < 6; ++a) EXPECT_NEAR(truth[a].get<double>(), target[a], tolerance[a]) << kAxes[a];
+  // A try whose second write did not begin 2 to 4 ms after the first (a thread
+  // descheduled on a loaded machine) proves nothing and is made again to a new target.
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    std::array<double, 6> target = rig.set_point().get<std::array<double, 6>>();
+    target[0] = 0.3 + 0.1 * attempt;
+    target[1] = 0.2 + 0.1 * attempt;
+    const int moves = rig.supervisor_count("moves");
+    const int retargets = rig.supervisor_count("retargets");
+    dev::Status x_written = dev::Done{}, y_written = dev::Done{};
+    std::atomic<Clock::rep> x_at{0};
+    Clock::time_point y_at;
+    std::thread x_motor([&] {
+      x_at = Clock::now().time_since_epoch().count();
+      x_written = rig.device->write("x", target[0]);
+    });
+    std::thread y_motor([&] {
+      while (x_at.load() == 0) {
+      }
+      const Clock::time_point x_time{Clock::duration(x_at.load())};
+      while (Clock::now() < x_time + std::chrono::milliseconds(2)) {
+      }
+      y_at = Clock::now();
+      y_written = rig.device->write("y", target[1]);
+    });
+    x_motor.join();
+    y_motor.join();
+    ASSERT_TRUE(x_written.ok()) << x_written.error().desc;
+    ASSERT_TRUE(y_written.ok()) << y_written.error().desc;
+    ASSERT_EQ(rig.wait_idle(), DevState::ON) << rig.device->status();
+    const double gap_ms =
+        std::chrono::duration<double, std::milli>(y_at - Clock::time_point(Clock::duration(x_at.load()))).count();
+    if (gap_ms > 4.0) {
+      std::printf("[ retry    ] y was written %.2f ms after x, not 2: again\n", gap_ms);
+      continue;
+    }
+    EXPECT_EQ(rig.supervisor_count("moves"), moves + 1) << "one move";
+    EXPECT_EQ(rig.supervisor_count("retargets"), retargets) << "y joined x's move: no retarget";
+    const Json truth = rig.value("sim_true_position");
+    for (int a = 0; a < 6; ++a) EXPECT_NEAR(truth[a].get<double>(), target[a], tolerance[a]) << kAxes[a];
+    return;
+  }
+  FAIL() << "in 8 tries y was never written within 4 ms of x: the machine is too loaded to judge";
 }
 
 }  // namespace
