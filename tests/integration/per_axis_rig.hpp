@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <array>
 #include <fstream>
+#include <ostream>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -22,6 +23,7 @@ using Clock = std::chrono::steady_clock;
 
 enum class PerAxisDrive { sim, galil };
 inline const char* to_string(PerAxisDrive d) { return d == PerAxisDrive::sim ? "sim" : "galil"; }
+inline void PrintTo(PerAxisDrive d, std::ostream* out) { *out << to_string(d); }  // gtest's test names
 
 inline const std::array<std::string, 6> kAxes = {"x", "y", "z", "theta", "phi", "psi"};
 
