@@ -175,6 +175,7 @@ TEST_P(PerAxisWrites, RetargetingTheMovingAxisAtMidMove) {
 
   expect_at_rest_on(rig, c, with(start, kZ, start[kZ] + 1.0), thresholds);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
+  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 1) << "the move attribute counts it";
   expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
 }
 
@@ -199,6 +200,7 @@ TEST_P(PerAxisWrites, RetargetingAnotherAxisDuringAZMove) {
 
   expect_at_rest_on(rig, c, with(with(start, kZ, start[kZ] + 2.0), kX, 0.5), thresholds);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
+  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 1) << "the move attribute counts it";
   expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
 }
 
@@ -235,6 +237,7 @@ TEST_P(PerAxisWrites, ARefusedRetargetLeavesTheRunningMoveUnchanged) {
   expect_at_rest_on(rig, c, target, thresholds);
   EXPECT_EQ(supervisor_count(c, "moves"), moves_before + 1);
   EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before) << "no retarget counted";
+  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 0) << "the move attribute's count";
   expect_on_the_line(stop_recording(c), start, target, thresholds, dynamic_thresholds(c), to_string(GetParam()));
 }
 
