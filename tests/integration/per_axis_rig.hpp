@@ -151,6 +151,7 @@ inline Pose6 with(Pose6 p, int axis, double value) {
 // The recorder's rows (RecordedData, paged by `next`), by column.
 struct RecordedRow {
   double time = 0;          // s, drive clock
+  double plan_time = -1;    // s into the running plan; -1 at rest
   Pose6 axes{};             // estimate, user frame (mm, deg)
   Pose6 set_axes{};         // the plan's reference
   std::array<double, 6> legs{};       // mm, encoders
@@ -172,6 +173,7 @@ inline std::vector<RecordedRow> recorded_rows(LineClient& c) {
       return static_cast<std::size_t>(it - columns.begin());
     };
     const std::size_t t = column("time");
+    const std::size_t pt = column("plan_time");
     std::array<std::size_t, 6> ax{}, set{}, leg{}, err{};
     for (int a = 0; a < 6; ++a) {
       ax[a] = column(kAxes[a]);
@@ -183,6 +185,7 @@ inline std::vector<RecordedRow> recorded_rows(LineClient& c) {
     for (const json& row : result["rows"]) {
       RecordedRow r;
       r.time = number(row[t]);
+      r.plan_time = number(row[pt]);
       for (int a = 0; a < 6; ++a) {
         r.axes[a] = number(row[ax[a]]);
         r.set_axes[a] = number(row[set[a]]);
@@ -241,7 +244,10 @@ struct PeakAcceleration {
 // (reference) or of the encoders, over samples `span` seconds apart on each side (by
 // their recorded times, so that the simulator's 1 kHz rows and galil-sim's 512 Hz ones
 // are judged alike). A velocity step dv reads about dv / span; a position step d (a
-// sub-micrometre take-up) only d / span^2.
+// sub-micrometre take-up) only d / span^2. The reference is judged within one plan (its
+// plan time running on through the three samples): a new plan's reference starts where
+// the encoders stand, a few um from where the last one's braking model left it, while
+// the motor commands (and the encoders, judged across) go on without a step.
 inline PeakAcceleration peak_leg_acceleration(const std::vector<RecordedRow>& rows, double span, bool reference) {
   PeakAcceleration out;
   std::size_t before = 0, after = 0;
@@ -253,6 +259,7 @@ inline PeakAcceleration peak_leg_acceleration(const std::vector<RecordedRow>& ro
     const RecordedRow& r0 = rows[before];
     const RecordedRow& r1 = rows[i];
     const RecordedRow& r2 = rows[after];
+    if (reference && !(r0.plan_time >= 0 && r0.plan_time <= r1.plan_time && r1.plan_time <= r2.plan_time)) continue;
     const double dt1 = r1.time - r0.time, dt2 = r2.time - r1.time;
     const auto& l0 = reference ? r0.reference : r0.legs;
     const auto& l1 = reference ? r1.reference : r1.legs;

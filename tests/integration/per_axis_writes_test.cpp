@@ -43,8 +43,8 @@ std::vector<RecordedRow> stop_recording(LineClient& c) {
 // (coarse enough for their 0.1 um counts and the backlash taken up at a reversal: a plain
 // 2 mm z move reads 2.1 on the simulator, 2.4 on galil-sim, for a limit of 2). A velocity
 // step dv reads about dv / span: 0.05 mm/s (of up to 0.9 mm/s) is caught on the
-// reference, 0.2 mm/s on the encoders. A sub-micrometre step of the reference as the new
-// line starts from where the legs came to rest (0.9 um on the simulator) reads 0.4 mm/s^2.
+// reference, 0.2 mm/s on the encoders. The reference is judged within each plan, the
+// encoders across plans (peak_leg_acceleration).
 void expect_legs_within_limits(const std::vector<RecordedRow>& rows, double limit, double leg_threshold,
                                const char* drive) {
   ASSERT_GT(rows.size(), 200u) << "the recorder holds too few rows";
