@@ -2,7 +2,7 @@ hexapod_add_test(devices_tests
   SOURCES property_store_test.cpp hexapod_device_test.cpp motion_control_test.cpp sim_drive_test.cpp safety_test.cpp schema_test.cpp
     plan_sequencer_test.cpp sim_drive_sequence_test.cpp frames_test.cpp galil_port_cam_test.cpp
     galil_record_stream_test.cpp data_recorder_test.cpp frame_ranges_test.cpp
-    supervision_test.cpp stop_path_test.cpp axis_moves_test.cpp
+    supervision_test.cpp stop_path_test.cpp axis_moves_test.cpp per_axis_writes_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion)
 
 # The claim on a Galil controller kept in the controller (issue 24, items 1 and 9), over the emulator in process.
@@ -20,9 +20,3 @@ hexapod_add_test(device_threading_tests
 hexapod_add_test(move_supervisor_tests
   SOURCES move_supervisor_test.cpp move_supervisor_retarget_test.cpp
   LIBS hexapod_devices hexapod_config hexapod_motion fmt::fmt)
-
-# Per-axis motor clients in process (issue 26): attribute_infos() limits that follow the
-# pose, two writers 2 ms apart making one move.
-hexapod_add_test(per_axis_device_tests
-  SOURCES per_axis_writes_test.cpp
-  LIBS hexapod_devices hexapod_config hexapod_motion)
