@@ -215,8 +215,13 @@ class Hexapod:
             (f"{self.name}_{axis}", {"value": readings[axis].value, "timestamp": readings[axis].time}) for axis in AXES)
 
     def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
-        user_limits = self.user_limits
-        return OrderedDict((f"{self.name}_{axis}", getattr(self, axis)._description(user_limits)) for axis in AXES)
+        present = self._present_limits(*AXES)
+        return OrderedDict((f"{self.name}_{axis}", getattr(self, axis)._description(present[axis])) for axis in AXES)
+
+    @property
+    def moving(self) -> bool:
+        """Whether any axis changes along the present path (ophyd's ``moving``)."""
+        return any(self._moving())
 
     def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
         readings = self.client.read("velocity", "acceleration", "pivot")
@@ -412,21 +417,45 @@ class Hexapod:
         return self._info
 
     def _axis_info(self, axis: str) -> Dict[str, Any]:
+        """The axis' info as first read (unit, description: what does not change)."""
         for entry in self._attribute_info().get("attributes", []):
             if entry.get("name") == axis:
                 return entry
         return {}
 
-    def _limits(self, axis: str, user_limits: Optional[Mapping[str, Sequence[float]]] = None) -> tuple:
-        """(low, high) of an axis: the machine's range narrowed by the user limits, which
-        are read now (another client may change them); None where the device gives none."""
-        info = self._axis_info(axis)
-        low, high = info.get("min_value"), info.get("max_value")
-        user = (self.user_limits if user_limits is None else user_limits).get(axis)
-        if user:
-            low = user[0] if low is None else max(low, user[0])
-            high = user[1] if high is None else min(high, user[1])
-        return low, high
+    def _present_limits(self, *axes: str) -> Dict[str, tuple]:
+        """{axis: (low, high)}: the axes' limits as the device publishes them now, read at
+        each call in one request (the pose, the frames, the user limits and other clients
+        change them). A device that follows the pose (its info has machine_min_value)
+        gives each axis' reach from the set point with the other axes where they are,
+        user limits included: as it is. An older one gives its static range, narrowed
+        here by the user limits. None where the device gives none."""
+        infos = {entry.get("name"): entry for entry in self.client.info(*axes).get("attributes", [])}
+        follows_pose = any("machine_min_value" in info for info in infos.values())
+        user_limits = {} if follows_pose else self.user_limits
+        limits = {}
+        for axis in axes:
+            info = infos.get(axis, {})
+            low, high = info.get("min_value"), info.get("max_value")
+            user = user_limits.get(axis)
+            if user:
+                low = user[0] if low is None else max(low, user[0])
+                high = user[1] if high is None else min(high, user[1])
+            limits[axis] = (low, high)
+        return limits
+
+    def _limits(self, axis: str) -> tuple:
+        return self._present_limits(axis)[axis]
+
+    def _moving(self) -> List[bool]:
+        """Per axis (x ... psi), whether it changes along the present path: the device's
+        `moving`, or every axis while the state is MOVING on a device without it."""
+        if "moving" not in self._attribute_names():
+            return [self.client.state() == "MOVING"] * len(AXES)
+        return [bool(m) for m in self.client.read_value("moving")]
+
+    def _attribute_names(self) -> set:
+        return {entry.get("name") for entry in self._attribute_info().get("attributes", [])}
 
     def _move(self, target: Dict[str, float], timeout: Optional[float]) -> MoveStatus:
         return self._start(MoveStatus(target, timeout, self.settle_time), "MoveTo", target)
@@ -471,7 +500,9 @@ def _now() -> float:
 
 class HexapodAxis:
     """One axis of a Hexapod as an ophyd-like positioner: ``set(value)``,
-    ``position``, ``read()``, ``describe()``, ``stop()``, ``egu``, ``limits``."""
+    ``position``, ``read()``, ``describe()``, ``stop()``, ``egu``, ``limits``,
+    ``moving``. Several axes set one after the other (bluesky's ``mv(h.x, 1, h.y, 2)``)
+    join one move (the device's merge window), and a set during a move retargets it."""
 
     def __init__(self, parent: Hexapod, axis: str):
         self.parent = parent
@@ -492,9 +523,19 @@ class HexapodAxis:
 
     @property
     def limits(self) -> tuple:
-        """(low, high) in mm or deg: the machine's range narrowed by the user limits."""
+        """(low, high) in mm or deg, read now: how far this axis can go from the set point
+        with the other axes where they are (the device's reach, within the machine's range
+        and the user limits). They change after each move and each frame, pivot or
+        user-limit change; the static machine range is in the device's info
+        (machine_min_value, machine_max_value)."""
         low, high = self.parent._limits(self.attr_name)
         return (0.0 if low is None else low, 0.0 if high is None else high)
+
+    @property
+    def moving(self) -> bool:
+        """Whether this axis changes along the present path (the device's ``moving``):
+        False for an axis that a move of other axes leaves where it is."""
+        return self.parent._moving()[AXES.index(self.attr_name)]
 
     @property
     def hints(self) -> Dict[str, List[str]]:
@@ -521,7 +562,7 @@ class HexapodAxis:
         return OrderedDict([(self.name, {"value": r.value, "timestamp": r.time})])
 
     def describe(self) -> "OrderedDict[str, Dict[str, Any]]":
-        return OrderedDict([(self.name, self._description(self.parent.user_limits))])
+        return OrderedDict([(self.name, self._description(self.parent._limits(self.attr_name)))])
 
     def read_configuration(self) -> "OrderedDict[str, Dict[str, Any]]":
         return OrderedDict()
@@ -532,9 +573,9 @@ class HexapodAxis:
     def trigger(self) -> MoveStatus:
         return self.parent.trigger()
 
-    def _description(self, user_limits: Mapping[str, Sequence[float]]) -> Dict[str, Any]:
+    def _description(self, limits: tuple) -> Dict[str, Any]:
         info = self.parent._axis_info(self.attr_name)
-        low, high = self.parent._limits(self.attr_name, user_limits)
+        low, high = limits
         return {
             "source": f"hexapodd://{self.parent.client.host}:{self.parent.client.port}/"
                       f"{self.parent._device_name()}/{self.attr_name}",

@@ -25,8 +25,17 @@ bool fill(const TypeMap& type, const Json& value, ValueBuffers& out) {
       }
       return true;
     case TypeMap::Bool:
-      if (!value.is_boolean()) return false;
-      out.b = value.get<bool>();
+      if (type.size == 0) {
+        if (!value.is_boolean()) return false;
+        out.b = value.get<bool>();
+        return true;
+      }
+      if (!value.is_array() || value.size() != static_cast<std::size_t>(type.size)) return false;
+      for (const auto& v : value)
+        if (!v.is_boolean()) return false;
+      if (!out.bv) out.bv = std::make_unique<Tango::DevBoolean[]>(static_cast<std::size_t>(type.size));
+      out.bv_size = type.size;
+      for (long i = 0; i < out.bv_size; ++i) out.bv[i] = value[i].get<bool>();
       return true;
     case TypeMap::String:
       out.sv.clear();
@@ -47,6 +56,8 @@ void fill_invalid(const TypeMap& type, ValueBuffers& out) {
   out.d = 0;
   out.b = false;
   out.dv.assign(std::max(1, type.size), 0.0);
+  out.bv_size = std::max(1, type.size);
+  out.bv = std::make_unique<Tango::DevBoolean[]>(static_cast<std::size_t>(out.bv_size));  // all false
   out.sv.assign(1, "");
   out.sp.assign(1, const_cast<char*>(out.sv[0].c_str()));
 }
@@ -64,7 +75,10 @@ void set_value(const TypeMap& type, Tango::Attribute& att, ValueBuffers& in, tim
       if (type.size == 0) att.set_value_date_quality(&in.d, t, q);
       else att.set_value_date_quality(in.dv.data(), t, q, static_cast<long>(in.dv.size()));
       return;
-    case TypeMap::Bool: att.set_value_date_quality(&in.b, t, q); return;
+    case TypeMap::Bool:
+      if (type.size == 0) att.set_value_date_quality(&in.b, t, q);
+      else att.set_value_date_quality(in.bv.get(), t, q, in.bv_size);
+      return;
     case TypeMap::String: att.set_value_date_quality(in.sp.data(), t, q, static_cast<long>(in.sp.size())); return;
   }
 }
@@ -90,9 +104,16 @@ Json written_value(const Slot& slot, Tango::WAttribute& att) {
       return value;
     }
     case TypeMap::Bool: {
-      Tango::DevBoolean v = false;
-      att.get_write_value(v);
-      return static_cast<bool>(v);
+      if (slot.type.size == 0) {
+        Tango::DevBoolean v = false;
+        att.get_write_value(v);
+        return static_cast<bool>(v);
+      }
+      const Tango::DevBoolean* p = nullptr;
+      att.get_write_value(p);
+      Json value = Json::array();
+      for (long i = 0; p && i < att.get_write_value_length(); ++i) value.push_back(static_cast<bool>(p[i]));
+      return value;
     }
     case TypeMap::String: {
       Tango::DevString v = nullptr;

@@ -4,6 +4,7 @@
 // and Tango's buffers; and the generated Tango::Attr that sends a client's read and
 // write to its device's slot (HexapodTangoDevice::read_slot, write_slot).
 #include <cstddef>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -20,6 +21,9 @@ struct ValueBuffers {
   double d = 0;
   std::vector<double> dv;
   Tango::DevBoolean b = false;
+  // A spectrum of booleans: Tango::DevBoolean is bool, and std::vector<bool> has no data().
+  std::unique_ptr<Tango::DevBoolean[]> bv;
+  long bv_size = 0;
   std::vector<std::string> sv;      // the strings...
   std::vector<Tango::DevString> sp;  // ...and Tango's pointers into them
 };

@@ -138,8 +138,12 @@ void HexapodTangoDevice::write_slot(std::size_t index, Tango::WAttribute& att) {
   const Json value = written_value(slot, att);
   if (auto written = device_->write(slot.info.name, value); !written)
     throw_error(written.error(), "HexapodTangoDevice::write");
-  // A frame (or anything else that moves the ranges) may have changed: a client's
-  // get_attribute_config right after the write sees the ranges that hold now.
+  // A frame, the pivot or the user limits (anything else that moves the ranges) may have
+  // changed: a client's get_attribute_config right after the write sees the ranges that
+  // hold now. An axis write makes the state MOVING at once (its merge window, SPEC of
+  // issue 26): the ranges are the reach from the set point of before, and stay until
+  // the move ends (push_events then), so Tango checks a motor group's second axis write
+  // against the same ranges as its first.
   if (device_->state() != dev::DevState::MOVING) refresh_ranges();
   context_.events.notify();  // the state changed (MOVING): events go out now
 }
@@ -216,14 +220,23 @@ void HexapodTangoDevice::push_events(double now) {
   const std::string status = device_->status();
   const bool state_due = !state_pushed_ || state != last_state_;
   const bool status_due = !state_pushed_ || status != last_status_;
-  if (due.empty() && !state_due && !status_due) return;
-
-  Tango::AutoTangoMonitor guard(this);
-  // At rest a number's change may be a change of frames: its bands first (Tango checks
-  // the pushed value against them), and every second whatever happens.
+  // The axes' ranges follow the pose (the reach from the set point, SPEC of issue 26):
+  // they change at rest, after a move ends and after a frame, pivot or user-limit
+  // change, and the device's update notification says only that something changed. At
+  // rest they are compared at once when a number or the state changes (a number's change
+  // may be a change of frames: its bands first, as Tango checks the pushed value against
+  // them; the state's, the end of a move) and otherwise every kRestRangesPeriod_s (a
+  // pivot or user-limit write changes no number), so a Sardana or ophyd client's
+  // ATTR_CONF_EVENT follows within that; during a move only every second (they hold still).
+  const bool at_rest = state != dev::DevState::MOVING;
   const bool number_due =
       std::any_of(due.begin(), due.end(), [&](const Due& item) { return slots_[item.index].type.scalar_number(); });
-  if ((number_due && state != dev::DevState::MOVING) || now - ranges_refreshed_ >= 1.0) {
+  const double since = now - ranges_refreshed_;
+  const bool ranges_due = (at_rest && (number_due || state_due || since >= kRestRangesPeriod_s)) || since >= 1.0;
+  if (due.empty() && !state_due && !status_due && !ranges_due) return;
+
+  Tango::AutoTangoMonitor guard(this);
+  if (ranges_due) {
     refresh_ranges();
     ranges_refreshed_ = now;
   }
@@ -288,7 +301,10 @@ void HexapodTangoDevice::push(const Slot& slot, ValueBuffers& value, timeval& t,
       if (slot.type.size == 0) push_change_event(slot.info.name, &value.d, t, q);
       else push_change_event(slot.info.name, value.dv.data(), t, q, static_cast<long>(value.dv.size()));
       return;
-    case TypeMap::Bool: push_change_event(slot.info.name, &value.b, t, q); return;
+    case TypeMap::Bool:
+      if (slot.type.size == 0) push_change_event(slot.info.name, &value.b, t, q);
+      else push_change_event(slot.info.name, value.bv.get(), t, q, value.bv_size);
+      return;
     case TypeMap::String:
       push_change_event(slot.info.name, value.sp.data(), t, q, static_cast<long>(value.sp.size()));
       return;

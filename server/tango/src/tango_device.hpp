@@ -73,6 +73,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   std::string push_status_text_;
   Tango::DevString push_status_ = nullptr;
   bool state_pushed_ = false;
+  static constexpr double kRestRangesPeriod_s = 0.1;  // at rest, the ranges compared at least this often
   double ranges_refreshed_ = 0;  // s since the epoch: the event thread's last refresh_ranges
   dev::DevState last_state_ = dev::DevState::UNKNOWN;
   std::string last_status_;

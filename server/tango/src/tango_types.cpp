@@ -74,7 +74,7 @@ std::optional<TypeMap> map_type(const std::string& type) {
   if (base == "double") {
     t.kind = TypeMap::Double;
     t.tango_type = Tango::DEV_DOUBLE;
-  } else if (base == "bool" && t.size == 0) {
+  } else if (base == "bool") {  // scalar, or a spectrum of N (the axes' `moving`, bool[6])
     t.kind = TypeMap::Bool;
     t.tango_type = Tango::DEV_BOOLEAN;
   } else if (base == "string" || (base == "json" && t.size == 0)) {

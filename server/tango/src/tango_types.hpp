@@ -27,7 +27,8 @@ Tango::DevState to_tango(dev::DevState s);
 Tango::AttrQuality to_tango(dev::Quality q);
 
 // How an AttributeInfo's type maps to Tango: "double" -> DevDouble scalar, "double[N]"
-// -> a DevDouble spectrum of N, "bool" -> DevBoolean, "string" and "json" (JSON text) ->
+// -> a DevDouble spectrum of N, "bool" -> DevBoolean, "bool[N]" -> a DevBoolean spectrum
+// of N, "string" and "json" (JSON text) ->
 // DevString, "string[N]" -> a DevString spectrum. "state" is Tango's own State.
 struct TypeMap {
   enum Kind { Double, Bool, String } kind = String;

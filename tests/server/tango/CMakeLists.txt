@@ -3,7 +3,7 @@
 # only: they test the protocol against the daemon, and the sanitizer build's daemon is
 # the same code (docs/tango.md, Tests, says what ASAN says of omniORB and cppTango).
 if(NOT HEXAPOD_SANITIZE)
-  foreach(suite tango_nodb tango_frames tango_db taurus tango_startup)
+  foreach(suite tango_nodb tango_frames tango_db taurus tango_startup tango_axes)
     hexapod_add_daemon_pytest(server_${suite}_pytest ${CMAKE_CURRENT_SOURCE_DIR}/test_${suite}.py
       ENV "QT_QPA_PLATFORM=offscreen" LABELS server tango integration)
   endforeach()
