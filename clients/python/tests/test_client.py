@@ -397,6 +397,44 @@ class DeviceTest(unittest.TestCase):
         self.client.write("user_limits", {})
         self.assertEqual(self.hexapod.z.limits, (-40.0, 40.0))
 
+    def test_limits_follow_the_pose_and_are_the_reach(self):
+        """An axis' limits and describe()'s ctrl limits are the device's present limits:
+        how far the axis can go from the set point with the others where they are (Reach).
+        With z at 38 mm the legs leave theta less room than at home (issue 26)."""
+        self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT)
+        self.addCleanup(lambda: self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT))
+        at_home = self.hexapod.theta.limits
+        for limit, reach in zip(at_home, self.hexapod.reach()["theta"]):
+            self.assertAlmostEqual(limit, reach, delta=STATIC_ANGULAR)
+        self.hexapod.z.set(38.0).wait(WAIT)
+        up = self.hexapod.theta.limits
+        reach = self.hexapod.reach()["theta"]
+        self.assertLess(up[1], at_home[1] - 1e-3)  # the limits differ after the move...
+        self.assertAlmostEqual(up[0], reach[0], delta=STATIC_ANGULAR)  # ...and are the reach
+        self.assertAlmostEqual(up[1], reach[1], delta=STATIC_ANGULAR)
+        for description in (self.hexapod.describe()["m3_theta"], self.hexapod.theta.describe()["m3_theta"]):
+            self.assertEqual((description["lower_ctrl_limit"], description["upper_ctrl_limit"]), up)
+        self.hexapod.z.set(0.0).wait(WAIT)
+        for limit, home in zip(self.hexapod.theta.limits, at_home):
+            self.assertAlmostEqual(limit, home, delta=STATIC_ANGULAR)
+
+    def test_an_axis_is_moving_only_while_it_changes(self):
+        """moving (ophyd's): during a z move z is moving, x is not; all done at the end."""
+        self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT)
+        self.addCleanup(lambda: self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT))
+        self.assertFalse(self.hexapod.moving)
+        status = self.hexapod.z.set(3.0)
+        seen = []
+        deadline = time.monotonic() + WAIT
+        while not status.done and time.monotonic() < deadline:
+            seen.append((self.hexapod.x.moving, self.hexapod.z.moving))
+            time.sleep(0.01)
+        status.wait(WAIT)
+        self.assertTrue(any(z for _, z in seen), seen)
+        self.assertFalse(any(x for x, _ in seen), seen)
+        self.assertFalse(self.hexapod.z.moving)
+        self.assertFalse(self.hexapod.moving)
+
     def test_a_nan_move_names_the_axis_and_sends_nothing(self):
         z = self.hexapod.z.position
         for move in (lambda: self.client.move_to(z=float("nan")),

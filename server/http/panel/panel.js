@@ -129,9 +129,9 @@
       { attrs: AXES.concat(["leg_lengths", "machine_position"]).filter((a) => S.info[a]), min_interval: 0.05 },
       { attrs: ["leg_errors"].filter((a) => S.info[a]), min_interval: 0.1 },
       // What a person must see at once.
-      { attrs: ["State", "Status", "homed", "limit_switches"].filter((a) => S.info[a]) },
+      { attrs: ["State", "Status", "homed", "limit_switches", "moving"].filter((a) => S.info[a]) },
       { attrs: ["estimate_rate"].filter((a) => S.info[a]), rel_change: 1, min_interval: 1 },
-      { attrs: ["user_frame", "object_frame", "user_limits", "positions", "move", "faults"].filter((a) => S.info[a]),
+      { attrs: ["user_frame", "object_frame", "user_limits", "pivot", "positions", "move", "faults"].filter((a) => S.info[a]),
         min_interval: 0.25 },
     ];
     for (const s of subscriptions) if (s.attrs.length) await ask("subscribe", Object.assign({ event: "change" }, s));
@@ -224,10 +224,19 @@
         break;
       case "limit_switches": showLegs(); break;
       case "machine_position": if (Array.isArray(r.value)) view.setPose(r.value.map((v) => v || 0)); break;
+      // The reach (the bars' green) is from the set point in the user frame: a frame, the
+      // pivot or the user limits change it, whoever wrote them, as does each move's end.
       case "user_frame": case "object_frame":
         showFrame(name);
-        if (!initial && previous && JSON.stringify(previous.value) !== JSON.stringify(r.value)) breakAxisHistory(t);
+        if (!initial && previous && JSON.stringify(previous.value) !== JSON.stringify(r.value)) {
+          breakAxisHistory(t);
+          refreshReach();
+        }
         break;
+      case "pivot":
+        if (!initial && previous && JSON.stringify(previous.value) !== JSON.stringify(r.value)) refreshReach();
+        break;
+      case "moving": showMoving(); break;
       case "user_limits": showLimits(); showAxisBars(); if (!initial) refreshReach(); break;
       case "positions": showPositions(); break;
       case "move": showMove(); break;
@@ -329,12 +338,25 @@
   }
   function showAxisBars() { AXES.forEach(showAxisBar); }
 
+  // An axis is shown moving (its row marked) only when the device's `moving` says it
+  // changes along the present path: a z move leaves x's row as it is.
+  function showMoving() {
+    const m = S.values.moving && S.values.moving.value;
+    AXES.forEach((a, i) => {
+      const tr = rows[a] && rows[a].value.parentElement;
+      if (tr) tr.classList.toggle("moving", Array.isArray(m) && m[i] === true);
+    });
+  }
+
   // The machine's range, the user's limits (dashed), the reach from the set point
   // (green), the value (white) and the set point (blue triangle).
   function showAxisBar(a) {
     const row = rows[a], info = S.info[a];
     if (!row || !info) return;
-    const lo = info.min_value, hi = info.max_value;
+    // The bar's scale is the static machine range (machine_min_value where the device's
+    // min_value follows the pose, issue 26): the reach moves on it, the scale does not.
+    const lo = info.machine_min_value !== undefined ? info.machine_min_value : info.min_value;
+    const hi = info.machine_max_value !== undefined ? info.machine_max_value : info.max_value;
     // An axis with no range in the user frame (a rotated frame mixes machine axes) has no bar.
     const ranged = lo !== null && lo !== undefined && hi !== null && hi !== undefined;
     row.bar.style.visibility = ranged ? "" : "hidden";
@@ -372,10 +394,13 @@
     if (bar.title !== title) bar.title = title;
   }
 
+  // The reach from the set point, and the axes' ranges in the user frame (info: a frame
+  // change moves the machine range in it), as the device has them now.
   async function refreshReach() {
     if (!S.commands.Reach) return;
-    const reply = await ask("command", { name: "Reach" });
+    const [reply, info] = await Promise.all([ask("command", { name: "Reach" }), ask("info", { attrs: AXES.filter((a) => S.info[a]) })]);
     S.reach = reply.ok ? reply.result : null;
+    if (info.ok) for (const a of info.attributes) S.info[a.name] = a;
     showAxisBars();
   }
 

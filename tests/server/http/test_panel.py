@@ -6,6 +6,7 @@ shows an observer no control it cannot use (docs/panel.md). It saves docs/panel.
 screenshot during a move."""
 import json
 import os
+import re
 import time
 
 import pytest
@@ -238,6 +239,53 @@ def test_a_frame_change_breaks_the_history_line_instead_of_drawing_a_jump(page, 
     finally:
         assert client.ask("write", attr="user_frame", value=[0, 0, 0, 0, 0, 0])["ok"]
         wait_for(lambda: abs((axis_value(page, "z") or 0) - z0) < 1e-3, timeout=10)
+
+
+def bar_reach(driver, axis):
+    """The reach the axis' bar shows (its title: "... reach now LO … HI"), or None."""
+    title = driver.execute_script("return document.querySelector('tr[data-axis=' + arguments[0] + '] .bar').title", axis)
+    m = re.search(r"reach now (\S+) … (\S+)", title or "")
+    return (float(m.group(1)), float(m.group(2))) if m else None
+
+
+def moving_rows(driver):
+    return driver.execute_script("return [...document.querySelectorAll('#axes-table tr.moving')].map((tr) => tr.dataset.axis)")
+
+
+def test_reach_bars_follow_another_clients_frame_and_only_the_moving_axis_is_marked(page, client):
+    """The reach bars follow a frame written by another client (not only the page's own
+    writes) and each move's end; during a z move only z's row is marked moving (the
+    device's `moving`, issue 26)."""
+    assert client.state() == "ON"
+    z0 = client.read("z")
+
+    def shows_reach():
+        reach = client.command("Reach")["result"]["z"]
+        shown = bar_reach(page, "z")
+        return shown is not None and abs(shown[0] - reach[0]) < 1e-3 and abs(shown[1] - reach[1]) < 1e-3
+
+    wait_for(shows_reach, timeout=5)
+    before = bar_reach(page, "z")
+    try:
+        assert client.ask("write", attr="user_frame", value=[0, 0, 0.5, 0, 0, 0])["ok"]  # the platform stays put
+        wait_for(lambda: abs((axis_value(page, "z") or 0) - (z0 - 0.5)) < 1e-3, timeout=10)
+        wait_for(shows_reach, timeout=5)
+        assert bar_reach(page, "z")[1] == pytest.approx(before[1] - 0.5, abs=1e-3)
+        marked = []
+        assert client.command("MoveTo", {"z": z0 + 1.5})["ok"]  # 2 mm up (in the shifted frame), about 2.5 s
+        wait_for(lambda: text(page, "state") == "MOVING", timeout=5)
+        while text(page, "state") == "MOVING":
+            marked.append(moving_rows(page))
+            time.sleep(0.02)
+        assert client.ask("wait", timeout=30)["state"] == "ON"
+        assert ["z"] in marked and all(rows in ([], ["z"]) for rows in marked), marked
+        wait_for(lambda: moving_rows(page) == [], timeout=5)
+        wait_for(shows_reach, timeout=5)  # at the end of the move
+    finally:
+        assert client.ask("write", attr="user_frame", value=[0, 0, 0, 0, 0, 0])["ok"]
+        assert client.command("MoveTo", {"z": z0})["ok"]
+        assert client.ask("wait", timeout=30)["state"] == "ON"
+    wait_for(shows_reach, timeout=5)
 
 
 def test_a_fresh_page_shows_the_last_move(daemon, client):
