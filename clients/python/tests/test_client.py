@@ -152,13 +152,15 @@ class ClientTest(unittest.TestCase):
         # The device is unchanged after all of that.
         self.assertEqual(self.client.state(), "ON")
 
-    def test_a_move_while_moving_is_not_allowed(self):
+    def test_a_move_while_moving_retargets_it(self):
+        """A MoveTo during a move is a retarget (issue 26): it ends at the new target."""
         self.client.move_to(wait=True, timeout=WAIT, z=0)
         self.client.move_to(z=3.0)
         try:
-            with self.assertRaises(HexapodError) as busy:
-                self.client.move_to(z=0.5)
-            self.assertEqual(busy.exception.reason, "NOT_ALLOWED")
+            reply = self.client.move_to(z=0.5)
+            self.assertTrue(str(reply.get("message", "")).startswith("retargeting"), reply)
+            self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
+            self.assertAlmostEqual(self.client.position()["z"], 0.5, delta=STATIC_LINEAR)
         finally:
             self.client.stop()
             self.client.wait_until_idle(WAIT)
