@@ -157,6 +157,9 @@ class ClientTest(unittest.TestCase):
         self.client.move_to(wait=True, timeout=WAIT, z=0)
         self.client.move_to(z=3.0)
         try:
+            deadline = time.monotonic() + WAIT
+            while self.client.position()["z"] < 0.1 and time.monotonic() < deadline:
+                time.sleep(0.005)  # under way: past the merge window, where it would join the move
             reply = self.client.move_to(z=0.5)
             self.assertTrue(str(reply.get("message", "")).startswith("retargeting"), reply)
             self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
