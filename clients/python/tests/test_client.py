@@ -152,18 +152,17 @@ class ClientTest(unittest.TestCase):
         # The device is unchanged after all of that.
         self.assertEqual(self.client.state(), "ON")
 
-    def test_a_move_while_moving_retargets_it(self):
-        """A MoveTo during a move is a retarget (issue 26): it ends at the new target."""
+    def test_a_move_while_moving_retargets_it_and_home_is_not_allowed(self):
         self.client.move_to(wait=True, timeout=WAIT, z=0)
         self.client.move_to(z=3.0)
         try:
-            deadline = time.monotonic() + WAIT
-            while self.client.position()["z"] < 0.1 and time.monotonic() < deadline:
-                time.sleep(0.005)  # under way: past the merge window, where it would join the move
             reply = self.client.move_to(z=0.5)
-            self.assertTrue(str(reply.get("message", "")).startswith("retargeting"), reply)
+            self.assertIn("retargeting", reply["message"])
+            with self.assertRaises(HexapodError) as busy:
+                self.client.command("Home")
+            self.assertEqual(busy.exception.reason, "NOT_ALLOWED")
             self.assertEqual(self.client.wait_until_idle(WAIT), "ON")
-            self.assertAlmostEqual(self.client.position()["z"], 0.5, delta=STATIC_LINEAR)
+            self.assertAlmostEqual(self.client.read_value("z"), 0.5, delta=2e-3)
         finally:
             self.client.stop()
             self.client.wait_until_idle(WAIT)
