@@ -59,7 +59,12 @@ void HexapodTangoDevice::set_attribute_config_5(const Tango::AttributeConfigList
 }
 
 Tango::DevState HexapodTangoDevice::dev_state() {
-  const Tango::DevState s = to_tango(device_->state());
+  const dev::DevState state = device_->state();
+  // A Sardana motor polls State until ON and then reads its limits: at rest they are
+  // those of the pose reached (the device recomputes them as the move ends), not what
+  // the event thread last gave Tango before its next round.
+  if (state != dev::DevState::MOVING) refresh_ranges();
+  const Tango::DevState s = to_tango(state);
   set_state(s);
   return s;
 }

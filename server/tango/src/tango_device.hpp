@@ -33,6 +33,7 @@ class HexapodTangoDevice : public TANGO_BASE_CLASS {
   void set_attribute_config_4(const Tango::AttributeConfigList_3& c, const Tango::ClntIdent& who) override;
   void set_attribute_config_5(const Tango::AttributeConfigList_5& c, const Tango::ClntIdent& who) override;
 
+  // The device's state; at rest Tango's ranges are brought up to date first (refresh_ranges).
   Tango::DevState dev_state() override;
   Tango::ConstDevString dev_status() override;
   // Once per read request, at rest (frames change only then): Tango's ranges and bands
