@@ -146,8 +146,12 @@ def test_limits_follow_the_pose_through_attr_conf_events(at_home):
         assert events.wait_for(after, resolution) is not None, events.ranges
     finally:
         events.close()
-    go_to(proxy, z=0)
-    assert limits_of(proxy, "theta") == pytest.approx(reach(proxy)["theta"], abs=resolution)
+    # As a motor's limits are read once its State poll says ON: those of the pose reached
+    # (the event thread's next round would be ms too late for a client that reads at once).
+    for z in (39.0, 38.0, 39.0, 38.0, 39.0, 0.0):
+        proxy.write_attribute("z", z)
+        assert wait_state(proxy, [ON, FAULT], timeout=20) == ON, proxy.status()
+        assert limits_of(proxy, "theta") == pytest.approx(reach(proxy)["theta"], abs=resolution), z
 
 
 def test_only_the_moving_axis_reads_changing(at_home):
