@@ -25,6 +25,12 @@ def static_thresholds(proxy):
     return {a: pose[i] * (1e-3 if i < 3 else 1e-6 * 57.29577951308232) for i, a in enumerate(AXES)}
 
 
+def supervisor_counts(proxy):
+    """(moves, retargets) the supervisor has counted (diagnostics.supervisor)."""
+    supervisor = json.loads(proxy.read_attribute("diagnostics").value)["supervisor"]
+    return supervisor["moves"], supervisor["retargets"]
+
+
 def reach(proxy):
     return json.loads(proxy.Reach(""))
 
@@ -75,8 +81,10 @@ def test_write_attributes_of_two_axes_ends_at_both(at_home):
     """A motor group's StartAll as one request: Tango writes x and y in turn."""
     proxy = at_home
     thresholds = static_thresholds(proxy)
+    moves, retargets = supervisor_counts(proxy)
     proxy.write_attributes([("x", 0.3), ("y", -0.2)])
     assert wait_state(proxy, [ON, FAULT], timeout=20) == ON, proxy.status()
+    assert supervisor_counts(proxy) == (moves + 1, retargets)  # one move, no retarget
     assert proxy.read_attribute("x").value == pytest.approx(0.3, abs=thresholds["x"])
     assert proxy.read_attribute("y").value == pytest.approx(-0.2, abs=thresholds["y"])
     assert proxy.read_attribute("x").w_value == pytest.approx(0.3, abs=RESOLUTION)
@@ -211,6 +219,7 @@ def test_moving_and_defer_over_tango(at_home):
         assert pending[:2] == pytest.approx([0.4, 0.2], abs=RESOLUTION)
         assert list(proxy.read_attribute("moving").value) == [False] * 6
 
+        moves, retargets = supervisor_counts(proxy)
         proxy.write_attribute("defer", False)
         assert proxy.state() == MOVING
         both = False
@@ -221,6 +230,7 @@ def test_moving_and_defer_over_tango(at_home):
             time.sleep(0.01)
         assert wait_state(proxy, [ON, FAULT]) == ON, proxy.status()
         assert both, "x and y never moved together"
+        assert supervisor_counts(proxy) == (moves + 1, retargets)  # one move, no retarget
         assert proxy.read_attribute("x").value == pytest.approx(0.4, abs=thresholds["x"])
         assert proxy.read_attribute("y").value == pytest.approx(0.2, abs=thresholds["y"])
         deadline = time.monotonic() + 3
