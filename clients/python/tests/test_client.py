@@ -422,6 +422,19 @@ class DeviceTest(unittest.TestCase):
         for limit, home in zip(self.hexapod.theta.limits, at_home):
             self.assertAlmostEqual(limit, home, delta=STATIC_ANGULAR)
 
+    def test_axes_set_one_after_the_other_both_arrive(self):
+        """bluesky's mv(m3.x, 0.2, m3.y, -0.1): two sets in a row (they join one move, the
+        device's merge window); both statuses succeed with both axes there."""
+        self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT)
+        self.addCleanup(lambda: self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT))
+        x_status = self.hexapod.x.set(0.2)
+        y_status = self.hexapod.y.set(-0.1)  # before issue 26: HexapodError NOT_ALLOWED
+        x_status.wait(WAIT)
+        y_status.wait(WAIT)
+        self.assertTrue(x_status.success and y_status.success)
+        self.assertAlmostEqual(self.hexapod.x.position, 0.2, delta=STATIC_LINEAR)
+        self.assertAlmostEqual(self.hexapod.y.position, -0.1, delta=STATIC_LINEAR)
+
     def test_an_axis_is_moving_only_while_it_changes(self):
         """moving (ophyd's): during a z move z is moving, x is not; all done at the end."""
         self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT)
