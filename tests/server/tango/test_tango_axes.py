@@ -178,7 +178,9 @@ def test_only_the_moving_axis_reads_changing(at_home):
     during = [s for s in seen if s[1] == CHANGING]
     assert len(during) >= 3, seen  # the move lasts ~0.4 s at time scale 10
     assert all(xq == VALID for xq, _, _ in during), seen
-    assert all(m == [False, False, True, False, False, False] for _, _, m in during), seen
+    z_only, at_rest = [False, False, True, False, False, False], [False] * 6
+    assert all(m in (z_only, at_rest) for _, _, m in during), seen  # at rest: the move ended between the reads
+    assert sum(m == z_only for _, _, m in during) >= 3, seen
     x, z = proxy.read_attributes(["x", "z"])
     assert x.quality == VALID and z.quality == VALID
     assert list(proxy.read_attribute("moving").value) == [False] * 6
