@@ -460,27 +460,53 @@ class Hexapod:
     def _move(self, target: Dict[str, float], timeout: Optional[float]) -> MoveStatus:
         return self._start(MoveStatus(target, timeout, self.settle_time), "MoveTo", target)
 
+    def _move_axis(self, axis: str, value: float, timeout: Optional[float]) -> MoveStatus:
+        """One axis as a per-axis motor moves it: a write of its attribute, so that the
+        other axes set next (bluesky's ``mv(hx.x, 1, hx.y, 2)``) join the same move
+        (the daemon's merge window, docs/operations.md "Six motors")."""
+        status = MoveStatus({axis: value}, timeout, self.settle_time)
+        self.client.write(axis, value)
+        return self._watch(status)
+
     def _start(self, status: MoveStatus, command: str, arg: Any) -> MoveStatus:
         """Sends the command that moves (raises HexapodError when refused), then watches it."""
-        self.client.command(command, arg)
+        reply = self.client.command(command, arg)
+        if isinstance(reply, dict) and reply.get("moved") is False:  # the platform is there already
+            status._finish(True, result=reply.get("message", "nothing to move"))
+            return status
+        return self._watch(status)
+
+    def _watch(self, status: MoveStatus) -> MoveStatus:
         self._active = status
         threading.Thread(target=self._supervise, args=(status,), name="hexapod-move", daemon=True).start()
         return status
 
+    def _at_target(self, target: Mapping[str, float]) -> bool:
+        """Whether every axis' set point is `target`'s value as the device reads it (on its
+        readings' grid: 0.1 um, 1e-6 deg)."""
+        readings = self.client.read(*target.keys())
+        grid = {axis: 1e-4 if _UNITS[axis] == "mm" else 1e-6 for axis in target}
+        return all(abs(readings[axis].w_value - value) <= 0.5 * grid[axis] + 1e-12 for axis, value in target.items())
+
     def _supervise(self, status: MoveStatus) -> None:
         deadline = None if status.timeout is None else time.monotonic() + status.timeout
+        seen_moving = False
         try:
             while True:
                 state = self.client.state()
                 if state != "MOVING":
                     break
+                seen_moving = True
                 if deadline is not None and time.monotonic() > deadline:
                     self.client.stop()
                     raise HexapodTimeout(f"the move to {status.target} took longer than {status.timeout} s; Stop sent")
                 time.sleep(self.poll_period)
             move = self.client.read_value("move") or {}
             result = move.get("result", "") if isinstance(move, dict) else ""
-            if state == "ON" and result.startswith("move complete"):
+            # A write that moved nothing (the axis there already) leaves the state ON and
+            # the last move's result as it was: the set point then is the target.
+            nothing_moved = not seen_moving and self._at_target(status.target)
+            if state == "ON" and (result.startswith("move complete") or nothing_moved):
                 if status.settle_time > 0:
                     time.sleep(status.settle_time)
                 status._finish(True, result=result)
@@ -546,7 +572,7 @@ class HexapodAxis:
         return self.parent.connected
 
     def set(self, value: float, **kwargs: Any) -> MoveStatus:
-        return self.parent._move({self.attr_name: float(value)}, kwargs.get("timeout", self.parent.timeout))
+        return self.parent._move_axis(self.attr_name, float(value), kwargs.get("timeout", self.parent.timeout))
 
     def move(self, value: float, wait: bool = True, timeout: Optional[float] = None) -> MoveStatus:
         status = self.set(value)

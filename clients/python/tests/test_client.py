@@ -427,6 +427,8 @@ class DeviceTest(unittest.TestCase):
         device's merge window); both statuses succeed with both axes there."""
         self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT)
         self.addCleanup(lambda: self.hexapod.set([0, 0, 0, 0, 0, 0]).wait(WAIT))
+        counters = lambda: self.client.read_value("diagnostics")["supervisor"]
+        before = counters()
         x_status = self.hexapod.x.set(0.2)
         y_status = self.hexapod.y.set(-0.1)  # before issue 26: HexapodError NOT_ALLOWED
         x_status.wait(WAIT)
@@ -434,6 +436,15 @@ class DeviceTest(unittest.TestCase):
         self.assertTrue(x_status.success and y_status.success)
         self.assertAlmostEqual(self.hexapod.x.position, 0.2, delta=STATIC_LINEAR)
         self.assertAlmostEqual(self.hexapod.y.position, -0.1, delta=STATIC_LINEAR)
+        after = counters()
+        # One move: the sets write the axes, and the second joins the first's window.
+        self.assertEqual(after["moves"] - before["moves"], 1)
+        self.assertEqual(after["retargets"], before["retargets"])
+        # A set to where the axis is moves nothing and is done at once, successfully.
+        again = self.hexapod.x.set(0.2)
+        again.wait(WAIT)
+        self.assertTrue(again.success)
+        self.assertEqual(counters()["moves"], after["moves"])
 
     def test_an_axis_is_moving_only_while_it_changes(self):
         """moving (ophyd's): during a z move z is moving, x is not; all done at the end."""
@@ -461,7 +472,8 @@ class DeviceTest(unittest.TestCase):
             with self.assertRaises(HexapodError) as refused:
                 move()
             self.assertEqual(refused.exception.reason, "INVALID_VALUE")
-            self.assertRegex(refused.exception.desc, r"^MoveTo: z = (nan|inf) is not a finite number")
+            # An axis' set() writes its attribute (the merge window), the others send MoveTo.
+            self.assertRegex(refused.exception.desc, r"^(MoveTo: z = |write z: )(nan|inf) is not a finite number")
         with self.assertRaises(HexapodError) as refused:
             self.client.write("position", [0, 0, 0, 0, float("nan"), 0])
         self.assertIn("write position: phi = nan is not a finite number", refused.exception.desc)
