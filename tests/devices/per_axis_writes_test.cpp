@@ -38,9 +38,10 @@ config::HexapodConfig short_legged_m3() {
 }
 
 struct Rig {
+  config::HexapodConfig config;  // the SimDrive keeps a reference to it: it lives as long as the rig
   std::shared_ptr<dev::HexapodDevice> device;
 
-  Rig(const config::HexapodConfig& config, double time_scale) {
+  Rig(config::HexapodConfig c, double time_scale) : config(std::move(c)) {
     dev::SimDriveSpec spec;
     spec.time_scale = time_scale;
     spec.start_homed = true;
