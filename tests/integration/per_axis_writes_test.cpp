@@ -152,56 +152,58 @@ TEST_P(PerAxisWrites, TwoWritesTwoMillisecondsApartAreOneStraightMove) {
   FAIL() << "in 8 tries the test never sent y within 4 ms of x: the machine is too loaded to judge";
 }
 
+// A z move of 2 mm from the set point, recorded, and the wait to its middle.
+struct MidMove {
+  Pose6 thresholds{}, start{};
+  double limit = 0;          // mm/s^2, the legs' acceleration limit
+  int retargets_before = 0;
+};
+
+MidMove half_way_up(LineClient& c) {
+  MidMove m;
+  EXPECT_EQ(state_of(c), "ON") << status_of(c);
+  m.thresholds = static_thresholds(c);
+  m.start = set_point(c);
+  m.limit = acceleration_limit(c);
+  m.retargets_before = supervisor_count(c, "retargets");
+  start_recording(c);
+  const auto asked = Clock::now();
+  const double half = start_z_move(c, m.start[kZ] + 2.0);
+  EXPECT_GT(half, 0.3);
+  std::this_thread::sleep_until(asked + std::chrono::duration<double>(half));
+  return m;
+}
+
+// The retarget ended where it was sent, counted once, with the legs within their limits.
+void expect_one_retarget_to(PerAxisRig& rig, LineClient& c, const MidMove& m, const Pose6& target) {
+  expect_at_rest_on(rig, c, target, m.thresholds);
+  EXPECT_EQ(supervisor_count(c, "retargets"), m.retargets_before + 1);
+  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 1) << "the move attribute counts it";
+  expect_legs_within_limits(stop_recording(c), m.limit, dynamic_leg_threshold(c), to_string(rig.drive));
+}
+
 TEST_P(PerAxisWrites, RetargetingTheMovingAxisAtMidMove) {
   PerAxisRig rig("per_axis_retarget_z", GetParam());
   LineClient c = rig.client();
-  ASSERT_EQ(state_of(c), "ON") << status_of(c);
-  const Pose6 thresholds = static_thresholds(c);
-  const Pose6 start = set_point(c);
-  const double limit = acceleration_limit(c);
-  const int retargets_before = supervisor_count(c, "retargets");
-  start_recording(c);
-
-  const auto asked = Clock::now();
-  const double half = start_z_move(c, start[kZ] + 2.0);
-  ASSERT_GT(half, 0.3);
-  std::this_thread::sleep_until(asked + std::chrono::duration<double>(half));
+  const MidMove m = half_way_up(c);
   const double z_then = rig.truth(c)[kZ];
-  const json r = write(c, "z", start[kZ] + 1.0);
+  const json r = write(c, "z", m.start[kZ] + 1.0);
   ASSERT_TRUE(r.value("ok", false)) << r.dump();
   EXPECT_TRUE(starts_with(status_of(c), "retargeting")) << status_of(c);
-  EXPECT_GT(z_then - start[kZ], 0.3) << "the retarget came at mid-move";
-  EXPECT_LT(z_then - start[kZ], 1.7) << "the retarget came at mid-move";
-
-  expect_at_rest_on(rig, c, with(start, kZ, start[kZ] + 1.0), thresholds);
-  EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
-  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 1) << "the move attribute counts it";
-  expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
+  EXPECT_GT(z_then - m.start[kZ], 0.3) << "the retarget came at mid-move";
+  EXPECT_LT(z_then - m.start[kZ], 1.7) << "the retarget came at mid-move";
+  expect_one_retarget_to(rig, c, m, with(m.start, kZ, m.start[kZ] + 1.0));
 }
 
 TEST_P(PerAxisWrites, RetargetingAnotherAxisDuringAZMove) {
   PerAxisRig rig("per_axis_retarget_x", GetParam());
   LineClient c = rig.client();
-  ASSERT_EQ(state_of(c), "ON") << status_of(c);
-  const Pose6 thresholds = static_thresholds(c);
-  const Pose6 start = set_point(c);
-  const double limit = acceleration_limit(c);
-  const int retargets_before = supervisor_count(c, "retargets");
-  start_recording(c);
-
-  const auto asked = Clock::now();
-  const double half = start_z_move(c, start[kZ] + 2.0);
-  ASSERT_GT(half, 0.3);
-  std::this_thread::sleep_until(asked + std::chrono::duration<double>(half));
+  const MidMove m = half_way_up(c);
   const json r = command(c, "MoveTo", {{"x", 0.5}});
   ASSERT_TRUE(r.value("ok", false)) << r.dump();
   EXPECT_TRUE(starts_with(message_of(r), "retargeting:")) << r.dump();
   EXPECT_TRUE(starts_with(status_of(c), "retargeting")) << status_of(c);
-
-  expect_at_rest_on(rig, c, with(with(start, kZ, start[kZ] + 2.0), kX, 0.5), thresholds);
-  EXPECT_EQ(supervisor_count(c, "retargets"), retargets_before + 1);
-  EXPECT_EQ(readings(c, {"move"})["move"]["value"].value("retargets", -1), 1) << "the move attribute counts it";
-  expect_legs_within_limits(stop_recording(c), limit, dynamic_leg_threshold(c), to_string(GetParam()));
+  expect_one_retarget_to(rig, c, m, with(with(m.start, kZ, m.start[kZ] + 2.0), kX, 0.5));
 }
 
 TEST_P(PerAxisWrites, ARefusedRetargetLeavesTheRunningMoveUnchanged) {
