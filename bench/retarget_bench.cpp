@@ -5,7 +5,7 @@
 // and what each one means.
 //
 //  1. Retarget latency: the same z move twice, once undisturbed (the reference) and once
-//     with a write of z at mid-move; from that write to the first recorder row whose pose
+//     with a write of z (then, of x) at mid-move; from that write to the first recorder row whose pose
 //     differs from the reference's at the same time into the move (both runs aligned on
 //     their plan's start) by more than one axis resolution on some axis. Also to the
 //     first row whose reference pose (the plan's, the commanded path) so differs.
@@ -32,10 +32,12 @@ namespace {
 
 const Pose6 kResolution = axis_resolutions(HEXAPOD_SOURCE_DIR "/config/m3.json");
 
-// The moves (mm): z from 0 to kZTarget, retargeted at mid-move to kZRetarget; a lone
-// write of z by kLoneStep; a group of x and y to kGroupTarget.
+// The moves (mm): z from 0 to kZTarget, retargeted at mid-move to kZRetarget (or x to
+// kOtherAxisRetarget); lone writes of z up by kLoneStep; a group of x and y to
+// kGroupTarget, the second write kGroupGap_s after the first.
 constexpr double kZTarget = 1.0;
 constexpr double kZRetarget = 0.6;
+constexpr double kOtherAxisRetarget = 0.2;  // x
 constexpr double kLoneStep = 0.05;
 constexpr double kGroupTarget = 0.2;
 constexpr double kGroupGap_s = 0.002;
@@ -60,10 +62,17 @@ struct Stats {
   }
 };
 
-// One recorded move: its rows, its plan's start and the write, on the drive's clock.
+// Two runs of the z move are aligned on the moment z passes kAlignZ (mm), interpolated
+// between rows: early in the move (about 0.42 s into its 1.64 s), well before any
+// retarget, so both runs are undisturbed there. (The recorder's plan_time is not used:
+// on the Galil drive the plan's clock of the first rows is provisional, until the sample
+// the cam began in is known, and can be a few ms off.)
+constexpr double kAlignZ = 0.1;
+
+// One recorded move: its rows, its alignment and the write, on the drive's clock.
 struct RecordedMove {
   std::vector<Row> rows;
-  double plan_start = std::nan("");  // s, drive clock
+  double aligned = std::nan("");     // s, drive clock: z passes kAlignZ (z moves only)
   double write = std::nan("");       // s, drive clock: when the client sent the write
   double reply_s = std::nan("");     // s from sending the write to its reply
   json reply;
@@ -81,44 +90,47 @@ RecordedMove recorded_write(Rig& rig, const std::string& attr, double value) {
   rig.wait_at_rest();
   m.write = sent - offset;
   m.rows = rig.rows_since(m.write - 0.05);
-  m.plan_start = plan_start_of(m.rows);
+  m.aligned = z_crossing(m.rows, kAlignZ, m.write);
   return m;
 }
 
-// The first row of `run` from its plan's start on whose pose (or reference) differs from
+// The first row of `run` from its alignment on whose pose (or reference) differs from
 // `reference`'s at the same time into the move by more than a resolution; its time.
 std::optional<double> departure(const RecordedMove& run, const RecordedMove& reference, bool commanded) {
   for (const Row& r : run.rows) {
-    if (r.time < run.plan_start) continue;
-    const Pose6 expected = pose_into_move(reference.rows, reference.plan_start, r.time - run.plan_start, commanded);
+    if (r.time < run.aligned) continue;
+    const Pose6 expected = pose_into_move(reference.rows, reference.aligned, r.time - run.aligned, commanded);
     if (differs(commanded ? r.set : r.pose, expected, kResolution)) return r.time;
   }
   return std::nullopt;
 }
 
-// The largest difference (in resolutions) between two undisturbed runs, row by row.
-double run_to_run_resolutions(const RecordedMove& a, const RecordedMove& b) {
-  double worst = 0;
+// Per axis, the largest difference (in resolutions) between two undisturbed runs, row
+// by row at the same time into the move, from the alignment to the end of the plan (the
+// rest after it is each run's own, within the static thresholds).
+Pose6 run_to_run_resolutions(const RecordedMove& a, const RecordedMove& b, int& rows) {
+  Pose6 worst{};
+  rows = 0;
   for (const Row& r : a.rows) {
-    if (r.time < a.plan_start) continue;
-    worst = std::max(worst, difference_in_resolutions(r.pose, pose_into_move(b.rows, b.plan_start, r.time - a.plan_start, false),
-                                                      kResolution));
+    if (r.time < a.aligned || !r.plan_time) continue;
+    ++rows;
+    const Pose6 other = pose_into_move(b.rows, b.aligned, r.time - a.aligned, false);
+    for (std::size_t i = 0; i < 6; ++i) worst[i] = std::max(worst[i], std::abs(r.pose[i] - other[i]) / kResolution[i]);
   }
   return worst;
 }
 
-struct RetargetFigures {
-  Stats pose, commanded, reply;
-  double run_to_run = 0;      // resolutions, between the two undisturbed runs
-  double final_error = 0;     // resolutions, the largest at the new target
-  double undisturbed_s = 0;   // the reference's plan duration
-  int early = 0;              // runs that departed before the write (noise)
-  int refused = 0, missing = 0;
-  std::string reply_text;
+// The undisturbed z move, twice: the reference, and how far two runs differ.
+struct Undisturbed {
+  RecordedMove reference;
+  Pose6 run_to_run{};       // resolutions per axis, the largest difference between the two runs
+  double duration_s = 0;    // the reference's plan
+  double align_delay_s = 0; // from the write to the alignment (z passing kAlignZ)
+  int compared_rows = 0;    // rows of the reference compared with the other run
 };
 
-RetargetFigures measure_retarget(Rig& rig, int repetitions) {
-  RetargetFigures f;
+Undisturbed measure_undisturbed(Rig& rig) {
+  Undisturbed u;
   // A move out and back first: the first move after start-up takes up every leg's
   // backlash from an unknown place in it (a longer start), every later one from the
   // same place, as the return left it.
@@ -126,70 +138,106 @@ RetargetFigures measure_retarget(Rig& rig, int repetitions) {
   rig.move_to({{"z", 0.0}});
   const RecordedMove first = recorded_write(rig, "z", kZTarget);
   rig.move_to({{"z", 0.0}});
-  const RecordedMove reference = recorded_write(rig, "z", kZTarget);
+  u.reference = recorded_write(rig, "z", kZTarget);
   rig.move_to({{"z", 0.0}});
-  f.run_to_run = run_to_run_resolutions(reference, first);
-  for (auto it = reference.rows.rbegin(); it != reference.rows.rend(); ++it)
+  u.run_to_run = run_to_run_resolutions(u.reference, first, u.compared_rows);
+  for (auto it = u.reference.rows.rbegin(); it != u.reference.rows.rend(); ++it)
     if (it->plan_time) {
-      f.undisturbed_s = *it->plan_time;
+      u.duration_s = *it->plan_time;
       break;
     }
-  const double start_delay = reference.plan_start - reference.write;  // s, write to plan start
+  u.align_delay_s = u.reference.aligned - u.reference.write;
+  return u;
+}
+
+struct RetargetFigures {
+  Stats pose, commanded, reply;
+  double final_error = 0;     // resolutions, the largest at the new target
+  int early = 0;              // runs that departed before the write (noise)
+  int refused = 0, missing = 0;
+  std::string reply_text;
+};
+
+// The z move again, with `axis` = `value` written at mid-move, `repetitions` times.
+RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::string& axis, double value,
+                                 int repetitions) {
+  RetargetFigures f;
+  const std::size_t written = static_cast<std::size_t>(
+      std::find_if(std::begin(kAxisNames), std::end(kAxisNames), [&](const char* a) { return axis == a; }) -
+      std::begin(kAxisNames));
+  const json home = {{"z", 0.0}, {axis, 0.0}};
   for (int k = 0; k < repetitions; ++k) {
     RecordedMove run;
+    const std::optional<Pose6> start = rig.position();
     rig.record_afresh();
     sleep_s(0.02);
     const double sent_first = wall_now();
     rig.ask(Rig::write_request("z", kZTarget));
-    // Mid-move, a little earlier or later each time so that the write falls at every
-    // phase of the estimate period.
-    sleep_s(sent_first + start_delay + f.undisturbed_s * (0.45 + 0.01 * k) - wall_now());
+    // Mid-move (the alignment is about a quarter in), a little later each time so that
+    // the write falls at every phase of the estimate period.
+    sleep_s(sent_first + u.align_delay_s + u.duration_s * (0.2 + 0.005 * k) - wall_now());
     const double offset = rig.wall_minus_drive();
     const double sent = wall_now();
-    run.reply = rig.ask(Rig::write_request("z", kZRetarget));
+    run.reply = rig.ask(Rig::write_request(axis, value));
     const double replied = wall_now();
     rig.wait_at_rest();
     run.write = sent - offset;
     run.rows = rig.rows_since(sent_first - offset - 0.05);
-    run.plan_start = plan_start_of(run.rows);
+    run.aligned = z_crossing(run.rows, kAlignZ, sent_first - offset);
     if (!run.reply.value("ok", false)) {
       ++f.refused;
       f.reply_text = run.reply.dump();
     } else {
       f.reply.add(replied - sent);
-      if (run.reply.contains("result")) f.reply_text = run.reply["result"].dump();
-      const auto pose_left = departure(run, reference, false), set_left = departure(run, reference, true);
+      f.reply_text = run.reply.dump();
+      const auto pose_left = departure(run, u.reference, false), set_left = departure(run, u.reference, true);
       if (!pose_left || !set_left) ++f.missing;
       if (pose_left && *pose_left < run.write) ++f.early;
       if (pose_left) f.pose.add(*pose_left - run.write);
       if (set_left) f.commanded.add(*set_left - run.write);
-      if (const auto end = rig.position()) {
-        Pose6 target = {0, 0, kZRetarget, 0, 0, 0};
-        for (std::size_t a : {0, 1, 3, 4, 5}) target[a] = (*end)[a];  // the other axes as they stand
+      // The new target: the move's (z) with the written axis replaced.
+      const auto end = rig.position();
+      if (start && end) {
+        Pose6 target = *start;
+        target[2] = kZTarget;
+        target[written] = value;
         f.final_error = std::max(f.final_error, difference_in_resolutions(*end, target, kResolution));
       }
     }
-    rig.move_to({{"z", 0.0}});
+    rig.move_to(home);
   }
   return f;
 }
 
+void print_retarget(const std::string& what, const RetargetFigures& f, int repetitions) {
+  std::printf("%s, %d times; load average %s\n\n", what.c_str(), repetitions, first_line_of("/proc/loadavg").c_str());
+  std::printf("| from the write to | min / median / worst (ms) |\n|---|---|\n");
+  std::printf("| its reply | %s |\n", f.reply.ms().c_str());
+  std::printf("| the commanded path (the plan's reference) leaving the old path by > 1 resolution | %s |\n",
+              f.commanded.ms().c_str());
+  std::printf("| the recorded pose leaving the old path by > 1 resolution | %s |\n\n", f.pose.ms().c_str());
+  std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
+              "resolutions (largest axis); last reply %s\n\n",
+              f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str());
+}
+
 struct LoneFigures {
-  Stats to_plan, to_pose, reply;
+  Stats to_legs, to_pose, reply;
   int failed = 0;
 };
 
-// A lone write of z at rest, to `z`: to the plan's start, and to the first recorded
+// A lone write of z at rest, to `z`: to the first leg motion, and to the first recorded
 // pose change. Each goes on in the direction of the move before, so that no leg's
 // backlash is taken up first (it would delay the pose change alike on every build).
 void measure_lone_write(Rig& rig, double z, LoneFigures& f) {
   const RecordedMove m = recorded_write(rig, "z", z);
-  if (!m.reply.value("ok", false) || std::isnan(m.plan_start)) {
+  const double legs_moved = first_leg_motion(m.rows, m.write);
+  if (!m.reply.value("ok", false) || std::isnan(legs_moved)) {
     ++f.failed;
     return;
   }
   f.reply.add(m.reply_s);
-  f.to_plan.add(m.plan_start - m.write);
+  f.to_legs.add(legs_moved - m.write);
   std::optional<Pose6> rest;
   for (const Row& r : m.rows) {
     if (r.time < m.write) {
@@ -280,20 +328,22 @@ int main(int argc, char** argv) {
     }
     sleep_s(1.0);  // the estimate rate settles
 
-    const RetargetFigures rf = measure_retarget(rig, repetitions);
+    const Undisturbed u = measure_undisturbed(rig);
     std::printf("### %s\n\n", name.c_str());
-    std::printf("retarget: z 0 -> %.1f mm (undisturbed plan %.3f s), z = %.1f written at mid-move, %d times; "
-                "two undisturbed runs differ by at most %.2f resolutions; load average %s\n\n",
-                kZTarget, rf.undisturbed_s, kZRetarget, repetitions, rf.run_to_run, load_average().c_str());
-    std::printf("| from the write to | min / median / worst (ms) |\n|---|---|\n");
-    std::printf("| its reply | %s |\n", rf.reply.ms().c_str());
-    std::printf("| the commanded path (the plan's reference) leaving the old path by > 1 resolution | %s |\n",
-                rf.commanded.ms().c_str());
-    std::printf("| the recorded pose leaving the old path by > 1 resolution | %s |\n\n", rf.pose.ms().c_str());
-    std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
-                "resolutions; reply %s\n\n",
-                rf.refused, rf.missing, rf.early, rf.final_error, rf.reply_text.c_str());
-    all_ok = all_ok && rf.refused == 0 && rf.missing == 0 && rf.early == 0;
+    const Pose6& d = u.run_to_run;
+    std::printf("undisturbed: z 0 -> %.1f mm, plan %.3f s, z passing 0.1 mm %.1f ms after the write; two runs differ by at "
+                "most %.2f %.2f %.2f / %.2f %.2f %.2f resolutions (x y z / theta phi psi) over %d rows\n\n",
+                kZTarget, u.duration_s, u.align_delay_s * 1e3, d[0], d[1], d[2], d[3], d[4], d[5], u.compared_rows);
+    char what[160];
+    std::snprintf(what, sizeof what, "retarget of the moving axis: z = %.1f written at mid-move", kZRetarget);
+    const RetargetFigures same = measure_retarget(rig, u, "z", kZRetarget, repetitions);
+    print_retarget(what, same, repetitions);
+    std::snprintf(what, sizeof what, "retarget of another axis: x = %.1f written at mid-move", kOtherAxisRetarget);
+    const int other_repetitions = std::max(1, repetitions / 2);
+    const RetargetFigures other = measure_retarget(rig, u, "x", kOtherAxisRetarget, other_repetitions);
+    print_retarget(what, other, other_repetitions);
+    for (const RetargetFigures* f : {&same, &other})
+      all_ok = all_ok && f->refused == 0 && f->missing == 0 && f->early == 0;
 
     // Lone writes, rep by rep in turn with the peer build when there is one.
     std::map<std::string, LoneFigures> lone;
@@ -318,10 +368,10 @@ int main(int argc, char** argv) {
     rig.move_to({{"z", 0.0}});
     std::printf("lone write: z up by %.2f mm from rest, %d times; load average %s\n\n", kLoneStep, repetitions,
                 load_average().c_str());
-    std::printf("| build | write to reply (ms) | write to the plan's start: commanded legs change (ms) | write to the "
+    std::printf("| build | write to reply (ms) | write to the first leg motion, 1 encoder count (ms) | write to the "
                 "first pose change > 1 resolution (ms) | failed |\n|---|---|---|---|---|\n");
     for (const auto& [label, f] : lone)
-      std::printf("| %s | %s | %s | %s | %d |\n", label.c_str(), f.reply.ms().c_str(), f.to_plan.ms().c_str(),
+      std::printf("| %s | %s | %s | %s | %d |\n", label.c_str(), f.reply.ms().c_str(), f.to_legs.ms().c_str(),
                   f.to_pose.ms().c_str(), f.failed);
     std::printf("\n(min / median / worst)\n\n");
 

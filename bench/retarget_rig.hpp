@@ -64,13 +64,34 @@ struct Row {
   std::optional<double> plan_time;   // s into the running plan; none at rest
   Pose6 pose{};                      // the estimate (encoders), user frame
   Pose6 set{};                       // the plan's reference (at rest: the set point)
+  std::array<double, 6> legs{};      // mm, leg deltas from the encoders
 };
 
-// The drive-clock time the first plan in `rows` started (its row's time less its plan
-// time): where the drive's commanded legs begin to change. NaN when no plan ran.
-inline double plan_start_of(const std::vector<Row>& rows) {
-  for (const Row& r : rows)
-    if (r.plan_time) return r.time - *r.plan_time;
+// The drive-clock time of the first row at or after `from` where some leg's encoder has
+// moved from where it stood before `from` (by one count, 0.1 um, or more): the drive's
+// first motion, without any clock of the plan's. NaN when no leg moved.
+inline double first_leg_motion(const std::vector<Row>& rows, double from) {
+  std::optional<std::array<double, 6>> rest;
+  for (const Row& r : rows) {
+    if (r.time < from || !rest) {
+      rest = r.legs;
+      if (r.time < from) continue;
+    }
+    for (std::size_t i = 0; i < 6; ++i)
+      if (std::abs(r.legs[i] - (*rest)[i]) > 0.5e-4) return r.time;
+  }
+  return std::nan("");
+}
+
+// The drive-clock time z first reaches `level` (mm) after `from`, linear between rows;
+// NaN when it does not.
+inline double z_crossing(const std::vector<Row>& rows, double level, double from) {
+  for (std::size_t k = 1; k < rows.size(); ++k) {
+    const Row& a = rows[k - 1];
+    const Row& b = rows[k];
+    if (b.time < from || b.pose[2] < level || a.pose[2] >= level) continue;
+    return a.time + (b.time - a.time) * (level - a.pose[2]) / (b.pose[2] - a.pose[2]);
+  }
   return std::nan("");
 }
 
@@ -85,8 +106,8 @@ inline int plans_in(const std::vector<Row>& rows) {
   return plans;
 }
 
-// The pose (or reference) of `rows` at `t` s into their first plan, linear between rows;
-// the first row's before it, the last row's after it.
+// The pose (or reference) of `rows` at `t` s after `start` (drive clock), linear between
+// rows; the first row's before them, the last row's after them.
 inline Pose6 pose_into_move(const std::vector<Row>& rows, double start, double t, bool reference) {
   const auto at = [&](const Row& r) { return reference ? r.set : r.pose; };
   const double when = start + t;
@@ -237,6 +258,7 @@ class Rig {
         for (std::size_t a = 0; a < 6; ++a) {
           out.pose[a] = row[2 + a].get<double>();
           out.set[a] = row[8 + a].get<double>();
+          out.legs[a] = row[14 + a].get<double>();
         }
         rows.push_back(out);
       }
