@@ -155,7 +155,7 @@ struct RetargetFigures {
   double final_error = 0;     // resolutions, the largest at the new target
   int early = 0;              // runs that departed before the write (noise)
   int refused = 0, missing = 0;
-  std::string reply_text;
+  std::string reply_text, status_text;  // the last retarget's reply, and Status right after it
 };
 
 // The z move again, with `axis` = `value` written at mid-move, `repetitions` times.
@@ -180,6 +180,8 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
     const double sent = wall_now();
     run.reply = rig.ask(Rig::write_request(axis, value));
     const double replied = wall_now();
+    const json status = rig.read_value("Status");
+    if (status.is_string()) f.status_text = status.get<std::string>();
     rig.wait_at_rest();
     run.write = sent - offset;
     run.rows = rig.rows_since(sent_first - offset - 0.05);
@@ -217,8 +219,8 @@ void print_retarget(const std::string& what, const RetargetFigures& f, int repet
               f.commanded.ms().c_str());
   std::printf("| the recorded pose leaving the old path by > 1 resolution | %s |\n\n", f.pose.ms().c_str());
   std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
-              "resolutions (largest axis); last reply %s\n\n",
-              f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str());
+              "resolutions (largest axis); last reply %s, Status then: %s\n\n",
+              f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str(), f.status_text.c_str());
 }
 
 struct LoneFigures {
@@ -227,7 +229,7 @@ struct LoneFigures {
 };
 
 // A lone write of z at rest, to `z`: to the first leg motion, and to the first recorded
-// pose change. Each goes on in the direction of the move before, so that no leg's
+// change of z by more than its resolution. Each goes on in the direction of the move before, so that no leg's
 // backlash is taken up first (it would delay the pose change alike on every build).
 void measure_lone_write(Rig& rig, double z, LoneFigures& f) {
   const RecordedMove m = recorded_write(rig, "z", z);
@@ -238,14 +240,15 @@ void measure_lone_write(Rig& rig, double z, LoneFigures& f) {
   }
   f.reply.add(m.reply_s);
   f.to_legs.add(legs_moved - m.write);
-  std::optional<Pose6> rest;
+  // z alone, the written axis: at rest the estimate of the angular axes wanders by up to
+  // 0.4 urad on the simulator, near their 0.5 urad resolution, and z does not move.
+  std::optional<double> rest;
   for (const Row& r : m.rows) {
-    if (r.time < m.write) {
-      rest = r.pose;
-      continue;
+    if (r.time < m.write || !rest) {
+      rest = r.pose[2];
+      if (r.time < m.write) continue;
     }
-    if (!rest) rest = r.pose;
-    if (differs(r.pose, *rest, kResolution)) {
+    if (std::abs(r.pose[2] - *rest) > kResolution[2]) {
       f.to_pose.add(r.time - m.write);
       return;
     }
@@ -254,19 +257,28 @@ void measure_lone_write(Rig& rig, double z, LoneFigures& f) {
 
 struct GroupFigures {
   Stats grouped, move_to, gap;
-  int grouped_plans_max = 0;       // plans the recorder shows per grouped write (1: one move)
+  int grouped_retargets = 0;       // moves the `move` attribute says were retargeted (0: y joined)
+  double grouped_off_line = 0;     // resolutions, the largest distance from the line start -> target
+  double move_to_off_line = 0;     // the same for MoveTo
   double grouped_final_error = 0;  // resolutions, x and y against the group's target
   int failed = 0;
   std::string second_reply;
 };
 
+// From `start`, the target with x and y at kGroupTarget.
+Pose6 group_target(Pose6 start) {
+  start[0] = start[1] = kGroupTarget;
+  return start;
+}
+
 void measure_group(Rig& rig, int repetitions, GroupFigures& f) {
   const json home = {{"x", 0.0}, {"y", 0.0}};
   for (int k = 0; k < repetitions; ++k) {
     // x from one client, y 2 ms later from another: the two motors of a group.
+    const std::optional<Pose6> start = rig.position();
     rig.record_afresh();
     sleep_s(0.02);
-    const double offset = rig.wall_minus_drive();
+    double offset = rig.wall_minus_drive();
     const double t0 = wall_now();
     rig.writer.send_line(Rig::write_request("x", kGroupTarget).dump());
     sleep_s(t0 + kGroupGap_s - wall_now());
@@ -277,12 +289,15 @@ void measure_group(Rig& rig, int repetitions, GroupFigures& f) {
     const double end = rig.wait_at_rest();
     f.gap.add(t1 - t0);
     const json yr = y_reply ? json::parse(*y_reply, nullptr, false) : json();
-    if (!x_reply || !y_reply || !yr.is_object() || !yr.value("ok", false)) {
+    if (!start || !x_reply || !y_reply || !yr.is_object() || !yr.value("ok", false)) {
       ++f.failed;
       f.second_reply = y_reply.value_or("no reply");
     } else {
       f.grouped.add(end - t0);
-      f.grouped_plans_max = std::max(f.grouped_plans_max, plans_in(rig.rows_since(t0 - offset - 0.05)));
+      const json move = rig.read_value("move");
+      if (move.value("retargets", 0) > 0) ++f.grouped_retargets;
+      f.grouped_off_line = std::max(f.grouped_off_line, largest_off_line(rig.rows_since(t0 - offset), t0 - offset, *start,
+                                                                         group_target(*start), kResolution));
       if (const auto p = rig.position())
         f.grouped_final_error =
             std::max({f.grouped_final_error, std::abs((*p)[0] - kGroupTarget) / kResolution[0],
@@ -290,10 +305,18 @@ void measure_group(Rig& rig, int repetitions, GroupFigures& f) {
     }
     rig.move_to(home);
     // One MoveTo of both.
+    const std::optional<Pose6> from = rig.position();
+    rig.record_afresh();
+    sleep_s(0.02);
+    offset = rig.wall_minus_drive();
     const double m0 = wall_now();
     const json r = rig.command("MoveTo", {{"x", kGroupTarget}, {"y", kGroupTarget}});
     const double m_end = rig.wait_at_rest();
-    if (r.value("ok", false)) f.move_to.add(m_end - m0);
+    if (r.value("ok", false) && from) {
+      f.move_to.add(m_end - m0);
+      f.move_to_off_line = std::max(f.move_to_off_line, largest_off_line(rig.rows_since(m0 - offset), m0 - offset, *from,
+                                                                         group_target(*from), kResolution));
+    }
     rig.move_to(home);
   }
 }
@@ -369,7 +392,7 @@ int main(int argc, char** argv) {
     std::printf("lone write: z up by %.2f mm from rest, %d times; load average %s\n\n", kLoneStep, repetitions,
                 load_average().c_str());
     std::printf("| build | write to reply (ms) | write to the first leg motion, 1 encoder count (ms) | write to the "
-                "first pose change > 1 resolution (ms) | failed |\n|---|---|---|---|---|\n");
+                "first change of z > 1 resolution (ms) | failed |\n|---|---|---|---|---|\n");
     for (const auto& [label, f] : lone)
       std::printf("| %s | %s | %s | %s | %d |\n", label.c_str(), f.reply.ms().c_str(), f.to_legs.ms().c_str(),
                   f.to_pose.ms().c_str(), f.failed);
@@ -383,10 +406,11 @@ int main(int argc, char** argv) {
                 load_average().c_str());
     std::printf("| what | first write to State ON: min / median / worst (ms) |\n|---|---|\n");
     std::printf("| x, y 2 ms apart | %s |\n| MoveTo x, y | %s |\n\n", gf.grouped.ms().c_str(), gf.move_to.ms().c_str());
-    std::printf("grouped: %d refused (last: %s), at most %d plan(s) per grouped write, at the target within %.2f "
-                "resolutions\n\n",
-                gf.failed, gf.second_reply.c_str(), gf.grouped_plans_max, gf.grouped_final_error);
-    all_ok = all_ok && gf.failed == 0 && gf.grouped_plans_max == 1;
+    std::printf("grouped: %d refused (last: %s), %d retargeted (0: y joined x's move), every recorded pose within "
+                "%.2f resolutions of the straight line (MoveTo: %.2f), at the target within %.2f resolutions\n\n",
+                gf.failed, gf.second_reply.c_str(), gf.grouped_retargets, gf.grouped_off_line, gf.move_to_off_line,
+                gf.grouped_final_error);
+    all_ok = all_ok && gf.failed == 0 && gf.grouped_retargets == 0;
   }
   std::printf("load average at the end: %s\n", load_average().c_str());
   return all_ok ? 0 : 1;

@@ -95,15 +95,32 @@ inline double z_crossing(const std::vector<Row>& rows, double level, double from
   return std::nan("");
 }
 
-// The number of plans the rows show: a plan starts where plan_time appears or falls back.
-inline int plans_in(const std::vector<Row>& rows) {
-  int plans = 0;
-  std::optional<double> last;
-  for (const Row& r : rows) {
-    if (r.plan_time && (!last || *r.plan_time < *last)) ++plans;
-    last = r.plan_time;
+// The largest distance of the rows' poses from `time` on from the straight line through
+// `start` and `target`, axis by axis, in resolutions (the line in resolution units).
+inline double largest_off_line(const std::vector<Row>& rows, double from, const Pose6& start, const Pose6& target,
+                               const Pose6& resolution) {
+  Pose6 u{};
+  double length = 0;
+  for (std::size_t i = 0; i < 6; ++i) {
+    u[i] = (target[i] - start[i]) / resolution[i];
+    length += u[i] * u[i];
   }
-  return plans;
+  length = std::sqrt(length);
+  if (length == 0) return 0;
+  for (double& c : u) c /= length;
+  double worst = 0;
+  for (const Row& r : rows) {
+    if (r.time < from) continue;
+    Pose6 d{};
+    double along = 0;
+    for (std::size_t i = 0; i < 6; ++i) {
+      d[i] = (r.pose[i] - start[i]) / resolution[i];
+      along += d[i] * u[i];
+    }
+    along = std::clamp(along, 0.0, length);
+    for (std::size_t i = 0; i < 6; ++i) worst = std::max(worst, std::abs(d[i] - along * u[i]));
+  }
+  return worst;
 }
 
 // The pose (or reference) of `rows` at `t` s after `start` (drive clock), linear between
