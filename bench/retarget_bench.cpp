@@ -165,7 +165,6 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
   const std::size_t written = static_cast<std::size_t>(
       std::find_if(std::begin(kAxisNames), std::end(kAxisNames), [&](const char* a) { return axis == a; }) -
       std::begin(kAxisNames));
-  const json home = {{"z", 0.0}, {axis, 0.0}};
   for (int k = 0; k < repetitions; ++k) {
     RecordedMove run;
     const std::optional<Pose6> start = rig.position();
@@ -206,7 +205,11 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
         f.final_error = std::max(f.final_error, difference_in_resolutions(*end, target, kResolution));
       }
     }
-    rig.move_to(home);
+    // Back as the reference came back: the written axis first, then z down alone, so
+    // that every leg's last motion before the next run is the same as the reference's
+    // (each leg's place in its backlash, and so the next run's start, are then the same).
+    if (axis != "z") rig.move_to({{axis, 0.0}});
+    rig.move_to({{"z", 0.0}});
   }
   return f;
 }
