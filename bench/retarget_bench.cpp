@@ -95,12 +95,19 @@ RecordedMove recorded_write(Rig& rig, const std::string& attr, double value) {
 }
 
 // The first row of `run` from its alignment on whose pose (or reference) differs from
-// `reference`'s at the same time into the move by more than a resolution; its time.
-std::optional<double> departure(const RecordedMove& run, const RecordedMove& reference, bool commanded) {
+// `reference`'s at the same time into the move by more than a resolution on one of the
+// `compared` axes (z, the moving one, and the written one); its time. The other four are
+// not compared: on the simulator the estimate of the angular axes from 0.1 um encoder
+// counts steps by about 0.2 urad, and two undisturbed runs differ by up to 0.54 urad in
+// psi, over its 0.5 urad resolution: they would signal departures that are quantisation.
+std::optional<double> departure(const RecordedMove& run, const RecordedMove& reference, bool commanded,
+                                const std::array<bool, 6>& compared) {
   for (const Row& r : run.rows) {
     if (r.time < run.aligned) continue;
     const Pose6 expected = pose_into_move(reference.rows, reference.aligned, r.time - run.aligned, commanded);
-    if (differs(commanded ? r.set : r.pose, expected, kResolution)) return r.time;
+    const Pose6& seen = commanded ? r.set : r.pose;
+    for (std::size_t i = 0; i < 6; ++i)
+      if (compared[i] && std::abs(seen[i] - expected[i]) > kResolution[i]) return r.time;
   }
   return std::nullopt;
 }
@@ -191,7 +198,10 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
     } else {
       f.reply.add(replied - sent);
       f.reply_text = run.reply.dump();
-      const auto pose_left = departure(run, u.reference, false), set_left = departure(run, u.reference, true);
+      std::array<bool, 6> compared{};
+      compared[2] = compared[written] = true;
+      const auto pose_left = departure(run, u.reference, false, compared),
+                 set_left = departure(run, u.reference, true, compared);
       if (!pose_left || !set_left) ++f.missing;
       if (pose_left && *pose_left < run.write) ++f.early;
       if (pose_left) f.pose.add(*pose_left - run.write);
@@ -218,9 +228,11 @@ void print_retarget(const std::string& what, const RetargetFigures& f, int repet
   std::printf("%s, %d times; load average %s\n\n", what.c_str(), repetitions, first_line_of("/proc/loadavg").c_str());
   std::printf("| from the write to | min / median / worst (ms) |\n|---|---|\n");
   std::printf("| its reply | %s |\n", f.reply.ms().c_str());
-  std::printf("| the commanded path (the plan's reference) leaving the old path by > 1 resolution | %s |\n",
+  std::printf("| the commanded path (the plan's reference) leaving the old path by > 1 resolution of z or the "
+              "written axis | %s |\n",
               f.commanded.ms().c_str());
-  std::printf("| the recorded pose leaving the old path by > 1 resolution | %s |\n\n", f.pose.ms().c_str());
+  std::printf("| the recorded pose leaving the old path by > 1 resolution of z or the written axis | %s |\n\n",
+              f.pose.ms().c_str());
   std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
               "resolutions (largest axis); last reply %s, Status then: %s\n\n",
               f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str(), f.status_text.c_str());

@@ -45,12 +45,6 @@ inline Pose6 axis_resolutions(const std::string& hexapod_file) {
   return r;
 }
 
-// Whether `a` and `b` differ on some axis by more than its resolution.
-inline bool differs(const Pose6& a, const Pose6& b, const Pose6& resolution) {
-  for (std::size_t i = 0; i < 6; ++i)
-    if (std::abs(a[i] - b[i]) > resolution[i]) return true;
-  return false;
-}
 // The largest |a - b| over the axes, in resolutions.
 inline double difference_in_resolutions(const Pose6& a, const Pose6& b, const Pose6& resolution) {
   double worst = 0;
