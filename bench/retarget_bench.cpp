@@ -5,16 +5,16 @@
 // and what each one means.
 //
 //  1. Retarget latency: the same z move twice, once undisturbed (the reference) and once
-//     with a write of z (then, of x) at mid-move; from that write to the first recorder row whose pose
-//     differs from the reference's at the same time into the move (both runs aligned on
-//     their plan's start) by more than one axis resolution on some axis. Also to the
-//     first row whose reference pose (the plan's, the commanded path) so differs.
-//  2. The merge window's cost to a lone write: from a write of z at rest to the drive's
-//     commanded legs starting to change (the plan's start in the recorder) and to the
-//     first recorded pose change of more than a resolution; with --peer, the same on a
-//     build from before the merge window (its hexapodd and galil-sim), rep by rep in turn.
+//     with a write of z (then, of x) at mid-move; from that write to the first recorder
+//     row whose z or written axis differs from the reference's at the same time into
+//     the move (the runs aligned where z passes 0.1 mm) by more than its resolution.
+//     Also to the first row whose reference (the plan's, the commanded path) so differs.
+//  2. The merge window's cost to a lone write: from a write of z at rest to the first
+//     leg encoder count the drive moves, and to the first recorded change of z by more
+//     than its resolution; with --peer, the same on a build from before the merge window
+//     (its hexapodd and galil-sim, running beside this one), rep by rep in turn.
 //  3. A grouped write, x then y 2 ms later from a second client, against one MoveTo of
-//     both: from the first write to State ON.
+//     both: from the first write to State ON (polled every millisecond).
 //
 //   retarget_bench [--drives sim,galil] [--repetitions 10] [--group-repetitions 5]
 //                  [--peer BUILD_DIR]
