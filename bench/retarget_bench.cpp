@@ -112,6 +112,32 @@ std::optional<double> departure(const RecordedMove& run, const RecordedMove& ref
   return std::nullopt;
 }
 
+// When the braking began and how hard, from z's departure: z's distance from the
+// reference grows as a(t - t0)^2/2 at a constant deceleration, so its square root is a
+// line in t; fitted by least squares over the rows where it is 1 to 30 um (30 um is
+// reached 0.17 s in, well inside the 0.45 s the brake from 0.94 mm/s lasts). t0 (drive
+// clock) and a (mm/s^2); nothing when fewer than 5 rows are that far.
+struct BrakeFit {
+  double began = 0;         // s, drive clock
+  double deceleration = 0;  // mm/s^2, of z
+};
+std::optional<BrakeFit> fit_brake(const RecordedMove& run, const RecordedMove& reference) {
+  double n = 0, st = 0, sy = 0, stt = 0, sty = 0;
+  for (const Row& r : run.rows) {
+    if (r.time < run.write) continue;
+    const double off = std::abs(r.pose[2] - pose_into_move(reference.rows, reference.aligned, r.time - run.aligned, false)[2]);
+    if (off > 0.030) break;
+    if (off < 0.001) continue;
+    const double t = r.time - run.write, y = std::sqrt(off);
+    n += 1, st += t, sy += y, stt += t * t, sty += t * y;
+  }
+  const double det = n * stt - st * st;
+  if (n < 5 || det <= 0) return std::nullopt;
+  const double slope = (n * sty - st * sy) / det, intercept = (sy - slope * st) / n;
+  if (slope <= 0) return std::nullopt;
+  return BrakeFit{run.write - intercept / slope, 2 * slope * slope};
+}
+
 // Per axis, the largest difference (in resolutions) between two undisturbed runs, row
 // by row at the same time into the move, from the alignment to the end of the plan (the
 // rest after it is each run's own, within the static thresholds).
@@ -159,6 +185,7 @@ Undisturbed measure_undisturbed(Rig& rig) {
 
 struct RetargetFigures {
   Stats pose, commanded, reply;
+  Stats brake_began, deceleration;  // s from the write, mm/s^2 (z), fitted
   double final_error = 0;     // resolutions, the largest at the new target
   int early = 0;              // runs that departed before the write (noise)
   int refused = 0, missing = 0;
@@ -206,6 +233,10 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
       if (pose_left && *pose_left < run.write) ++f.early;
       if (pose_left) f.pose.add(*pose_left - run.write);
       if (set_left) f.commanded.add(*set_left - run.write);
+      if (const auto brake = fit_brake(run, u.reference)) {
+        f.brake_began.add(brake->began - run.write);
+        f.deceleration.add(brake->deceleration);
+      }
       // The new target: the move's (z) with the written axis replaced.
       const auto end = rig.position();
       if (start && end) {
@@ -231,8 +262,11 @@ void print_retarget(const std::string& what, const RetargetFigures& f, int repet
   std::printf("| the commanded path (the plan's reference) leaving the old path by > 1 resolution of z or the "
               "written axis | %s |\n",
               f.commanded.ms().c_str());
-  std::printf("| the recorded pose leaving the old path by > 1 resolution of z or the written axis | %s |\n\n",
+  std::printf("| the recorded pose leaving the old path by > 1 resolution of z or the written axis | %s |\n",
               f.pose.ms().c_str());
+  std::printf("| the braking's start, fitted to z's departure (1 to 30 um off) | %s |\n\n", f.brake_began.ms().c_str());
+  std::printf("fitted deceleration of z: median %.2f mm/s^2 (%zu fits)\n\n", f.deceleration.median(),
+              f.deceleration.values.size());
   std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
               "resolutions (largest axis); last reply %s, Status then: %s\n\n",
               f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str(), f.status_text.c_str());
