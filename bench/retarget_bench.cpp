@@ -160,7 +160,16 @@ struct Undisturbed {
   double duration_s = 0;    // the reference's plan
   double align_delay_s = 0; // from the write to the alignment (z passing kAlignZ)
   int compared_rows = 0;    // rows of the reference compared with the other run
+  int runs = 0;             // undisturbed runs made
+  bool agreed = false;      // the last two agree (kAgreement)
 };
+
+// Two undisturbed runs agree when z and x (the axes a departure is looked for on) differ
+// by at most half a resolution. Under a heavy load the simulator has been seen to run a
+// move 1.7 um off its own repeat (with some estimates missing): then one more run, up to
+// kUndisturbedRuns in all, and the reference is the later of the first pair that agrees.
+constexpr int kUndisturbedRuns = 4;
+constexpr double kAgreement = 0.5;  // resolutions
 
 Undisturbed measure_undisturbed(Rig& rig) {
   Undisturbed u;
@@ -169,11 +178,17 @@ Undisturbed measure_undisturbed(Rig& rig) {
   // same place, as the return left it.
   rig.move_to({{"z", kZTarget}});
   rig.move_to({{"z", 0.0}});
-  const RecordedMove first = recorded_write(rig, "z", kZTarget);
+  RecordedMove before = recorded_write(rig, "z", kZTarget);
   rig.move_to({{"z", 0.0}});
-  u.reference = recorded_write(rig, "z", kZTarget);
-  rig.move_to({{"z", 0.0}});
-  u.run_to_run = run_to_run_resolutions(u.reference, first, u.compared_rows);
+  for (u.runs = 2; u.runs <= kUndisturbedRuns; ++u.runs) {
+    u.reference = recorded_write(rig, "z", kZTarget);
+    rig.move_to({{"z", 0.0}});
+    u.run_to_run = run_to_run_resolutions(u.reference, before, u.compared_rows);
+    u.agreed = u.run_to_run[0] <= kAgreement && u.run_to_run[2] <= kAgreement;
+    if (u.agreed) break;
+    before = u.reference;
+  }
+  u.runs = std::min(u.runs, kUndisturbedRuns);
   for (auto it = u.reference.rows.rbegin(); it != u.reference.rows.rend(); ++it)
     if (it->plan_time) {
       u.duration_s = *it->plan_time;
@@ -230,10 +245,13 @@ RetargetFigures measure_retarget(Rig& rig, const Undisturbed& u, const std::stri
       const auto pose_left = departure(run, u.reference, false, compared),
                  set_left = departure(run, u.reference, true, compared);
       if (!pose_left || !set_left) ++f.missing;
-      if (pose_left && *pose_left < run.write) ++f.early;
-      if (pose_left) f.pose.add(*pose_left - run.write);
-      if (set_left) f.commanded.add(*set_left - run.write);
-      if (const auto brake = fit_brake(run, u.reference)) {
+      // A run whose path left the reference's before the write was disturbed by something
+      // else (the load): counted, and not timed.
+      const bool disturbed = pose_left && *pose_left < run.write;
+      if (disturbed) ++f.early;
+      if (pose_left && !disturbed) f.pose.add(*pose_left - run.write);
+      if (set_left && !disturbed) f.commanded.add(*set_left - run.write);
+      if (const auto brake = fit_brake(run, u.reference); brake && !disturbed) {
         f.brake_began.add(brake->began - run.write);
         f.deceleration.add(brake->deceleration);
       }
@@ -267,7 +285,7 @@ void print_retarget(const std::string& what, const RetargetFigures& f, int repet
   std::printf("| the braking's start, fitted to z's departure (1 to 30 um off) | %s |\n\n", f.brake_began.ms().c_str());
   std::printf("fitted deceleration of z: median %.2f mm/s^2 (%zu fits)\n\n", f.deceleration.median(),
               f.deceleration.values.size());
-  std::printf("refused %d, no departure found %d, departed before the write %d; at the new target within %.2f "
+  std::printf("refused %d, no departure found %d, departed before the write (not timed) %d; at the new target within %.2f "
               "resolutions (largest axis); last reply %s, Status then: %s\n\n",
               f.refused, f.missing, f.early, f.final_error, f.reply_text.c_str(), f.status_text.c_str());
 }
@@ -404,8 +422,10 @@ int main(int argc, char** argv) {
     std::printf("### %s\n\n", name.c_str());
     const Pose6& d = u.run_to_run;
     std::printf("undisturbed: z 0 -> %.1f mm, plan %.3f s, z passing 0.1 mm %.1f ms after the write; two runs differ by at "
-                "most %.2f %.2f %.2f / %.2f %.2f %.2f resolutions (x y z / theta phi psi) over %d rows\n\n",
-                kZTarget, u.duration_s, u.align_delay_s * 1e3, d[0], d[1], d[2], d[3], d[4], d[5], u.compared_rows);
+                "most %.2f %.2f %.2f / %.2f %.2f %.2f resolutions (x y z / theta phi psi) over %d rows (%d runs, the last "
+                "two %s)\n\n",
+                kZTarget, u.duration_s, u.align_delay_s * 1e3, d[0], d[1], d[2], d[3], d[4], d[5], u.compared_rows,
+                u.runs, u.agreed ? "agree" : "DO NOT agree");
     char what[160];
     std::snprintf(what, sizeof what, "retarget of the moving axis: z = %.1f written at mid-move", kZRetarget);
     const RetargetFigures same = measure_retarget(rig, u, "z", kZRetarget, repetitions);
@@ -414,6 +434,7 @@ int main(int argc, char** argv) {
     const int other_repetitions = std::max(1, repetitions / 2);
     const RetargetFigures other = measure_retarget(rig, u, "x", kOtherAxisRetarget, other_repetitions);
     print_retarget(what, other, other_repetitions);
+    all_ok = all_ok && u.agreed;
     for (const RetargetFigures* f : {&same, &other})
       all_ok = all_ok && f->refused == 0 && f->missing == 0 && f->early == 0;
 
