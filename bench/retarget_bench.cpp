@@ -325,6 +325,7 @@ void measure_lone_write(Rig& rig, double z, LoneFigures& f) {
 struct GroupFigures {
   Stats grouped, move_to, gap;
   int grouped_retargets = 0;       // moves the `move` attribute says were retargeted (0: y joined)
+  int grouped_corrections = 0, move_to_corrections = 0;  // static corrections after the moves, all runs
   double grouped_off_line = 0;     // resolutions, the largest distance from the line start -> target
   double move_to_off_line = 0;     // the same for MoveTo
   double grouped_final_error = 0;  // resolutions, x and y against the group's target
@@ -363,6 +364,7 @@ void measure_group(Rig& rig, int repetitions, GroupFigures& f) {
       f.grouped.add(end - t0);
       const json move = rig.read_value("move");
       if (move.value("retargets", 0) > 0) ++f.grouped_retargets;
+      f.grouped_corrections += move.value("corrections", 0);
       f.grouped_off_line = std::max(f.grouped_off_line, largest_off_line(rig.rows_since(t0 - offset), t0 - offset, *start,
                                                                          group_target(*start), kResolution));
       if (const auto p = rig.position())
@@ -381,6 +383,7 @@ void measure_group(Rig& rig, int repetitions, GroupFigures& f) {
     const double m_end = rig.wait_at_rest();
     if (r.value("ok", false) && from) {
       f.move_to.add(m_end - m0);
+      f.move_to_corrections += rig.read_value("move").value("corrections", 0);
       f.move_to_off_line = std::max(f.move_to_off_line, largest_off_line(rig.rows_since(m0 - offset), m0 - offset, *from,
                                                                          group_target(*from), kResolution));
     }
@@ -477,9 +480,10 @@ int main(int argc, char** argv) {
     std::printf("| what | first write to State ON: min / median / worst (ms) |\n|---|---|\n");
     std::printf("| x, y 2 ms apart | %s |\n| MoveTo x, y | %s |\n\n", gf.grouped.ms().c_str(), gf.move_to.ms().c_str());
     std::printf("grouped: %d refused (last: %s), %d retargeted (0: y joined x's move), every recorded pose within "
-                "%.2f resolutions of the straight line (MoveTo: %.2f), at the target within %.2f resolutions\n\n",
+                "%.2f resolutions of the straight line (MoveTo: %.2f), at the target within %.2f resolutions; static "
+                "corrections after the moves: %d grouped, %d MoveTo\n\n",
                 gf.failed, gf.second_reply.c_str(), gf.grouped_retargets, gf.grouped_off_line, gf.move_to_off_line,
-                gf.grouped_final_error);
+                gf.grouped_final_error, gf.grouped_corrections, gf.move_to_corrections);
     all_ok = all_ok && gf.failed == 0 && gf.grouped_retargets == 0;
   }
   std::printf("load average at the end: %s\n", load_average().c_str());
