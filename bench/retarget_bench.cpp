@@ -65,8 +65,9 @@ struct Stats {
 // Two runs of the z move are aligned on the moment z passes kAlignZ (mm), interpolated
 // between rows: early in the move (about 0.42 s into its 1.64 s), well before any
 // retarget, so both runs are undisturbed there. (The recorder's plan_time is not used:
-// on galil-sim, time - plan_time was seen to move by 5.6 ms between a plan's first rows
-// and its later ones, and 1 ms at 0.94 mm/s is a resolution of z.)
+// on galil-sim, with the daemon from before issue 26, time - plan_time was seen to move
+// by 5.6 ms between a plan's first rows and its later ones, and 1 ms at 0.94 mm/s is a
+// resolution of z.)
 constexpr double kAlignZ = 0.1;
 
 // One recorded move: its rows, its alignment and the write, on the drive's clock.
