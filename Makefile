@@ -21,7 +21,7 @@ QUIET_BUILD = -- --no-print-directory 2>&1 | sed -u -E \
   -e '/^Consolidate compiler generated dependencies of target /d' \
   -e '/^g?make(\[[0-9]+\])?: (Entering|Leaving) directory /d'
 
-.PHONY: all deps configure build asan builds test test-fast test-fuzz run bench clean
+.PHONY: all deps configure build asan test test-fast test-fuzz run bench clean
 
 all: build
 
@@ -43,19 +43,12 @@ build: deps $(BUILD_DIR)/CMakeCache.txt
 asan: deps $(ASAN_DIR)/CMakeCache.txt
 	@cmake --build $(ASAN_DIR) -j $(JOBS) $(QUIET_BUILD)
 
-# Both builds at once: while one links or waits on its one large unit, the other keeps
-# the cores busy (each still at -j $(JOBS)); either failing fails the target.
-builds: deps $(BUILD_DIR)/CMakeCache.txt $(ASAN_DIR)/CMakeCache.txt
-	@( cmake --build $(ASAN_DIR) -j $(JOBS) $(QUIET_BUILD) ) & asan=$$!; \
-	  ( cmake --build $(BUILD_DIR) -j $(JOBS) $(QUIET_BUILD) ); release=$$?; \
-	  wait $$asan; sanitized=$$?; [ $$release -eq 0 ] && [ $$sanitized -eq 0 ]
-
 # Every test twice: the release build, then the address+undefined sanitizer build;
 # then each libFuzzer target for a bounded time (clang, fuzz/run-bounded.sh). One test
 # more than cores at a time: most of them wait on a daemon's or an emulator's clock.
 FUZZ_SECONDS ?= 10
 TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
-test: builds
+test: build asan
 	@ctest --test-dir $(BUILD_DIR) --output-on-failure -j $(TEST_JOBS) --timeout 600
 	@ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(ASAN_DIR) --output-on-failure -j $(TEST_JOBS) --timeout 900
