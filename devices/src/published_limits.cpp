@@ -6,9 +6,11 @@ namespace hexapod::dev {
 
 bool PublishedLimits::refresh(const DeviceParts& d) {
   if (d.status.moving() || !d.place.known()) return false;
-  Basis now{d.place.pose().vector(), d.place.frames_epoch(), d.settings.user_limits.json()};
-  if (now == basis_) return false;
-  basis_ = std::move(now);
+  // Compared in place (each worker cycle at rest); copied only when it changed.
+  if (d.place.pose().vector() == basis_.set_point && d.place.frames_epoch() == basis_.frames_epoch &&
+      d.settings.user_limits.json() == basis_.user_limits)
+    return false;
+  basis_ = Basis{d.place.pose().vector(), d.place.frames_epoch(), d.settings.user_limits.json()};
   const Json reach = reach_intervals(d.reach());  // {} when the set point itself is not reachable
   std::array<Interval, 6> next{};
   for (int a = 0; a < 6; ++a) {

@@ -36,7 +36,6 @@ class PublishedLimits {
     kin::PoseVector set_point = kin::PoseVector::Constant(std::nan(""));  // about the pivot, mm and rad
     std::uint64_t frames_epoch = 0;
     Json user_limits;
-    bool operator==(const Basis&) const = default;
   };
   Basis basis_;
   std::array<Interval, 6> intervals_{};
